@@ -1,0 +1,60 @@
+//! The interface between the learning algorithm and a hand, simulated or real.
+
+use serde::{Deserialize, Serialize};
+
+use crate::layout::StateLayout;
+use crate::sample::Sample;
+
+/// Whether a condition (placement) is used for training or held out for testing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    Train,
+    Test,
+}
+
+/// A named condition of a task: one placement of the hand relative to the object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConditionInfo {
+    pub name: String,
+    pub split: Split,
+}
+
+/// Anything that maps a state to an action: linear-Gaussian controllers, the network,
+/// open-loop sequences.
+pub trait Policy: Sync {
+    /// Writes u_t for state x_t into `action`. `noise` holds dU standard-normal numbers drawn
+    /// by the environment from the rollout's seed; a stochastic policy uses them for its
+    /// exploration noise, a deterministic one ignores them.
+    fn act(&self, t: usize, state: &[f64], noise: &[f64], action: &mut [f64]);
+}
+
+impl Policy for crate::controller::LinearGaussianController {
+    fn act(&self, t: usize, state: &[f64], noise: &[f64], action: &mut [f64]) {
+        crate::controller::LinearGaussianController::act(self, t, state, noise, action)
+    }
+}
+
+/// A task on a hand: its state layout, horizon, control rate, conditions and rollouts.
+///
+/// `rollout` is a pure function of (condition, policy, seed), and the environment is
+/// `Send + Sync`, so rollouts can run in parallel with the same results as serial ones.
+pub trait Environment: Send + Sync {
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// The layout of the state vector.
+    fn layout(&self) -> &StateLayout;
+    /// T, steps per episode.
+    fn horizon(&self) -> usize;
+    /// Control steps per second.
+    fn control_rate_hz(&self) -> f64;
+    /// The task's conditions (placements), training and test.
+    fn conditions(&self) -> &[ConditionInfo];
+    /// Runs one episode of `policy` from condition `condition` with randomness from `seed`.
+    fn rollout(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        seed: u64,
+    ) -> Result<Sample, Self::Error>;
+}

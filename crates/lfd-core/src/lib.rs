@@ -1,0 +1,24 @@
+//! lfd-core: the numerics of learning dexterous manipulation from object-centric
+//! demonstrations (Gupta, Eppner, Levine, Abbeel, IROS 2016), and the types every crate of
+//! the workspace shares.
+//!
+//! Conventions (the same as the public GPS code, see `../shared/reference/gps/README.md`):
+//! f64 everywhere; time-major arrays stored flat in row-major order (`a[t][i][j]` is
+//! `a[(t * rows + i) * cols + j]`); state-action vectors are `y = [x; u]`.
+
+pub mod controller;
+pub mod demo;
+pub mod dynamics_model;
+pub mod environment;
+pub mod error;
+pub mod layout;
+pub mod linalg;
+pub mod sample;
+
+pub use controller::LinearGaussianController;
+pub use demo::{Demo, Provenance};
+pub use dynamics_model::LinearDynamics;
+pub use environment::{ConditionInfo, Environment, Policy, Split};
+pub use error::{LfdError, Result};
+pub use layout::{BlockKind, StateBlock, StateLayout};
+pub use sample::Sample;
