@@ -13,6 +13,7 @@ pub mod environment;
 pub mod error;
 pub mod layout;
 pub mod linalg;
+pub mod quadratic_cost;
 pub mod sample;
 
 pub use controller::LinearGaussianController;
@@ -21,4 +22,5 @@ pub use dynamics_model::LinearDynamics;
 pub use environment::{ConditionInfo, Environment, Policy, Split};
 pub use error::{LfdError, Result};
 pub use layout::{BlockKind, StateBlock, StateLayout};
+pub use quadratic_cost::QuadraticCost;
 pub use sample::Sample;
