@@ -6,6 +6,7 @@
 //! f64 everywhere; time-major arrays stored flat in row-major order (`a[t][i][j]` is
 //! `a[(t * rows + i) * cols + j]`); state-action vectors are `y = [x; u]`.
 
+pub mod badmm;
 pub mod controller;
 pub mod demo;
 pub mod dynamics_model;
@@ -13,6 +14,7 @@ pub mod environment;
 pub mod error;
 pub mod layout;
 pub mod linalg;
+pub mod lqg;
 pub mod quadratic_cost;
 pub mod sample;
 

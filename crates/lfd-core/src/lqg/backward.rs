@@ -1,0 +1,340 @@
+//! Backward pass of the KL-constrained LQG (`TrajOptLQRPython.backward` of cbfinn/gps).
+//!
+//! For t = T-1 … 0, with the augmented cost (C̃_t, c̃_t) of a [`CostAugmentation`] at η and
+//! its value-function multiplier m_t:
+//!
+//! ```text
+//! Q_t = sym(C̃_t + m_t F_tᵀ V_{t+1} F_t),   q_t = c̃_t + m_t F_tᵀ (v_{t+1} + V_{t+1} f_t)
+//! Q_uu = RᵀR (upper Cholesky),  Σ_t = R⁻¹R⁻ᵀ,  K_t = -Q_uu⁻¹ Q_ux,  k_t = -Q_uu⁻¹ q_u
+//! V_t = sym(Q_xx + Q_xu K_t),   v_t = q_x + Q_xu k_t
+//! ```
+//!
+//! If some Q_uu is not positive definite the whole sweep restarts with η = η_in + δ, δ
+//! starting at 1e-4 and doubling after each retry; once η reaches 1e16 the pass fails with
+//! [`LfdError::EtaLimit`] naming the condition and the failing step.
+
+use crate::controller::LinearGaussianController;
+use crate::dynamics_model::LinearDynamics;
+use crate::error::{LfdError, Result};
+use crate::linalg::{cholesky_upper, inverse_from_upper_cholesky};
+
+use super::augment::CostAugmentation;
+use super::dense::{gemm, gemv, gemv_t, symmetrize, view, view_mut};
+
+/// The first η increment after a non-positive-definite Q_uu (`del0`).
+pub const ETA_INCREMENT_START: f64 = 1e-4;
+/// The η at which the backward pass gives up (the reference's literal `1e16`).
+pub const ETA_LIMIT: f64 = 1e16;
+
+/// The result of a backward pass.
+#[derive(Debug, Clone)]
+pub struct BackwardResult {
+    /// The new controller.
+    pub controller: LinearGaussianController,
+    /// The KL multiplier η the successful sweep used (the input if no retry was needed).
+    pub kl_multiplier: f64,
+    /// η of every sweep, in order (the last is `kl_multiplier`).
+    pub etas_tried: Vec<f64>,
+}
+
+/// The local arrays of the successful sweep, for inspection and testing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BackwardTrace {
+    /// Augmented cost C̃ [T, d, d].
+    pub cost_hessian: Vec<f64>,
+    /// Augmented cost c̃ [T, d].
+    pub cost_gradient: Vec<f64>,
+    /// Q_t [T, d, d] (symmetrised).
+    pub q_hessian: Vec<f64>,
+    /// q_t [T, d].
+    pub q_gradient: Vec<f64>,
+    /// V_t [T, dX, dX] (symmetrised).
+    pub value_hessian: Vec<f64>,
+    /// v_t [T, dX].
+    pub value_gradient: Vec<f64>,
+}
+
+/// Buffers of the backward pass, allocated once per call (or once per dual gradient descent).
+pub(crate) struct BackwardWorkspace {
+    dims: (usize, usize, usize),
+    cost_hessian: Vec<f64>,
+    cost_gradient: Vec<f64>,
+    q_hessian: Vec<f64>,
+    q_gradient: Vec<f64>,
+    value_hessian: Vec<f64>,
+    value_gradient: Vec<f64>,
+    /// V_{t+1} F_t, dX x d.
+    vf: Vec<f64>,
+    /// v_{t+1} + V_{t+1} f_t, dX.
+    vf_offset: Vec<f64>,
+    quu: Vec<f64>,
+    chol: Vec<f64>,
+    chol_inv: Vec<f64>,
+    /// Per-step Q_t kept only when a trace is asked for.
+    q_hessian_all: Option<Vec<f64>>,
+    q_gradient_all: Option<Vec<f64>>,
+    gain: Vec<f64>,
+    bias: Vec<f64>,
+    covariance: Vec<f64>,
+}
+
+impl BackwardWorkspace {
+    pub(crate) fn new(horizon: usize, dx: usize, du: usize, keep_trace: bool) -> Self {
+        let d = dx + du;
+        BackwardWorkspace {
+            dims: (horizon, dx, du),
+            cost_hessian: vec![0.0; horizon * d * d],
+            cost_gradient: vec![0.0; horizon * d],
+            q_hessian: vec![0.0; d * d],
+            q_gradient: vec![0.0; d],
+            value_hessian: vec![0.0; horizon * dx * dx],
+            value_gradient: vec![0.0; horizon * dx],
+            vf: vec![0.0; dx * d],
+            vf_offset: vec![0.0; dx],
+            quu: vec![0.0; du * du],
+            chol: vec![0.0; du * du],
+            chol_inv: vec![0.0; du * du],
+            q_hessian_all: keep_trace.then(|| vec![0.0; horizon * d * d]),
+            q_gradient_all: keep_trace.then(|| vec![0.0; horizon * d]),
+            gain: vec![0.0; horizon * du * dx],
+            bias: vec![0.0; horizon * du],
+            covariance: vec![0.0; horizon * du * du],
+        }
+    }
+}
+
+/// Checks that the augmentation and the dynamics agree and that η is usable.
+pub(crate) fn check_backward_inputs(
+    dynamics: &LinearDynamics,
+    augmentation: &dyn CostAugmentation,
+    kl_multiplier: f64,
+) -> Result<()> {
+    let dyn_dims = (dynamics.horizon, dynamics.state_dim, dynamics.action_dim);
+    if augmentation.dims() != dyn_dims {
+        return Err(LfdError::shape(
+            "augmented cost vs dynamics (T, dX, dU)",
+            format!("{dyn_dims:?} (the dynamics)"),
+            format!("{:?}", augmentation.dims()),
+        ));
+    }
+    if !(kl_multiplier > 0.0) || !kl_multiplier.is_finite() {
+        return Err(LfdError::InvalidParameter {
+            what: "eta (KL multiplier)".into(),
+            reason: format!("must be positive and finite, got {kl_multiplier}"),
+        });
+    }
+    Ok(())
+}
+
+/// One backward pass at KL multiplier `kl_multiplier` (module doc). `condition` only names
+/// the training condition in the error.
+pub fn backward_pass(
+    dynamics: &LinearDynamics,
+    augmentation: &dyn CostAugmentation,
+    kl_multiplier: f64,
+    condition: usize,
+) -> Result<BackwardResult> {
+    check_backward_inputs(dynamics, augmentation, kl_multiplier)?;
+    let (t, dx, du) = augmentation.dims();
+    let mut work = BackwardWorkspace::new(t, dx, du, false);
+    backward_with(dynamics, augmentation, kl_multiplier, condition, &mut work)
+}
+
+/// [`backward_pass`] that also returns the local arrays of the successful sweep.
+pub fn backward_pass_traced(
+    dynamics: &LinearDynamics,
+    augmentation: &dyn CostAugmentation,
+    kl_multiplier: f64,
+    condition: usize,
+) -> Result<(BackwardResult, BackwardTrace)> {
+    check_backward_inputs(dynamics, augmentation, kl_multiplier)?;
+    let (t, dx, du) = augmentation.dims();
+    let mut work = BackwardWorkspace::new(t, dx, du, true);
+    let result = backward_with(dynamics, augmentation, kl_multiplier, condition, &mut work)?;
+    let trace = BackwardTrace {
+        cost_hessian: work.cost_hessian,
+        cost_gradient: work.cost_gradient,
+        q_hessian: work.q_hessian_all.unwrap_or_default(),
+        q_gradient: work.q_gradient_all.unwrap_or_default(),
+        value_hessian: work.value_hessian,
+        value_gradient: work.value_gradient,
+    };
+    Ok((result, trace))
+}
+
+/// The backward pass with retries, on a preallocated workspace (inputs already validated).
+pub(crate) fn backward_with(
+    dynamics: &LinearDynamics,
+    augmentation: &dyn CostAugmentation,
+    kl_multiplier: f64,
+    condition: usize,
+    work: &mut BackwardWorkspace,
+) -> Result<BackwardResult> {
+    let (horizon, dx, du) = work.dims;
+    let eta_in = kl_multiplier;
+    let mut eta = eta_in;
+    let mut increment = ETA_INCREMENT_START;
+    let mut etas_tried = Vec::new();
+    loop {
+        etas_tried.push(eta);
+        match sweep(dynamics, augmentation, eta, work) {
+            Ok(()) => break,
+            Err(step) => {
+                eta = eta_in + increment;
+                increment *= 2.0;
+                if eta >= ETA_LIMIT {
+                    return Err(LfdError::EtaLimit {
+                        condition,
+                        step,
+                        eta,
+                        limit: ETA_LIMIT,
+                    });
+                }
+            }
+        }
+    }
+    let controller = LinearGaussianController::new(
+        horizon,
+        dx,
+        du,
+        work.gain.clone(),
+        work.bias.clone(),
+        work.covariance.clone(),
+    )?;
+    Ok(BackwardResult {
+        controller,
+        kl_multiplier: eta,
+        etas_tried,
+    })
+}
+
+/// One sweep t = T-1 … 0 at η; `Err(t)` names the first step whose Q_uu is not positive
+/// definite.
+fn sweep(
+    dynamics: &LinearDynamics,
+    augmentation: &dyn CostAugmentation,
+    eta: f64,
+    w: &mut BackwardWorkspace,
+) -> std::result::Result<(), usize> {
+    let (horizon, dx, du) = w.dims;
+    let d = dx + du;
+    augmentation.augment(eta, &mut w.cost_hessian, &mut w.cost_gradient);
+    for t in (0..horizon).rev() {
+        let qtt = &mut w.q_hessian;
+        let qt = &mut w.q_gradient;
+        qtt.copy_from_slice(&w.cost_hessian[t * d * d..(t + 1) * d * d]);
+        qt.copy_from_slice(&w.cost_gradient[t * d..(t + 1) * d]);
+        if t + 1 < horizon {
+            let mult = augmentation.value_multiplier(eta, t);
+            let fm = dynamics.matrix_at(t);
+            let f_mat = view(fm, dx, d);
+            let vxx = &w.value_hessian[(t + 1) * dx * dx..(t + 2) * dx * dx];
+            let vx = &w.value_gradient[(t + 1) * dx..(t + 2) * dx];
+            gemm(view_mut(&mut w.vf, dx, d), false, view(vxx, dx, dx), f_mat, 1.0);
+            // Q += m Fᵀ (V F): only the upper triangle is computed, then mirrored.
+            gemm_upper_at_b(qtt, fm, &w.vf, dx, d, mult);
+            w.vf_offset.copy_from_slice(vx);
+            gemv(&mut w.vf_offset, true, vxx, dynamics.offset_at(t), 1.0);
+            gemv_t(qt, true, fm, &w.vf_offset, mult);
+        }
+        symmetrize(qtt, d);
+        if let Some(all) = w.q_hessian_all.as_mut() {
+            all[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
+        }
+        if let Some(all) = w.q_gradient_all.as_mut() {
+            all[t * d..(t + 1) * d].copy_from_slice(qt);
+        }
+        for i in 0..du {
+            w.quu[i * du..(i + 1) * du].copy_from_slice(&qtt[(dx + i) * d + dx..(dx + i + 1) * d]);
+        }
+        if cholesky_upper(&w.quu, du, &mut w.chol).is_err() {
+            return Err(t);
+        }
+        let r = &w.chol;
+        inverse_from_upper_cholesky(
+            r,
+            du,
+            &mut w.chol_inv,
+            &mut w.covariance[t * du * du..(t + 1) * du * du],
+        );
+        // k = -R⁻¹ R⁻ᵀ q_u and K = -R⁻¹ R⁻ᵀ Q_ux, column by column of the right-hand side.
+        let bias = &mut w.bias[t * du..(t + 1) * du];
+        for i in 0..du {
+            bias[i] = -qt[dx + i];
+        }
+        solve_upper_cholesky(r, du, bias, 1);
+        let gain = &mut w.gain[t * du * dx..(t + 1) * du * dx];
+        for i in 0..du {
+            for j in 0..dx {
+                gain[i * dx + j] = -qtt[(dx + i) * d + j];
+            }
+        }
+        solve_upper_cholesky(r, du, gain, dx);
+        // V_t = sym(Q_xx + Q_xu K), v_t = q_x + Q_xu k.
+        let vxx = &mut w.value_hessian[t * dx * dx..(t + 1) * dx * dx];
+        let vx = &mut w.value_gradient[t * dx..(t + 1) * dx];
+        for i in 0..dx {
+            let qrow = &qtt[i * d..(i + 1) * d];
+            let vrow = &mut vxx[i * dx..(i + 1) * dx];
+            vrow.copy_from_slice(&qrow[..dx]);
+            let mut s = qt[i];
+            for (l, q_xu) in qrow[dx..].iter().enumerate() {
+                let grow = &gain[l * dx..(l + 1) * dx];
+                for (v, g) in vrow.iter_mut().zip(grow) {
+                    *v += q_xu * g;
+                }
+                s += q_xu * bias[l];
+            }
+            vx[i] = s;
+        }
+        symmetrize(vxx, dx);
+    }
+    Ok(())
+}
+
+/// Solves (RᵀR) X = B in place for `cols` right-hand sides, B row-major `n x cols`.
+fn solve_upper_cholesky(r: &[f64], n: usize, b: &mut [f64], cols: usize) {
+    // Rᵀ Y = B (forward substitution, Rᵀ lower triangular).
+    for i in 0..n {
+        for k in 0..i {
+            let rki = r[k * n + i];
+            for c in 0..cols {
+                b[i * cols + c] -= rki * b[k * cols + c];
+            }
+        }
+        let inv = 1.0 / r[i * n + i];
+        for c in 0..cols {
+            b[i * cols + c] *= inv;
+        }
+    }
+    // R X = Y (back substitution).
+    for i in (0..n).rev() {
+        for k in i + 1..n {
+            let rik = r[i * n + k];
+            for c in 0..cols {
+                b[i * cols + c] -= rik * b[k * cols + c];
+            }
+        }
+        let inv = 1.0 / r[i * n + i];
+        for c in 0..cols {
+            b[i * cols + c] *= inv;
+        }
+    }
+}
+
+/// dst += alpha · Aᵀ B for A, B row-major `rows x n`, where Aᵀ B is known to be symmetric:
+/// the upper triangle is computed and mirrored into the lower one.
+fn gemm_upper_at_b(dst: &mut [f64], a: &[f64], b: &[f64], rows: usize, n: usize, alpha: f64) {
+    for i in 0..n {
+        for j in i..n {
+            let mut s = 0.0;
+            for k in 0..rows {
+                s += a[k * n + i] * b[k * n + j];
+            }
+            dst[i * n + j] += alpha * s;
+            if j != i {
+                dst[j * n + i] += alpha * s;
+            }
+        }
+    }
+}

@@ -1,0 +1,213 @@
+//! Dual gradient descent on the KL multiplier η (`TrajOptLQRPython.update` of cbfinn/gps
+//! with its defaults): find η such that the new controller's KL to the anchor is within 10%
+//! of the budget ε = base_kl_step · step_mult · T.
+//!
+//! Starting from η_0 and the bracket [η_min, η_max] = [1e-8, 1e16], each iteration runs the
+//! backward pass (which may raise η), the forward pass and the trajectory KL, and with
+//! con = KL - ε stops if |con| < 0.1 ε; otherwise
+//!
+//! ```text
+//! con < 0:  η_max = η,  η ← max(√(η_min η_max), 0.1 η_max)
+//! con > 0:  η_min = η,  η ← min(√(η_min η_max), 10 η_min)
+//! ```
+//!
+//! for at most 50 iterations. Without convergence the returned η is the next bracket value,
+//! not the one that produced the returned controller (as in the reference).
+
+use crate::controller::LinearGaussianController;
+use crate::dynamics_model::LinearDynamics;
+use crate::error::{LfdError, Result};
+
+use super::augment::CostAugmentation;
+use super::backward::{backward_with, check_backward_inputs, BackwardWorkspace};
+use super::forward::{
+    check_controller_dynamics, check_initial_state, forward_into, ForwardWorkspace,
+    StateActionMarginals,
+};
+use super::kl::{kl_from_forms, ControllerForms};
+
+/// Settings of the η search; [`Default`] gives the reference's defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DualSettings {
+    /// Initial η.
+    pub initial_kl_multiplier: f64,
+    /// Base KL step per time step (`kl_step`, 0.2).
+    pub base_kl_step: f64,
+    /// Step-size multiplier (`step_mult`, 1.0).
+    pub step_mult: f64,
+    /// Lower end of the initial bracket (1e-8).
+    pub min_kl_multiplier: f64,
+    /// Upper end of the initial bracket (1e16).
+    pub max_kl_multiplier: f64,
+    /// Iteration bound (`DGD_MAX_ITER`, 50).
+    pub max_iterations: usize,
+}
+
+impl Default for DualSettings {
+    fn default() -> Self {
+        DualSettings {
+            initial_kl_multiplier: 1.0,
+            base_kl_step: 0.2,
+            step_mult: 1.0,
+            min_kl_multiplier: 1e-8,
+            max_kl_multiplier: 1e16,
+            max_iterations: 50,
+        }
+    }
+}
+
+impl DualSettings {
+    fn validate(&self) -> Result<()> {
+        let positive = |what: &str, v: f64| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(LfdError::InvalidParameter {
+                    what: what.into(),
+                    reason: format!("must be positive and finite, got {v}"),
+                })
+            }
+        };
+        positive("initial eta", self.initial_kl_multiplier)?;
+        positive("base_kl_step", self.base_kl_step)?;
+        positive("step_mult", self.step_mult)?;
+        positive("min_eta", self.min_kl_multiplier)?;
+        positive("max_eta", self.max_kl_multiplier)?;
+        if self.min_kl_multiplier >= self.max_kl_multiplier || self.max_iterations == 0 {
+            return Err(LfdError::InvalidParameter {
+                what: "DGD bracket / iterations".into(),
+                reason: format!(
+                    "need min_eta < max_eta and at least one iteration, got [{}, {}], {}",
+                    self.min_kl_multiplier, self.max_kl_multiplier, self.max_iterations
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One iteration of the η search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DualIteration {
+    /// η given to the backward pass.
+    pub kl_multiplier_in: f64,
+    /// η after the backward pass's retries.
+    pub kl_multiplier_after_backward: f64,
+    /// Number of backward sweeps.
+    pub backward_attempts: usize,
+    /// Total trajectory KL of the new controller.
+    pub kl_divergence: f64,
+    /// KL - ε.
+    pub constraint: f64,
+}
+
+/// The outcome of the η search.
+#[derive(Debug, Clone)]
+pub struct DualResult {
+    /// The last controller computed.
+    pub controller: LinearGaussianController,
+    /// The returned η (see the module doc).
+    pub kl_multiplier: f64,
+    /// ε = base_kl_step · step_mult · T.
+    pub kl_step: f64,
+    /// Total KL of `controller` to the anchor.
+    pub kl_divergence: f64,
+    /// Per-step KL (clamped at 0).
+    pub kl_per_step: Vec<f64>,
+    /// |KL - ε| < 0.1 ε at the last iteration.
+    pub converged: bool,
+    /// Number of iterations (backward-pass calls).
+    pub iterations: usize,
+    /// One entry per iteration.
+    pub trace: Vec<DualIteration>,
+    /// Forward-pass marginals of `controller`.
+    pub marginals: StateActionMarginals,
+}
+
+/// The η search (module doc) for the augmented cost `augmentation`, the fitted `dynamics`,
+/// the initial state N(x0_mean, x0_covariance) and the KL anchor `anchor` (the previous
+/// controller). `condition` names the training condition in errors.
+pub fn dual_gradient_descent(
+    dynamics: &LinearDynamics,
+    x0_mean: &[f64],
+    x0_covariance: &[f64],
+    augmentation: &dyn CostAugmentation,
+    anchor: &LinearGaussianController,
+    settings: &DualSettings,
+    condition: usize,
+) -> Result<DualResult> {
+    settings.validate()?;
+    check_backward_inputs(dynamics, augmentation, settings.initial_kl_multiplier)?;
+    check_controller_dynamics(anchor, dynamics)?;
+    check_initial_state(x0_mean, x0_covariance, dynamics.state_dim)?;
+    let (horizon, dx, du) = (dynamics.horizon, dynamics.state_dim, dynamics.action_dim);
+    let d = dx + du;
+    let kl_step = settings.base_kl_step * settings.step_mult * horizon as f64;
+
+    let mut backward_work = BackwardWorkspace::new(horizon, dx, du, false);
+    let mut forward_work = ForwardWorkspace::new(dx, du);
+    let mut marginals = StateActionMarginals {
+        horizon,
+        state_dim: dx,
+        action_dim: du,
+        mean: vec![0.0; horizon * d],
+        covariance: vec![0.0; horizon * d * d],
+    };
+    let mut pk = vec![0.0; du * dx];
+    let mut anchor_forms = ControllerForms::new(horizon, dx, du);
+    anchor_forms.fill(anchor, &mut pk);
+    let mut new_forms = ControllerForms::new(horizon, dx, du);
+    let mut kl_per_step = vec![0.0; horizon];
+
+    let (mut min_eta, mut max_eta) = (settings.min_kl_multiplier, settings.max_kl_multiplier);
+    let mut eta = settings.initial_kl_multiplier;
+    let mut trace = Vec::with_capacity(settings.max_iterations);
+    let mut last = None;
+    let mut converged = false;
+    for _ in 0..settings.max_iterations {
+        let backward = backward_with(dynamics, augmentation, eta, condition, &mut backward_work)?;
+        forward_into(
+            &backward.controller,
+            dynamics,
+            x0_mean,
+            x0_covariance,
+            &mut forward_work,
+            &mut marginals,
+        );
+        new_forms.fill(&backward.controller, &mut pk);
+        let kl = kl_from_forms(&marginals, &new_forms, &anchor_forms, &mut kl_per_step);
+        let con = kl - kl_step;
+        trace.push(DualIteration {
+            kl_multiplier_in: eta,
+            kl_multiplier_after_backward: backward.kl_multiplier,
+            backward_attempts: backward.etas_tried.len(),
+            kl_divergence: kl,
+            constraint: con,
+        });
+        eta = backward.kl_multiplier;
+        last = Some((backward.controller, kl));
+        if con.abs() < 0.1 * kl_step {
+            converged = true;
+            break;
+        }
+        if con < 0.0 {
+            max_eta = eta;
+            eta = (min_eta * max_eta).sqrt().max(0.1 * max_eta);
+        } else {
+            min_eta = eta;
+            eta = (min_eta * max_eta).sqrt().min(10.0 * min_eta);
+        }
+    }
+    let (controller, kl_divergence) = last.expect("at least one iteration runs");
+    Ok(DualResult {
+        controller,
+        kl_multiplier: eta,
+        kl_step,
+        kl_divergence,
+        kl_per_step,
+        converged,
+        iterations: trace.len(),
+        trace,
+        marginals,
+    })
+}
