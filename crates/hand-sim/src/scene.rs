@@ -1,0 +1,627 @@
+//! The task scenes: their placements (conditions), state layout, horizon, and rollouts of a
+//! policy on the simulated hand, implementing lfd-core's `Environment`.
+//!
+//! State (lfd-core's soft-hand layout, every entry O(1)):
+//! - pressures: 7 chamber gauge pressures in units of 100 kPa (bar), with sensor noise;
+//! - pressure rates: 7 rates in MPa/s (1000 kPa/s), the finite difference of the measured
+//!   pressures over the control period (0 at t = 0);
+//! - marker positions: 3 per marker, task frame, m, with motion-capture noise;
+//! - marker velocities: 3 per marker, m/s, the finite difference of the measured positions;
+//! - mount: the hand mount's position in the task frame (x, y, z), m.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rapier3d::prelude::*;
+
+use lfd_core::{ConditionInfo, Environment, Policy, Sample, Split, StateLayout};
+
+use crate::error::SimError;
+use crate::hand::Hand;
+use crate::objects::{self, Measures, ObjectBodies};
+use crate::params::HandParams;
+use crate::pneumatics::{Pneumatics, CHAMBERS};
+use crate::recording::{BodyPose, RecordedBody, RecordedFrame, RolloutRecording};
+use crate::task::Task;
+
+/// State units of the pressure block: kPa per state unit.
+pub const PRESSURE_UNIT_KPA: f64 = 100.0;
+/// State units of the pressure-rate block: kPa/s per state unit.
+pub const PRESSURE_RATE_UNIT_KPA_PER_S: f64 = 1000.0;
+/// Size of the mount block: the mount's position (x, y, z).
+pub const MOUNT_DIM: usize = 3;
+/// Bottle scene: the arm starts lifting the hand at this time (s).
+pub const BOTTLE_LIFT_START_S: f64 = 8.0;
+/// Bottle scene: duration of the lift (s), a minimum-jerk profile.
+pub const BOTTLE_LIFT_DURATION_S: f64 = 2.0;
+/// Bottle scene: how far the arm lifts the hand (m).
+pub const BOTTLE_LIFT_M: f64 = 0.1;
+
+/// Valve: the fingers' axis line sits this far in -y from the lever's axis (m), so that a
+/// straight finger clears the lever face by 8 mm.
+const VALVE_FINGER_Y_M: f64 = -0.023;
+/// Valve: mount height above the lever centre (m): fingertips 1.5 cm above the lever bottom.
+const VALVE_MOUNT_Z_M: f64 = 0.115;
+/// Abacus: finger line in -y from the rods (m); straight fingers clear the beads by 6 mm.
+const ABACUS_FINGER_Y_M: f64 = -0.026;
+/// Abacus: mount height (m): fingertips 5 mm above the bead bottoms.
+const ABACUS_MOUNT_Z_M: f64 = 0.095;
+/// Bottle: finger line in -y from the bottle axis (m); the thumb then sits 1.1 cm from the
+/// other side of the bottle.
+const BOTTLE_FINGER_Y_M: f64 = -0.045;
+/// Bottle: mount height above the table (m): fingertips at half the bottle's height.
+const BOTTLE_MOUNT_Z_M: f64 = 0.21;
+
+/// One placement of the hand relative to the object: its name, split, where the object
+/// stands and where the mount is (task frame, m), and what it is meant to show.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    pub name: &'static str,
+    pub split: Split,
+    pub object_origin: [f64; 3],
+    pub mount: [f64; 3],
+    pub purpose: &'static str,
+}
+
+fn valve_placement(
+    name: &'static str,
+    split: Split,
+    valve_x: f64,
+    offset_along_lever: f64,
+    purpose: &'static str,
+) -> Placement {
+    Placement {
+        name,
+        split,
+        object_origin: [valve_x, 0.0, 0.0],
+        mount: [valve_x + offset_along_lever, VALVE_FINGER_Y_M, VALVE_MOUNT_Z_M],
+        purpose,
+    }
+}
+
+fn abacus_placement(name: &'static str, finger: usize, purpose: &'static str) -> Placement {
+    Placement {
+        name,
+        split: Split::Train,
+        object_origin: [0.0; 3],
+        mount: [-(finger as f64 - 1.5) * 0.03, ABACUS_FINGER_Y_M, ABACUS_MOUNT_Z_M],
+        purpose,
+    }
+}
+
+fn bottle_placement(
+    name: &'static str,
+    split: Split,
+    x: f64,
+    y: f64,
+    purpose: &'static str,
+) -> Placement {
+    Placement {
+        name,
+        split,
+        object_origin: [x, y, 0.0],
+        mount: [0.0, BOTTLE_FINGER_Y_M, BOTTLE_MOUNT_Z_M],
+        purpose,
+    }
+}
+
+/// The placements of a task. Finger bases sit at mount x + {-0.045, -0.015, 0.015, 0.045}
+/// (index to little); a finger pressing the lever at x < 0 of its axis turns it clockwise
+/// (negative rotation), at x > 0 anticlockwise.
+pub fn placements(task: Task) -> Vec<Placement> {
+    use Split::{Test, Train};
+    match task {
+        Task::Valve => vec![
+            valve_placement(
+                "train_cw",
+                Train,
+                0.0,
+                -0.055,
+                "valve at its standard place, fingers at x = -0.1..-0.01 (index misses the \
+                 lever): they can only turn it clockwise; achievable demo: clockwise",
+            ),
+            valve_placement(
+                "train_ccw",
+                Train,
+                0.0,
+                0.055,
+                "valve at its standard place, fingers at x = 0.01..0.1: only anticlockwise; \
+                 achievable demo: anticlockwise at the standard place",
+            ),
+            valve_placement(
+                "train_elsewhere",
+                Train,
+                0.04,
+                0.03,
+                "valve moved 4 cm along +x, fingers at x = -0.015..0.075 of its axis: \
+                 anticlockwise with ring and little; achievable demo: anticlockwise elsewhere",
+            ),
+            valve_placement(
+                "test_a",
+                Test,
+                0.0,
+                -0.08,
+                "fingers at x = -0.125..-0.035: only ring and little reach, clockwise",
+            ),
+            valve_placement(
+                "test_b",
+                Test,
+                0.0,
+                -0.03,
+                "fingers at x = -0.075..0.015: index and middle clockwise; ring and little \
+                 straddle the axis and cancel",
+            ),
+            valve_placement(
+                "test_c",
+                Test,
+                0.0,
+                0.03,
+                "fingers at x = -0.015..0.075: ring and little anticlockwise",
+            ),
+            valve_placement(
+                "test_d",
+                Test,
+                0.0,
+                0.08,
+                "fingers at x = 0.035..0.125: only index and middle reach, anticlockwise",
+            ),
+        ],
+        Task::Abacus => vec![
+            abacus_placement(
+                "yellow_at_index",
+                0,
+                "index faces the yellow bead, middle the red one",
+            ),
+            abacus_placement(
+                "yellow_at_middle",
+                1,
+                "middle faces yellow, index orange, ring red",
+            ),
+            abacus_placement(
+                "yellow_at_ring",
+                2,
+                "ring faces yellow, middle orange, little red",
+            ),
+        ],
+        Task::Bottle => vec![
+            bottle_placement("train_centre", Train, 0.0, 0.0, "bottle centred in the hand"),
+            bottle_placement("train_left", Train, 0.015, 0.0, "bottle 1.5 cm towards +x"),
+            bottle_placement("train_right", Train, -0.015, 0.0, "bottle 1.5 cm towards -x"),
+            bottle_placement(
+                "train_offset",
+                Train,
+                0.06,
+                0.0,
+                "bottle 6 cm towards +x, beside the little finger: a closing hand misses it",
+            ),
+            bottle_placement("test_a", Test, 0.008, 0.0, "bottle 0.8 cm towards +x"),
+            bottle_placement("test_b", Test, -0.008, 0.0, "bottle 0.8 cm towards -x"),
+        ],
+    }
+}
+
+/// Horizon T (control steps at 5 Hz) of a task: valve and abacus 5 s; bottle 12 s, the lift
+/// starting at 8 s and ending at 10 s.
+pub fn horizon(task: Task) -> usize {
+    match task {
+        Task::Valve | Task::Abacus => 25,
+        Task::Bottle => 60,
+    }
+}
+
+/// A task scene on the simulated hand. Holds only configuration: every rollout builds its own
+/// world, so rollouts are independent, deterministic per seed and safe to run in parallel.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    task: Task,
+    params: HandParams,
+    layout: StateLayout,
+    placements: Vec<Placement>,
+    conditions: Vec<ConditionInfo>,
+    horizon: usize,
+}
+
+/// A world being simulated: rapier, the hand, the objects, the pneumatics.
+struct SimWorld {
+    world: PhysicsWorld,
+    hand: Hand,
+    objects: ObjectBodies,
+    pneumatics: Pneumatics,
+}
+
+/// Minimum-jerk interpolation s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1].
+fn minimum_jerk(tau: f64) -> f64 {
+    let t = tau.clamp(0.0, 1.0);
+    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+}
+
+impl Scene {
+    /// The scene of `task` with hand parameters `params` (validated).
+    pub fn new(task: Task, params: HandParams) -> Result<Scene, SimError> {
+        params.validate()?;
+        let names = objects::marker_names(task)
+            .into_iter()
+            .map(String::from)
+            .collect();
+        let layout = StateLayout::soft_hand(CHAMBERS, names, MOUNT_DIM)?;
+        let placements = placements(task);
+        let conditions = placements
+            .iter()
+            .map(|p| ConditionInfo {
+                name: p.name.to_string(),
+                split: p.split,
+            })
+            .collect();
+        Ok(Scene {
+            task,
+            params,
+            layout,
+            placements,
+            conditions,
+            horizon: horizon(task),
+        })
+    }
+
+    /// The task.
+    pub fn task(&self) -> Task {
+        self.task
+    }
+
+    /// The hand parameters.
+    pub fn params(&self) -> &HandParams {
+        &self.params
+    }
+
+    /// The placements, in condition order.
+    pub fn placements(&self) -> &[Placement] {
+        &self.placements
+    }
+
+    /// The index of the condition named `name`.
+    pub fn condition_index(&self, name: &str) -> Result<usize, SimError> {
+        self.placements
+            .iter()
+            .position(|p| p.name == name)
+            .ok_or_else(|| self.unknown_placement(name))
+    }
+
+    fn unknown_placement(&self, name: &str) -> SimError {
+        SimError::UnknownPlacement {
+            task: self.task.name().into(),
+            name: name.into(),
+            valid: self
+                .placements
+                .iter()
+                .map(|p| p.name)
+                .collect::<Vec<_>>()
+                .join(", "),
+        }
+    }
+
+    fn placement(&self, condition: usize) -> Result<&Placement, SimError> {
+        self.placements
+            .get(condition)
+            .ok_or_else(|| self.unknown_placement(&format!("#{condition}")))
+    }
+
+    /// Generalized object coordinates accepted by `markers_at`.
+    pub fn object_dofs(&self) -> Vec<&'static str> {
+        objects::object_dofs(self.task)
+    }
+
+    /// The markers' noise-free task-frame positions with the object of `condition` at
+    /// configuration `object_q` (see `object_dofs`). The valve's "elsewhere" demonstration is
+    /// the `train_elsewhere` condition, whose valve stands 4 cm along +x.
+    pub fn markers_at(&self, condition: usize, object_q: &[f64]) -> Result<Vec<[f64; 3]>, SimError> {
+        let placement = self.placement(condition)?;
+        let dofs = self.object_dofs();
+        if object_q.len() != dofs.len() || object_q.iter().any(|v| !v.is_finite()) {
+            return Err(SimError::InvalidObjectConfiguration {
+                task: self.task.name().into(),
+                reason: format!(
+                    "expected {} finite numbers ({}), got {:?}",
+                    dofs.len(),
+                    dofs.join(", "),
+                    object_q
+                ),
+            });
+        }
+        Ok(objects::markers_at(self.task, placement.object_origin, object_q))
+    }
+
+    /// Standard deviation of the motion-capture noise on every marker coordinate (m).
+    pub fn mocap_noise_m(&self) -> f64 {
+        self.params.mocap_noise_m
+    }
+
+    /// The success measures read off the last state of a sample (noisy markers).
+    pub fn measure(&self, sample: &Sample) -> Result<Measures, SimError> {
+        let placement = self.placement(sample.condition)?;
+        let t = sample.horizon();
+        if t == 0 || sample.state_dim() != self.layout.state_dim() {
+            return Err(SimError::InvalidObjectConfiguration {
+                task: self.task.name().into(),
+                reason: format!(
+                    "sample has horizon {t} and state size {}, expected a non-empty sample of \
+                     state size {}",
+                    sample.state_dim(),
+                    self.layout.state_dim()
+                ),
+            });
+        }
+        let pos = self
+            .layout
+            .block(lfd_core::BlockKind::MarkerPositions)
+            .unwrap_or(0..0);
+        let markers: Vec<[f64; 3]> = sample.state(t - 1)[pos]
+            .chunks(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+        Ok(objects::measures_from_markers(
+            self.task,
+            placement.object_origin,
+            &markers,
+        ))
+    }
+
+    /// The mount position at time `time_s` for a rollout that started with the mount at
+    /// `start`: fixed, except for the bottle's scripted lift.
+    fn mount_at(&self, start: [f64; 3], time_s: f64) -> [f64; 3] {
+        match self.task {
+            Task::Bottle => {
+                let s = minimum_jerk((time_s - BOTTLE_LIFT_START_S) / BOTTLE_LIFT_DURATION_S);
+                [start[0], start[1], start[2] + BOTTLE_LIFT_M * s]
+            }
+            Task::Valve | Task::Abacus => start,
+        }
+    }
+
+    fn build_world(&self, placement: &Placement, mount: [f64; 3]) -> SimWorld {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = self.params.physics_dt_s as f32;
+        world.integration_parameters.num_solver_iterations = self.params.solver_iterations;
+        let hand = Hand::build(&mut world, &self.params, mount);
+        let objects = objects::build(&mut world, self.task, placement.object_origin);
+        SimWorld {
+            world,
+            hand,
+            objects,
+            pneumatics: Pneumatics::new(&self.params),
+        }
+    }
+
+    /// Runs one episode; see `rollout_recorded`. Without `record` the frames stay empty.
+    fn run(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        seed: u64,
+        record: bool,
+    ) -> Result<(Sample, RolloutRecording, Measures), SimError> {
+        let placement = self.placement(condition)?.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut normal = || -> f64 { StandardNormal.sample(&mut rng) };
+        let jitter = self.params.placement_jitter_m;
+        let mount0 = [
+            placement.mount[0] + jitter * normal(),
+            placement.mount[1] + jitter * normal(),
+            placement.mount[2],
+        ];
+        let mut sim = self.build_world(&placement, mount0);
+        let bodies: Vec<(RigidBodyHandle, RecordedBody)> = sim
+            .hand
+            .bodies()
+            .iter()
+            .chain(sim.objects.bodies.iter())
+            .cloned()
+            .collect();
+        let mut recording = RolloutRecording {
+            task: self.task.name().into(),
+            condition: placement.name.into(),
+            seed,
+            bodies: bodies.iter().map(|(_, b)| b.clone()).collect(),
+            frames: Vec::new(),
+        };
+        let (dx, du, horizon) = (self.layout.state_dim(), CHAMBERS, self.horizon);
+        let period = self.params.control_period_s();
+        let dt = self.params.physics_dt_s;
+        let substeps = self.params.physics_steps_per_control();
+        let markers_n = sim.objects.markers.len();
+        let mut states = Vec::with_capacity(horizon * dx);
+        let mut actions = Vec::with_capacity(horizon * du);
+        let mut prev_pressure: Option<Vec<f64>> = None;
+        let mut prev_markers: Option<Vec<f64>> = None;
+        let mut noise = vec![0.0; du];
+        let mut action = vec![0.0; du];
+        if record {
+            recording.frames.push(frame(&sim, &bodies, 0.0));
+        }
+        for t in 0..horizon {
+            let time = t as f64 * period;
+            // Observation: noisy pressures, their rates, noisy markers, their velocities, mount.
+            let pressure: Vec<f64> = (0..CHAMBERS)
+                .map(|c| {
+                    (sim.pneumatics.gauge_kpa(c) + self.params.pressure_noise_kpa * normal())
+                        / PRESSURE_UNIT_KPA
+                })
+                .collect();
+            let markers: Vec<f64> = sim
+                .objects
+                .marker_positions(&sim.world)
+                .iter()
+                .flatten()
+                .map(|&x| x + self.params.mocap_noise_m * normal())
+                .collect();
+            let rates: Vec<f64> = match &prev_pressure {
+                Some(prev) => pressure
+                    .iter()
+                    .zip(prev)
+                    .map(|(p, q)| (p - q) * PRESSURE_UNIT_KPA / period / PRESSURE_RATE_UNIT_KPA_PER_S)
+                    .collect(),
+                None => vec![0.0; CHAMBERS],
+            };
+            let velocities: Vec<f64> = match &prev_markers {
+                Some(prev) => markers.iter().zip(prev).map(|(p, q)| (p - q) / period).collect(),
+                None => vec![0.0; 3 * markers_n],
+            };
+            let state_start = states.len();
+            states.extend_from_slice(&pressure);
+            states.extend_from_slice(&rates);
+            states.extend_from_slice(&markers);
+            states.extend_from_slice(&velocities);
+            states.extend_from_slice(&self.mount_at(mount0, time));
+            prev_pressure = Some(pressure);
+            prev_markers = Some(markers);
+
+            for n in noise.iter_mut() {
+                *n = normal();
+            }
+            action.iter_mut().for_each(|a| *a = 0.0);
+            policy.act(t, &states[state_start..], &noise, &mut action);
+            if let Some(i) = action.iter().position(|a| !a.is_finite()) {
+                return Err(SimError::InvalidAction {
+                    step: t,
+                    reason: format!("component {i} is {} (expected a finite number)", action[i]),
+                });
+            }
+            actions.extend_from_slice(&action);
+            sim.pneumatics.command(&action);
+            for s in 0..substeps {
+                let tau = s as f64 * dt;
+                sim.pneumatics.advance(tau, dt);
+                sim.hand.apply_pressures(&mut sim.world, &sim.pneumatics);
+                if self.task == Task::Bottle {
+                    let mount = self.mount_at(mount0, time + tau + dt);
+                    sim.hand.move_mount(&mut sim.world, mount);
+                }
+                sim.world.step();
+            }
+            if let Some(h) = sim
+                .hand
+                .links()
+                .iter()
+                .chain(sim.objects.bodies.iter().map(|(h, _)| h))
+                .find(|&&h| !sim.world.bodies[h].translation().is_finite())
+            {
+                let name = bodies
+                    .iter()
+                    .find(|(b, _)| b == h)
+                    .map_or("a body".to_string(), |(_, r)| r.name.clone());
+                return Err(SimError::Diverged {
+                    step: t,
+                    what: format!("the position of {name}"),
+                });
+            }
+            if record {
+                recording.frames.push(frame(&sim, &bodies, time + period));
+            }
+        }
+        let true_markers = sim.objects.marker_positions(&sim.world);
+        let measures =
+            objects::measures_from_markers(self.task, placement.object_origin, &true_markers);
+        let sample = Sample::new(condition, seed, dx, du, states, actions)?;
+        Ok((sample, recording, measures))
+    }
+
+    /// Runs one episode of `policy` from `condition` with randomness from `seed` (placement
+    /// jitter, sensor noise, the policy's noise), and returns the sample, the recording of
+    /// every body's pose and the pressures per control step, and the success measures of
+    /// the true final object state.
+    pub fn rollout_recorded(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        seed: u64,
+    ) -> Result<(Sample, RolloutRecording, Measures), SimError> {
+        self.run(condition, policy, seed, true)
+    }
+
+    /// Like `rollout_recorded` without the recording: the sample and the true measures.
+    pub fn rollout_measured(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        seed: u64,
+    ) -> Result<(Sample, Measures), SimError> {
+        self.run(condition, policy, seed, false)
+            .map(|(s, _, m)| (s, m))
+    }
+
+    /// Runs `policy` for `steps` control steps from `condition` and returns the flexion joint
+    /// angles (rad) of `chamber`'s actuator after each step, and the true gauge pressures:
+    /// for tests of the hand's physical behaviour.
+    pub fn probe_joint_angles(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        chamber: usize,
+        steps: usize,
+    ) -> Result<Vec<(Vec<f64>, f64)>, SimError> {
+        let placement = self.placement(condition)?.clone();
+        let mut sim = self.build_world(&placement, placement.mount);
+        let state = vec![0.0; self.layout.state_dim()];
+        let noise = vec![0.0; CHAMBERS];
+        let mut action = vec![0.0; CHAMBERS];
+        let mut out = Vec::with_capacity(steps);
+        for t in 0..steps {
+            action.iter_mut().for_each(|a| *a = 0.0);
+            policy.act(t, &state, &noise, &mut action);
+            sim.pneumatics.command(&action);
+            for s in 0..self.params.physics_steps_per_control() {
+                sim.pneumatics
+                    .advance(s as f64 * self.params.physics_dt_s, self.params.physics_dt_s);
+                sim.hand.apply_pressures(&mut sim.world, &sim.pneumatics);
+                sim.world.step();
+            }
+            out.push((
+                sim.hand.joint_angles(&sim.world, chamber),
+                sim.pneumatics.gauge_kpa(chamber),
+            ));
+        }
+        Ok(out)
+    }
+}
+
+fn frame(sim: &SimWorld, bodies: &[(RigidBodyHandle, RecordedBody)], time_s: f64) -> RecordedFrame {
+    let poses = bodies
+        .iter()
+        .map(|(h, _)| {
+            let p = sim.world.bodies[*h].position();
+            let (t, r) = (p.translation, p.rotation);
+            BodyPose {
+                translation_m: [t.x as f64, t.y as f64, t.z as f64],
+                rotation_xyzw: [r.x as f64, r.y as f64, r.z as f64, r.w as f64],
+            }
+        })
+        .collect();
+    RecordedFrame {
+        time_s,
+        poses,
+        gauge_pressures_kpa: (0..CHAMBERS).map(|c| sim.pneumatics.gauge_kpa(c)).collect(),
+    }
+}
+
+impl Environment for Scene {
+    type Error = SimError;
+
+    fn layout(&self) -> &StateLayout {
+        &self.layout
+    }
+
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    fn control_rate_hz(&self) -> f64 {
+        self.params.control_rate_hz
+    }
+
+    fn conditions(&self) -> &[ConditionInfo] {
+        &self.conditions
+    }
+
+    fn rollout(&self, condition: usize, policy: &dyn Policy, seed: u64) -> Result<Sample, SimError> {
+        self.run(condition, policy, seed, false).map(|(s, _, _)| s)
+    }
+}
