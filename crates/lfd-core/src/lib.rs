@@ -8,15 +8,24 @@
 
 pub mod badmm;
 pub mod controller;
+pub mod correspondence;
 pub mod demo;
+pub mod demo_targets;
+pub mod dynamics_fit;
 pub mod dynamics_model;
 pub mod environment;
 pub mod error;
+pub mod gaussian;
+pub mod gmm;
+pub mod joint_gaussian_fit;
 pub mod layout;
+pub mod lfd_cost;
 pub mod linalg;
 pub mod lqg;
+pub mod policy_linearisation;
 pub mod quadratic_cost;
 pub mod sample;
+pub mod trajectory_batch;
 
 pub use controller::LinearGaussianController;
 pub use demo::{Demo, Provenance};

@@ -1,0 +1,116 @@
+//! Per-step dynamics fitting (DESIGN.md 4.3): for each t < T-1, the N tuples
+//! y_n = [x_t, u_t, x_{t+1}] of one condition's samples, with weights 1/N, give
+//! x_{t+1} ~ N(F_t [x_t; u_t] + f_t, Σ_t) by the joint Gaussian fit of
+//! [`crate::joint_gaussian_fit`], conditioned on the (x, u) block:
+//!
+//! - with the GMM prior (the reference's `DynamicsLRPrior.fit`): the NIW prior from the
+//!   mixture evaluated at the N tuples, and `regularization` added to every entry of the
+//!   (x, u) block;
+//! - without a prior: ridge least squares, the same conditional of the empirical Gaussian
+//!   (Φ = 0, m = n₀ = 0) with `ridge` on the diagonal of the (x, u) block, i.e.
+//!   F_t = (Ŝ_xx + ridge I)⁻¹ Ŝ_x,x' transposed, f_t = μ̂' - F_t μ̂.
+//!
+//! The last step is left at zero, as in the reference.
+
+mod gmm_prior;
+
+pub use gmm_prior::{DynamicsPriorGmm, GmmPriorConfig};
+
+use crate::dynamics_model::LinearDynamics;
+use crate::error::{check_finite, LfdError, Result};
+use crate::gmm::GmmWorkspace;
+use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, Regulariser};
+use crate::trajectory_batch::TrajectoryBatch;
+
+/// The dynamics fit with the GMM prior (module doc). Needs N >= 2 trajectories and a fitted
+/// prior of matching dimension.
+pub fn fit_dynamics_with_prior(
+    batch: &TrajectoryBatch,
+    prior: &DynamicsPriorGmm,
+    regularization: f64,
+) -> Result<LinearDynamics> {
+    let gmm = prior.fitted()?;
+    let dim = 2 * batch.state_dim() + batch.action_dim();
+    if gmm.dim() != dim {
+        return Err(LfdError::shape(
+            "dynamics prior dimension",
+            format!("2dX+dU = {dim}"),
+            gmm.dim(),
+        ));
+    }
+    let strength = prior.config().strength;
+    let mut gmm_ws = GmmWorkspace::new(gmm, batch.count());
+    fit_per_step(
+        batch,
+        Regulariser::ConditioningBlockAllEntries(regularization),
+        |points, niw| gmm.niw_prior_into(points, strength, &mut gmm_ws, niw),
+    )
+}
+
+/// The dynamics fit without a prior: ridge least squares (module doc).
+pub fn fit_dynamics_least_squares(batch: &TrajectoryBatch, ridge: f64) -> Result<LinearDynamics> {
+    fit_per_step(
+        batch,
+        Regulariser::ConditioningBlockDiagonal(ridge),
+        |_, _| {},
+    )
+}
+
+/// The per-step loop shared by both fits; `set_prior` fills the NIW prior of step t from
+/// its N points (left at "no prior" if it does nothing). All buffers are allocated here.
+fn fit_per_step(
+    batch: &TrajectoryBatch,
+    regulariser: Regulariser<'_>,
+    mut set_prior: impl FnMut(&[f64], &mut NiwPrior),
+) -> Result<LinearDynamics> {
+    let (n, t_len, dx, du) = (
+        batch.count(),
+        batch.horizon(),
+        batch.state_dim(),
+        batch.action_dim(),
+    );
+    if n < 2 {
+        return Err(LfdError::shape(
+            "trajectories for the dynamics fit",
+            ">= 2",
+            n,
+        ));
+    }
+    if let Regulariser::ConditioningBlockAllEntries(r) | Regulariser::ConditioningBlockDiagonal(r) =
+        regulariser
+    {
+        check_finite("dynamics regularization", &[r])?;
+    }
+    let d1 = dx + du;
+    let dim = d1 + dx;
+    let mut matrix = vec![0.0; t_len * dx * d1];
+    let mut offset = vec![0.0; t_len * dx];
+    let mut covariance = vec![0.0; t_len * dx * dx];
+    let weights = vec![1.0 / n as f64; n];
+    let mut points = vec![0.0; n * dim];
+    let mut niw = NiwPrior::none(dim);
+    let mut ws = JointFitWorkspace::new(dim, d1);
+    for t in 0..t_len - 1 {
+        for i in 0..n {
+            let row = &mut points[i * dim..(i + 1) * dim];
+            row[..dx].copy_from_slice(batch.state(i, t));
+            row[dx..d1].copy_from_slice(batch.action(i, t));
+            row[d1..].copy_from_slice(batch.state(i, t + 1));
+        }
+        set_prior(&points, &mut niw);
+        ws.fit(
+            &points,
+            &weights,
+            &niw,
+            regulariser,
+            &mut matrix[t * dx * d1..(t + 1) * dx * d1],
+            &mut offset[t * dx..(t + 1) * dx],
+            &mut covariance[t * dx * dx..(t + 1) * dx * dx],
+        )
+        .map_err(|_| LfdError::NotPositiveDefinite {
+            what: "(x, u) block of the dynamics posterior covariance".into(),
+            at: format!(" at time step {t}"),
+        })?;
+    }
+    LinearDynamics::new(t_len, dx, du, matrix, offset, covariance)
+}

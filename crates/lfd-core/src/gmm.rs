@@ -1,0 +1,501 @@
+//! Gaussian mixture model fitted by EM exactly as the reference's `GMM` (cbfinn/gps
+//! `python/gps/utility/gmm.py`, `init_sequential=False`, `eigreg=False`, `warmstart=True`),
+//! and its use as a Normal-inverse-Wishart prior (`GMM.inference` with the priors' strength).
+//!
+//! Initialisation (new model or a changed K): a hard assignment c_n of every point; cluster
+//! mean = mean of its points, covariance = (1/K) Σ_{c_n=k} (y_n - μ_k)(y_n - μ_k)ᵀ + 2·10⁻⁶ I,
+//! mass 1/K, and N (the point count the prior uses) is set here only.
+//!
+//! Each EM iteration, with log-likelihoods ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) in log space:
+//! ll = Σ_n ln Σ_k exp ℓ_nk; stop if ll < ll_prev or |ll - ll_prev| < 10⁻⁵ ll_prev; then
+//! r_nk = ℓ_nk - lse_k ℓ_nk, ln π_k = lse_n r_nk normalised, ŵ_nk = exp(r_nk - lse_n r_nk)
+//! (set to 1/N for clusters with π_k < 10⁻⁴/K), μ_k = Σ_n ŵ_nk y_n and
+//! Σ_k = sym(Σ_n ŵ_nk y_n y_nᵀ - μ_k μ_kᵀ) + 10⁻⁶ I.
+//!
+//! Prior from query points q_1..q_M: w_k = (1/M) Σ_m p(k | q_m), μ₀ = Σ_k w_k μ_k,
+//! Φ = s Σ_k w_k (Σ_k + (μ_k - μ₀) μ_kᵀ), m = s, n₀ = s (N - 2 - D) / N (s the strength).
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{check_finite, check_finite_len, LfdError, Result};
+use crate::gaussian::cholesky_lower;
+use crate::joint_gaussian_fit::NiwPrior;
+
+/// How EM starts when the model is new or the number of clusters changed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GmmInit<'a> {
+    /// A given hard assignment: cluster index of every point (each cluster needs a point).
+    Assignment(&'a [usize]),
+    /// A balanced random assignment (point n to cluster π(n) mod K for a random permutation
+    /// π) drawn from ChaCha8 seeded with this value.
+    Seeded(u64),
+}
+
+/// Why EM stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EmStop {
+    /// |ll - ll_prev| < 10⁻⁵ ll_prev.
+    Converged,
+    /// ll < ll_prev.
+    LikelihoodDecreased,
+    /// The iteration limit was reached.
+    MaxIterations,
+}
+
+/// A fitted mixture of K Gaussians in dimension D, with each covariance's Cholesky factor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gmm {
+    dim: usize,
+    clusters: usize,
+    point_count: usize,
+    means: Vec<f64>,
+    covariances: Vec<f64>,
+    log_mass: Vec<f64>,
+    mass: Vec<f64>,
+    chol_lower: Vec<f64>,
+    /// Σ ln diag L_k + ½ D ln 2π, the normaliser of cluster k's log-density.
+    log_normaliser: Vec<f64>,
+    em_updates: usize,
+    stop: EmStop,
+}
+
+/// Buffers of the E-step, allocated once per call of a fit over many steps.
+pub(crate) struct GmmWorkspace {
+    diff: Vec<f64>,
+    log_obs: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+impl GmmWorkspace {
+    pub(crate) fn new(gmm: &Gmm, max_points: usize) -> Self {
+        GmmWorkspace {
+            diff: vec![0.0; gmm.dim],
+            log_obs: vec![0.0; max_points * gmm.clusters],
+            weights: vec![0.0; gmm.clusters],
+        }
+    }
+}
+
+impl Gmm {
+    /// EM of the module doc on `points` [N, dim] with K = `clusters`, from `init`.
+    pub fn fit(
+        points: &[f64],
+        dim: usize,
+        clusters: usize,
+        init: GmmInit<'_>,
+        max_iterations: usize,
+    ) -> Result<Gmm> {
+        let n = check_points(points, dim)?;
+        let mut gmm = Gmm::initialise(points, n, dim, clusters, init)?;
+        gmm.em(points, n, max_iterations)?;
+        Ok(gmm)
+    }
+
+    /// Refits on new points: warm start from the current clusters if K is unchanged (N is
+    /// then kept), otherwise a new initialisation from `init`.
+    pub fn update(
+        &mut self,
+        points: &[f64],
+        clusters: usize,
+        init: GmmInit<'_>,
+        max_iterations: usize,
+    ) -> Result<()> {
+        let n = check_points(points, self.dim)?;
+        if clusters != self.clusters {
+            *self = Gmm::initialise(points, n, self.dim, clusters, init)?;
+        }
+        self.em(points, n, max_iterations)
+    }
+
+    /// A mixture from its parameters: means [K, D], covariances [K, D, D] (SPD), ln masses
+    /// [K], and the point count N used by the prior.
+    pub fn from_parameters(
+        dim: usize,
+        point_count: usize,
+        means: Vec<f64>,
+        covariances: Vec<f64>,
+        log_mass: Vec<f64>,
+    ) -> Result<Gmm> {
+        let clusters = log_mass.len();
+        if dim == 0 || clusters == 0 || point_count == 0 {
+            return Err(LfdError::shape(
+                "mixture dimensions",
+                "positive D, K, N",
+                format!("D={dim}, K={clusters}, N={point_count}"),
+            ));
+        }
+        check_finite_len("mixture means", &means, clusters * dim)?;
+        check_finite_len("mixture covariances", &covariances, clusters * dim * dim)?;
+        check_finite("mixture log masses", &log_mass)?;
+        let mut gmm = Gmm {
+            dim,
+            clusters,
+            point_count,
+            means,
+            covariances,
+            mass: log_mass.iter().map(|l| l.exp()).collect(),
+            log_mass,
+            chol_lower: vec![0.0; clusters * dim * dim],
+            log_normaliser: vec![0.0; clusters],
+            em_updates: 0,
+            stop: EmStop::MaxIterations,
+        };
+        gmm.factor()?;
+        Ok(gmm)
+    }
+
+    /// D.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+    /// K.
+    pub fn clusters(&self) -> usize {
+        self.clusters
+    }
+    /// N, the point count of the last initialisation (the prior's n₀ uses it).
+    pub fn point_count(&self) -> usize {
+        self.point_count
+    }
+    /// Means [K, D].
+    pub fn means(&self) -> &[f64] {
+        &self.means
+    }
+    /// Covariances [K, D, D].
+    pub fn covariances(&self) -> &[f64] {
+        &self.covariances
+    }
+    /// ln π_k.
+    pub fn log_mass(&self) -> &[f64] {
+        &self.log_mass
+    }
+    /// π_k.
+    pub fn mass(&self) -> &[f64] {
+        &self.mass
+    }
+    /// M-steps done by the last EM run.
+    pub fn em_updates(&self) -> usize {
+        self.em_updates
+    }
+    /// Why the last EM run stopped.
+    pub fn em_stop(&self) -> EmStop {
+        self.stop
+    }
+
+    /// The NIW prior of the module doc from query points [M, D] with strength s.
+    pub fn niw_prior(&self, points: &[f64], strength: f64) -> Result<NiwPrior> {
+        let m = check_points(points, self.dim)?;
+        check_finite("prior strength", &[strength])?;
+        let mut ws = GmmWorkspace::new(self, m);
+        let mut prior = NiwPrior::none(self.dim);
+        self.niw_prior_into(points, strength, &mut ws, &mut prior);
+        Ok(prior)
+    }
+
+    /// [`Gmm::niw_prior`] on checked inputs into `prior` (whose sizes are D).
+    pub(crate) fn niw_prior_into(
+        &self,
+        points: &[f64],
+        strength: f64,
+        ws: &mut GmmWorkspace,
+        prior: &mut NiwPrior,
+    ) {
+        let (d, k_len) = (self.dim, self.clusters);
+        let m = points.len() / d;
+        self.log_observations(points, &mut ws.diff, &mut ws.log_obs[..m * k_len]);
+        // ln w_k = lse_m (ℓ_mk - lse_k ℓ_mk) - ln M.
+        let log_obs = &mut ws.log_obs[..m * k_len];
+        for row in log_obs.chunks_exact_mut(k_len) {
+            let total = log_sum_exp(row);
+            row.iter_mut().for_each(|v| *v -= total);
+        }
+        let log_m = (m as f64).ln();
+        for k in 0..k_len {
+            let col_max = (0..m)
+                .map(|i| log_obs[i * k_len + k])
+                .fold(f64::NEG_INFINITY, f64::max);
+            let total = if col_max == f64::NEG_INFINITY {
+                f64::NEG_INFINITY
+            } else {
+                col_max
+                    + (0..m)
+                        .map(|i| (log_obs[i * k_len + k] - col_max).exp())
+                        .sum::<f64>()
+                        .ln()
+            };
+            ws.weights[k] = (total - log_m).exp();
+        }
+        let mu0 = &mut prior.mu0;
+        mu0.fill(0.0);
+        for k in 0..k_len {
+            let w = ws.weights[k];
+            for (m0, &mu) in mu0.iter_mut().zip(&self.means[k * d..(k + 1) * d]) {
+                *m0 += w * mu;
+            }
+        }
+        let phi = &mut prior.phi;
+        phi.fill(0.0);
+        for k in 0..k_len {
+            let w = ws.weights[k];
+            let mu = &self.means[k * d..(k + 1) * d];
+            let sigma = &self.covariances[k * d * d..(k + 1) * d * d];
+            for a in 0..d {
+                let wdiff = w * (mu[a] - mu0[a]);
+                let row = &mut phi[a * d..(a + 1) * d];
+                let s_row = &sigma[a * d..(a + 1) * d];
+                for ((p, &s), &mb) in row.iter_mut().zip(s_row).zip(mu) {
+                    *p += w * s + wdiff * mb;
+                }
+            }
+        }
+        phi.iter_mut().for_each(|p| *p *= strength);
+        let n = self.point_count as f64;
+        prior.m = strength;
+        prior.n0 = (n - 2.0 - d as f64) / n * strength;
+    }
+
+    /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns).
+    fn log_observations(&self, points: &[f64], diff: &mut [f64], log_obs: &mut [f64]) {
+        let (d, k_len) = (self.dim, self.clusters);
+        for (n, p) in points.chunks_exact(d).enumerate() {
+            for k in 0..k_len {
+                let mu = &self.means[k * d..(k + 1) * d];
+                let l = &self.chol_lower[k * d * d..(k + 1) * d * d];
+                let mut norm = 0.0;
+                for i in 0..d {
+                    let dot: f64 = l[i * d..i * d + i]
+                        .iter()
+                        .zip(&diff[..i])
+                        .map(|(a, b)| a * b)
+                        .sum();
+                    let z = (p[i] - mu[i] - dot) / l[i * d + i];
+                    diff[i] = z;
+                    norm += z * z;
+                }
+                log_obs[n * k_len + k] = -0.5 * norm - self.log_normaliser[k] + self.log_mass[k];
+            }
+        }
+    }
+
+    /// The initialisation of the module doc.
+    fn initialise(
+        points: &[f64],
+        n: usize,
+        dim: usize,
+        clusters: usize,
+        init: GmmInit<'_>,
+    ) -> Result<Gmm> {
+        if clusters == 0 || clusters > n {
+            return Err(LfdError::InvalidParameter {
+                what: "mixture clusters".into(),
+                reason: format!("K = {clusters} must be between 1 and the {n} points"),
+            });
+        }
+        let assignment: Vec<usize> = match init {
+            GmmInit::Assignment(a) => {
+                if a.len() != n {
+                    return Err(LfdError::shape("initial cluster assignment", n, a.len()));
+                }
+                a.to_vec()
+            }
+            GmmInit::Seeded(seed) => {
+                let mut order: Vec<usize> = (0..n).collect();
+                order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+                let mut a = vec![0; n];
+                for (position, &point) in order.iter().enumerate() {
+                    a[point] = position % clusters;
+                }
+                a
+            }
+        };
+        let mut means = vec![0.0; clusters * dim];
+        let mut covariances = vec![0.0; clusters * dim * dim];
+        let mut diff = vec![0.0; dim];
+        for k in 0..clusters {
+            let members: Vec<&[f64]> = points
+                .chunks_exact(dim)
+                .zip(&assignment)
+                .filter(|(_, &c)| c == k)
+                .map(|(p, _)| p)
+                .collect();
+            if members.is_empty() {
+                return Err(LfdError::InvalidParameter {
+                    what: "initial cluster assignment".into(),
+                    reason: format!("cluster {k} of {clusters} has no point"),
+                });
+            }
+            let mu = &mut means[k * dim..(k + 1) * dim];
+            for p in &members {
+                for (m, &y) in mu.iter_mut().zip(*p) {
+                    *m += y;
+                }
+            }
+            let count = members.len() as f64;
+            mu.iter_mut().for_each(|m| *m /= count);
+            let sigma = &mut covariances[k * dim * dim..(k + 1) * dim * dim];
+            for p in &members {
+                for ((d, &y), &m) in diff.iter_mut().zip(*p).zip(&*mu) {
+                    *d = y - m;
+                }
+                for a in 0..dim {
+                    for b in 0..dim {
+                        sigma[a * dim + b] += diff[a] * diff[b];
+                    }
+                }
+            }
+            let inv_k = 1.0 / clusters as f64;
+            sigma.iter_mut().for_each(|s| *s *= inv_k);
+            for a in 0..dim {
+                sigma[a * dim + a] += 2e-6;
+            }
+        }
+        let log_mass = vec![(1.0 / clusters as f64).ln(); clusters];
+        let mut gmm = Gmm {
+            dim,
+            clusters,
+            point_count: n,
+            means,
+            covariances,
+            mass: vec![1.0 / clusters as f64; clusters],
+            log_mass,
+            chol_lower: vec![0.0; clusters * dim * dim],
+            log_normaliser: vec![0.0; clusters],
+            em_updates: 0,
+            stop: EmStop::MaxIterations,
+        };
+        gmm.factor()?;
+        Ok(gmm)
+    }
+
+    /// Cholesky factors and log normalisers of every cluster covariance.
+    fn factor(&mut self) -> Result<()> {
+        let d = self.dim;
+        let half_log_2pi = 0.5 * d as f64 * (2.0 * std::f64::consts::PI).ln();
+        for k in 0..self.clusters {
+            let block = k * d * d..(k + 1) * d * d;
+            let log_det = cholesky_lower(
+                &self.covariances[block.clone()],
+                d,
+                &mut self.chol_lower[block],
+            )
+            .ok_or_else(|| LfdError::NotPositiveDefinite {
+                what: format!("covariance of mixture cluster {k}"),
+                at: String::new(),
+            })?;
+            self.log_normaliser[k] = 0.5 * log_det + half_log_2pi;
+        }
+        Ok(())
+    }
+
+    /// The EM iterations of the module doc.
+    fn em(&mut self, points: &[f64], n: usize, max_iterations: usize) -> Result<()> {
+        let (d, k_len) = (self.dim, self.clusters);
+        let mut log_obs = vec![0.0; n * k_len];
+        let mut diff = vec![0.0; d];
+        let mut column = vec![0.0; n];
+        let mut weights = vec![0.0; n * k_len];
+        let mut prev_ll = f64::NEG_INFINITY;
+        self.em_updates = 0;
+        self.stop = EmStop::MaxIterations;
+        for _ in 0..max_iterations {
+            self.log_observations(points, &mut diff, &mut log_obs);
+            let mut ll = 0.0;
+            for row in log_obs.chunks_exact_mut(k_len) {
+                let total = log_sum_exp(row);
+                ll += total;
+                row.iter_mut().for_each(|v| *v -= total);
+            }
+            if ll < prev_ll {
+                self.stop = EmStop::LikelihoodDecreased;
+                break;
+            }
+            if (ll - prev_ll).abs() < 1e-5 * prev_ll {
+                self.stop = EmStop::Converged;
+                break;
+            }
+            prev_ll = ll;
+            // log_obs now holds r_nk; column sums give the masses and the refit weights.
+            let mut log_col = vec![0.0; k_len];
+            for (k, lc) in log_col.iter_mut().enumerate() {
+                for (i, c) in column.iter_mut().enumerate() {
+                    *c = log_obs[i * k_len + k];
+                }
+                *lc = log_sum_exp(&column);
+                for i in 0..n {
+                    weights[i * k_len + k] = (log_obs[i * k_len + k] - *lc).exp();
+                }
+            }
+            let total = log_sum_exp(&log_col);
+            for k in 0..k_len {
+                self.log_mass[k] = log_col[k] - total;
+                self.mass[k] = self.log_mass[k].exp();
+                if self.mass[k] < 1e-4 / k_len as f64 {
+                    for i in 0..n {
+                        weights[i * k_len + k] = 1.0 / n as f64;
+                    }
+                }
+            }
+            for k in 0..k_len {
+                let mu = &mut self.means[k * d..(k + 1) * d];
+                mu.fill(0.0);
+                for (i, p) in points.chunks_exact(d).enumerate() {
+                    let w = weights[i * k_len + k];
+                    for (m, &y) in mu.iter_mut().zip(p) {
+                        *m += w * y;
+                    }
+                }
+                let sigma = &mut self.covariances[k * d * d..(k + 1) * d * d];
+                sigma.fill(0.0);
+                for (i, p) in points.chunks_exact(d).enumerate() {
+                    let w = weights[i * k_len + k];
+                    for a in 0..d {
+                        let wa = w * p[a];
+                        for (s, &yb) in sigma[a * d..(a + 1) * d].iter_mut().zip(p) {
+                            *s += wa * yb;
+                        }
+                    }
+                }
+                for a in 0..d {
+                    for b in 0..d {
+                        sigma[a * d + b] -= mu[a] * mu[b];
+                    }
+                }
+                for a in 0..d {
+                    for b in 0..a {
+                        let s = 0.5 * (sigma[a * d + b] + sigma[b * d + a]);
+                        sigma[a * d + b] = s;
+                        sigma[b * d + a] = s;
+                    }
+                    sigma[a * d + a] += 1e-6;
+                }
+            }
+            self.factor()?;
+            self.em_updates += 1;
+        }
+        Ok(())
+    }
+}
+
+/// The number of points in `points` [N, dim]; fails unless N > 0, the size fits and every
+/// number is finite.
+fn check_points(points: &[f64], dim: usize) -> Result<usize> {
+    if dim == 0 || points.is_empty() || points.len() % dim != 0 {
+        return Err(LfdError::shape(
+            "mixture points",
+            format!("a positive multiple of D = {dim} numbers"),
+            points.len(),
+        ));
+    }
+    check_finite("mixture points", points)?;
+    Ok(points.len() / dim)
+}
+
+/// ln Σ exp(values), −∞ when every value is −∞.
+pub(crate) fn log_sum_exp(values: &[f64]) -> f64 {
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return f64::NEG_INFINITY;
+    }
+    max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
+}
