@@ -215,7 +215,9 @@ impl Hand {
             .last()
             .and_then(|j| world.multibody_joints.get_mut(j.handle))
         {
-            mb.damping_mut().fill(params.joint_damping_nms_per_rad as f32);
+            mb.damping_mut()
+                .fill(params.joint_damping_nms_per_rad as f32);
+            mb.armature_mut().fill(params.joint_armature_kg_m2 as f32);
         }
         self.set_springs(world, None);
     }

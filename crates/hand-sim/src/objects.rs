@@ -37,7 +37,7 @@ pub const BEAD_HALF_EXTENTS_M: [f64; 3] = [0.011, 0.011, 0.03];
 pub const BEAD_MASS_KG: f64 = 0.02;
 /// Dry friction force of a bead on its rod (N): well below a finger's push, well above what
 /// a brushing contact gives.
-pub const BEAD_FRICTION_N: f64 = 0.12;
+pub const BEAD_FRICTION_N: f64 = 0.06;
 /// Bead travel between the end stops along the rod (+y), from its start (m).
 pub const BEAD_TRAVEL_M: [f64; 2] = [-0.005, 0.11];
 /// Rod positions along x (m), bead order yellow, orange, red: the yellow bead in the middle,
@@ -50,6 +50,9 @@ pub const BOTTLE_RADIUS_M: f64 = 0.03;
 pub const BOTTLE_HALF_HEIGHT_M: f64 = 0.09;
 /// Bottle mass (kg): nearly empty.
 pub const BOTTLE_MASS_KG: f64 = 0.1;
+/// Extra solver iterations for the bottle: squeezed between fingers, thumb and table, two
+/// iterations let it sink into the table.
+pub const BOTTLE_EXTRA_SOLVER_ITERATIONS: usize = 6;
 /// Friction coefficient of the objects' surfaces (plastic).
 pub const OBJECT_FRICTION: f64 = 0.8;
 /// Height (m) above the table the bottle's base must reach for success (the arm lifts 0.1 m).
@@ -252,7 +255,7 @@ pub fn build(world: &mut PhysicsWorld, task: Task, origin: [f64; 3]) -> ObjectBo
             ObjectBodies { bodies, markers }
         }
         Task::Bottle => {
-            let table_half = [0.3, 0.3, 0.02];
+            let table_half = [0.5, 0.5, 0.1];
             world.insert_collider(
                 ColliderBuilder::cuboid(
                     table_half[0] as f32,
@@ -272,6 +275,7 @@ pub fn build(world: &mut PhysicsWorld, task: Task, origin: [f64; 3]) -> ObjectBo
             let bottle = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .translation(vec3(add(origin, [0.0, 0.0, h])))
+                    .additional_solver_iterations(BOTTLE_EXTRA_SOLVER_ITERATIONS)
                     .can_sleep(false),
             );
             world.insert_collider(

@@ -49,6 +49,10 @@ pub struct HandParams {
     /// 13 ms joint time constant, silicone being heavily damped; rapier's default (0.1) would
     /// make 5 g links respond in about 1 s (DESIGN.md 5).
     pub joint_damping_nms_per_rad: f64,
+    /// Armature (reflected inertia, kg m^2) added to every hand joint. 1e-5, a tenth of a
+    /// finger's inertia about its base: the silicone's own distributed mass, which the rigid
+    /// links omit, and what keeps the 2 to 5 g links stable at a 4 ms step in squeezing contacts.
+    pub joint_armature_kg_m2: f64,
     /// Joint angle limits (rad) of every flexion joint: slight hyper-extension when pressed
     /// back, and at most 0.7 rad per joint (a fully curled finger of 5 links bends 200 deg).
     pub joint_limits_rad: [f64; 2],
@@ -79,8 +83,8 @@ pub struct HandParams {
     /// Standard deviation of the per-rollout perturbation of the hand's placement (m), drawn
     /// from the rollout's seed: the arm does not place the hand exactly twice. 0.002.
     pub placement_jitter_m: f64,
-    /// Physics step (s). 0.002: 100 steps per control step; stable with 5 g links and the
-    /// implicit joint springs.
+    /// Physics step (s). 0.004: 50 steps per control step; stable with 5 g links thanks to
+    /// the implicit joint springs, and twice as fast as 0.002 s.
     pub physics_dt_s: f64,
     /// Solver iterations per physics step. 2: measured twice as fast as 4 with no visible
     /// difference on the hand (DESIGN.md 5).
@@ -101,6 +105,7 @@ impl Default for HandParams {
             blocked_force_n_at_100kpa: 0.75,
             thumb_abduction_stiffness_scale: 2.0,
             joint_damping_nms_per_rad: 0.004,
+            joint_armature_kg_m2: 1e-5,
             joint_limits_rad: [-0.05, 0.7],
             skin_friction: 0.9,
             atmosphere_kpa: 101.325,
@@ -113,7 +118,7 @@ impl Default for HandParams {
             pressure_noise_kpa: 0.5,
             mocap_noise_m: 0.0005,
             placement_jitter_m: 0.002,
-            physics_dt_s: 0.002,
+            physics_dt_s: 0.004,
             solver_iterations: 2,
         }
     }
@@ -186,6 +191,7 @@ impl HandParams {
             self.thumb_abduction_stiffness_scale,
         )?;
         non_negative("joint_damping_nms_per_rad", self.joint_damping_nms_per_rad)?;
+        non_negative("joint_armature_kg_m2", self.joint_armature_kg_m2)?;
         let [lo, hi] = self.joint_limits_rad;
         if !(lo.is_finite() && hi.is_finite() && lo <= 0.0 && hi > 0.0) {
             return Err(invalid(

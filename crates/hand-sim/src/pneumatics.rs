@@ -139,8 +139,14 @@ mod tests {
         assert_eq!(pn.valve_state(1, 0.1), ValveState::Deflating);
         assert_eq!(pn.valve_state(2, 0.1), ValveState::Closed);
         let d = duty_fraction(1.0);
-        assert_eq!(pn.valve_state(3, 0.02 + 0.2 * d - 0.001), ValveState::Inflating);
-        assert_eq!(pn.valve_state(3, 0.02 + 0.2 * d + 0.001), ValveState::Closed);
+        assert_eq!(
+            pn.valve_state(3, 0.02 + 0.2 * d - 0.001),
+            ValveState::Inflating
+        );
+        assert_eq!(
+            pn.valve_state(3, 0.02 + 0.2 * d + 0.001),
+            ValveState::Closed
+        );
         // A nearly full previous opening spills past the next step's start.
         pn.command(&[0.0; CHAMBERS]);
         assert_eq!(pn.valve_state(0, 0.01), ValveState::Inflating);

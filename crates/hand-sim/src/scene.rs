@@ -42,15 +42,18 @@ pub const BOTTLE_LIFT_M: f64 = 0.1;
 const VALVE_FINGER_Y_M: f64 = -0.023;
 /// Valve: mount height above the lever centre (m): fingertips 1.5 cm above the lever bottom.
 const VALVE_MOUNT_Z_M: f64 = 0.115;
-/// Abacus: finger line in -y from the rods (m); straight fingers clear the beads by 6 mm.
-const ABACUS_FINGER_Y_M: f64 = -0.026;
-/// Abacus: mount height (m): fingertips 5 mm above the bead bottoms.
-const ABACUS_MOUNT_Z_M: f64 = 0.095;
+/// Abacus: finger line in -y from the rods (m); straight fingers clear the beads by
+/// 0.5 mm.
+const ABACUS_FINGER_Y_M: f64 = -0.0205;
+/// Abacus: mount height (m): fingertips 5 mm below the bead bottoms (the rods carry no
+/// collider), so that the fast-sweeping distal links meet the bead.
+const ABACUS_MOUNT_Z_M: f64 = 0.085;
 /// Bottle: finger line in -y from the bottle axis (m); the thumb then sits 1.1 cm from the
 /// other side of the bottle.
 const BOTTLE_FINGER_Y_M: f64 = -0.045;
-/// Bottle: mount height above the table (m): fingertips at half the bottle's height.
-const BOTTLE_MOUNT_Z_M: f64 = 0.21;
+/// Bottle: mount height above the table (m): the palm 1 cm above the bottle, fingertips 5 cm
+/// above the table, the thumb pressing on the bottle's upper half.
+const BOTTLE_MOUNT_Z_M: f64 = 0.17;
 
 /// One placement of the hand relative to the object: its name, split, where the object
 /// stands and where the mount is (task frame, m), and what it is meant to show.
@@ -74,7 +77,11 @@ fn valve_placement(
         name,
         split,
         object_origin: [valve_x, 0.0, 0.0],
-        mount: [valve_x + offset_along_lever, VALVE_FINGER_Y_M, VALVE_MOUNT_Z_M],
+        mount: [
+            valve_x + offset_along_lever,
+            VALVE_FINGER_Y_M,
+            VALVE_MOUNT_Z_M,
+        ],
         purpose,
     }
 }
@@ -84,7 +91,11 @@ fn abacus_placement(name: &'static str, finger: usize, purpose: &'static str) ->
         name,
         split: Split::Train,
         object_origin: [0.0; 3],
-        mount: [-(finger as f64 - 1.5) * 0.03, ABACUS_FINGER_Y_M, ABACUS_MOUNT_Z_M],
+        mount: [
+            -(finger as f64 - 1.5) * 0.03,
+            ABACUS_FINGER_Y_M,
+            ABACUS_MOUNT_Z_M,
+        ],
         purpose,
     }
 }
@@ -184,9 +195,21 @@ pub fn placements(task: Task) -> Vec<Placement> {
             ),
         ],
         Task::Bottle => vec![
-            bottle_placement("train_centre", Train, 0.0, 0.0, "bottle centred in the hand"),
+            bottle_placement(
+                "train_centre",
+                Train,
+                0.0,
+                0.0,
+                "bottle centred in the hand",
+            ),
             bottle_placement("train_left", Train, 0.015, 0.0, "bottle 1.5 cm towards +x"),
-            bottle_placement("train_right", Train, -0.015, 0.0, "bottle 1.5 cm towards -x"),
+            bottle_placement(
+                "train_right",
+                Train,
+                -0.015,
+                0.0,
+                "bottle 1.5 cm towards -x",
+            ),
             bottle_placement(
                 "train_offset",
                 Train,
@@ -312,7 +335,11 @@ impl Scene {
     /// The markers' noise-free task-frame positions with the object of `condition` at
     /// configuration `object_q` (see `object_dofs`). The valve's "elsewhere" demonstration is
     /// the `train_elsewhere` condition, whose valve stands 4 cm along +x.
-    pub fn markers_at(&self, condition: usize, object_q: &[f64]) -> Result<Vec<[f64; 3]>, SimError> {
+    pub fn markers_at(
+        &self,
+        condition: usize,
+        object_q: &[f64],
+    ) -> Result<Vec<[f64; 3]>, SimError> {
         let placement = self.placement(condition)?;
         let dofs = self.object_dofs();
         if object_q.len() != dofs.len() || object_q.iter().any(|v| !v.is_finite()) {
@@ -326,7 +353,11 @@ impl Scene {
                 ),
             });
         }
-        Ok(objects::markers_at(self.task, placement.object_origin, object_q))
+        Ok(objects::markers_at(
+            self.task,
+            placement.object_origin,
+            object_q,
+        ))
     }
 
     /// Standard deviation of the motion-capture noise on every marker coordinate (m).
@@ -457,12 +488,18 @@ impl Scene {
                 Some(prev) => pressure
                     .iter()
                     .zip(prev)
-                    .map(|(p, q)| (p - q) * PRESSURE_UNIT_KPA / period / PRESSURE_RATE_UNIT_KPA_PER_S)
+                    .map(|(p, q)| {
+                        (p - q) * PRESSURE_UNIT_KPA / period / PRESSURE_RATE_UNIT_KPA_PER_S
+                    })
                     .collect(),
                 None => vec![0.0; CHAMBERS],
             };
             let velocities: Vec<f64> = match &prev_markers {
-                Some(prev) => markers.iter().zip(prev).map(|(p, q)| (p - q) / period).collect(),
+                Some(prev) => markers
+                    .iter()
+                    .zip(prev)
+                    .map(|(p, q)| (p - q) / period)
+                    .collect(),
                 None => vec![0.0; 3 * markers_n],
             };
             let state_start = states.len();
@@ -569,8 +606,10 @@ impl Scene {
             policy.act(t, &state, &noise, &mut action);
             sim.pneumatics.command(&action);
             for s in 0..self.params.physics_steps_per_control() {
-                sim.pneumatics
-                    .advance(s as f64 * self.params.physics_dt_s, self.params.physics_dt_s);
+                sim.pneumatics.advance(
+                    s as f64 * self.params.physics_dt_s,
+                    self.params.physics_dt_s,
+                );
                 sim.hand.apply_pressures(&mut sim.world, &sim.pneumatics);
                 sim.world.step();
             }
@@ -621,7 +660,12 @@ impl Environment for Scene {
         &self.conditions
     }
 
-    fn rollout(&self, condition: usize, policy: &dyn Policy, seed: u64) -> Result<Sample, SimError> {
+    fn rollout(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        seed: u64,
+    ) -> Result<Sample, SimError> {
         self.run(condition, policy, seed, false).map(|(s, _, _)| s)
     }
 }
