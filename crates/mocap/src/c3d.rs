@@ -1,0 +1,516 @@
+//! A C3D reader that cannot panic: every offset is checked and out-of-range data is an error.
+//!
+//! What it reads (C3D User Guide, c3d.org):
+//! - header (512-byte block 1): parameter block, points, analog values per frame, first and
+//!   last frame, scale, data start block, frame rate;
+//! - parameter section: groups and parameters, of which it uses `POINT:USED`, `POINT:SCALE`,
+//!   `POINT:RATE`, `POINT:DATA_START`, `POINT:FRAMES`, `POINT:UNITS`, `POINT:LABELS` (and
+//!   `LABELS2`, `LABELS3`, ... appended, then cut to `POINT:USED`), `ANALOG:USED`,
+//!   `ANALOG:RATE`, `TRIAL:ACTUAL_START_FIELD` and `TRIAL:ACTUAL_END_FIELD`;
+//! - processor types Intel (84, little-endian IEEE), DEC (85, little-endian integers, VAX F
+//!   floats) and MIPS/SGI (86, big-endian IEEE);
+//! - integer data (`POINT:SCALE` > 0: coordinate = int16 × scale) and float data (scale < 0).
+//!
+//! A sample is missing if its 4th (residual) word is negative (as int16 in integer files, so
+//! 0x8000 = -32768 is invalid; as a float in float files) or any coordinate is not finite.
+
+use std::collections::HashMap;
+
+use thiserror::Error;
+
+use crate::recording::{Recording, SourceFormat};
+
+/// Why a byte string is not a readable C3D file.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum C3dError {
+    #[error("not a C3D file: {0}")]
+    NotC3d(String),
+    #[error(
+        "{what} at bytes {start}..{end} lies past the end of the {file_len}-byte file (truncated?)"
+    )]
+    OutOfRange {
+        what: String,
+        start: u64,
+        end: u64,
+        file_len: usize,
+    },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// The processor type of the parameter section: the byte order and float format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Processor {
+    /// Little-endian, IEEE floats.
+    Intel,
+    /// Little-endian integers, VAX F floats.
+    Dec,
+    /// Big-endian, IEEE floats (MIPS / SGI).
+    Mips,
+}
+
+const BLOCK: usize = 512;
+const C3D_KEY: u8 = 0x50;
+
+/// Whether the bytes start like a C3D file: the key 0x50 in byte 2 and a known processor byte
+/// at the start of the parameter section.
+pub fn looks_like_c3d(bytes: &[u8]) -> bool {
+    if bytes.len() < BLOCK || bytes[1] != C3D_KEY || bytes[0] == 0 {
+        return false;
+    }
+    let proc_at = (bytes[0] as usize - 1) * BLOCK + 3;
+    matches!(bytes.get(proc_at), Some(84..=86))
+}
+
+/// Checked little/big-endian and VAX reads over the file's bytes.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    processor: Processor,
+}
+
+impl<'a> Reader<'a> {
+    fn slice(&self, start: usize, len: usize, what: &str) -> Result<&'a [u8], C3dError> {
+        let end = start.checked_add(len);
+        match end {
+            Some(end) if end <= self.bytes.len() => Ok(&self.bytes[start..end]),
+            _ => Err(C3dError::OutOfRange {
+                what: what.to_string(),
+                start: start as u64,
+                end: start as u64 + len as u64,
+                file_len: self.bytes.len(),
+            }),
+        }
+    }
+
+    fn u8_at(&self, at: usize, what: &str) -> Result<u8, C3dError> {
+        Ok(self.slice(at, 1, what)?[0])
+    }
+
+    fn u16_at(&self, at: usize, what: &str) -> Result<u16, C3dError> {
+        let b = self.slice(at, 2, what)?;
+        Ok(self.u16_of([b[0], b[1]]))
+    }
+
+    fn u16_of(&self, b: [u8; 2]) -> u16 {
+        match self.processor {
+            Processor::Mips => u16::from_be_bytes(b),
+            Processor::Intel | Processor::Dec => u16::from_le_bytes(b),
+        }
+    }
+
+    fn f32_at(&self, at: usize, what: &str) -> Result<f64, C3dError> {
+        let b = self.slice(at, 4, what)?;
+        Ok(self.f32_of([b[0], b[1], b[2], b[3]]))
+    }
+
+    fn f32_of(&self, b: [u8; 4]) -> f64 {
+        match self.processor {
+            Processor::Intel => f32::from_le_bytes(b) as f64,
+            Processor::Mips => f32::from_be_bytes(b) as f64,
+            Processor::Dec => vax_f_to_f64(b),
+        }
+    }
+}
+
+/// Decodes a VAX F float stored as two little-endian 16-bit words, the first holding the sign
+/// (bit 15), the 8-bit exponent e (bits 14-7) and the high 7 fraction bits, the second the low 16
+/// fraction bits f: value = (-1)^sign × (0.5 + f / 2^24) × 2^(e - 128); e = 0 is zero, or the
+/// reserved operand (NaN here) when the sign is set.
+pub fn vax_f_to_f64(b: [u8; 4]) -> f64 {
+    let hi = u16::from_le_bytes([b[0], b[1]]) as u32;
+    let lo = u16::from_le_bytes([b[2], b[3]]) as u32;
+    let sign = hi >> 15;
+    let exponent = ((hi >> 7) & 0xff) as i32;
+    let fraction = ((hi & 0x7f) << 16) | lo;
+    if exponent == 0 {
+        return if sign == 0 { 0.0 } else { f64::NAN };
+    }
+    let mantissa = 0.5 + fraction as f64 / (1u64 << 24) as f64;
+    let v = mantissa * 2f64.powi(exponent - 128);
+    if sign == 1 {
+        -v
+    } else {
+        v
+    }
+}
+
+/// One parameter's type, dimensions and raw data.
+#[derive(Debug, Clone)]
+struct Parameter {
+    /// -1 char, 1 byte, 2 int16, 4 float.
+    data_type: i8,
+    dims: Vec<usize>,
+    data: Vec<u8>,
+}
+
+/// The parameter section: (GROUP, NAME) in upper case → parameter.
+struct Parameters {
+    map: HashMap<(String, String), Parameter>,
+}
+
+impl Parameters {
+    fn get(&self, group: &str, name: &str) -> Option<&Parameter> {
+        self.map.get(&(group.to_string(), name.to_string()))
+    }
+
+    /// Numeric values: int16 and bytes as integers, floats as read.
+    fn numbers(&self, r: &Reader, group: &str, name: &str) -> Option<Vec<f64>> {
+        let p = self.get(group, name)?;
+        match p.data_type {
+            1 => Some(p.data.iter().map(|&b| b as f64).collect()),
+            2 => Some(
+                p.data
+                    .chunks_exact(2)
+                    .map(|c| r.u16_of([c[0], c[1]]) as i16 as f64)
+                    .collect(),
+            ),
+            4 => Some(
+                p.data
+                    .chunks_exact(4)
+                    .map(|c| r.f32_of([c[0], c[1], c[2], c[3]]))
+                    .collect(),
+            ),
+            _ => None,
+        }
+    }
+
+    /// Unsigned 16-bit values (int16 parameters read as u16, floats rounded).
+    fn unsigned(&self, r: &Reader, group: &str, name: &str) -> Option<Vec<u64>> {
+        let p = self.get(group, name)?;
+        match p.data_type {
+            2 => Some(
+                p.data
+                    .chunks_exact(2)
+                    .map(|c| r.u16_of([c[0], c[1]]) as u64)
+                    .collect(),
+            ),
+            _ => self.numbers(r, group, name).map(|v| {
+                v.into_iter()
+                    .map(|x| {
+                        if x.is_finite() && x > 0.0 {
+                            x.round() as u64
+                        } else {
+                            0
+                        }
+                    })
+                    .collect()
+            }),
+        }
+    }
+
+    fn first_number(&self, r: &Reader, group: &str, name: &str) -> Option<f64> {
+        self.numbers(r, group, name)?.first().copied()
+    }
+
+    /// Character parameters as strings: dimension 0 is the string length, the rest count them.
+    fn strings(&self, group: &str, name: &str) -> Option<Vec<String>> {
+        let p = self.get(group, name)?;
+        if p.data_type != -1 {
+            return None;
+        }
+        let len = p.dims.first().copied().unwrap_or(p.data.len()).max(1);
+        Some(
+            p.data
+                .chunks(len)
+                .map(|c| {
+                    String::from_utf8_lossy(c)
+                        .trim_matches(|ch: char| ch == '\0' || ch.is_whitespace())
+                        .to_string()
+                })
+                .collect(),
+        )
+    }
+}
+
+fn parse_parameters(r: &Reader, start: usize) -> Result<Parameters, C3dError> {
+    let blocks = r.u8_at(start + 2, "parameter section header")? as usize;
+    // The section's declared end, but never past the file: some writers declare too few blocks.
+    let end = (start + blocks.max(1) * BLOCK).min(r.bytes.len());
+    let mut groups: HashMap<u8, String> = HashMap::new();
+    let mut raw: Vec<(u8, String, Parameter)> = Vec::new();
+    let mut pos = start + 4;
+    while pos + 2 <= end {
+        let name_len = (r.u8_at(pos, "parameter name length")? as i8).unsigned_abs() as usize;
+        if name_len == 0 {
+            break;
+        }
+        let id = r.u8_at(pos + 1, "parameter group id")? as i8;
+        let name_bytes = r.slice(pos + 2, name_len, "parameter name")?;
+        let name = String::from_utf8_lossy(name_bytes)
+            .trim()
+            .to_ascii_uppercase();
+        let offset_at = pos + 2 + name_len;
+        let next = r.u16_at(offset_at, "parameter offset")? as usize;
+        let body = offset_at + 2;
+        if id < 0 {
+            groups.insert(id.unsigned_abs(), name);
+        } else if id > 0 {
+            let what = format!("parameter {name}");
+            let data_type = r.u8_at(body, &what)? as i8;
+            let ndims = r.u8_at(body + 1, &what)? as usize;
+            let dims: Vec<usize> = r
+                .slice(body + 2, ndims, &what)?
+                .iter()
+                .map(|&d| d as usize)
+                .collect();
+            let elem = match data_type {
+                -1 | 1 => 1,
+                2 => 2,
+                4 => 4,
+                other => {
+                    return Err(C3dError::Invalid(format!(
+                        "parameter {name} has data type {other} (expected -1, 1, 2 or 4)"
+                    )))
+                }
+            };
+            let bytes = dims
+                .iter()
+                .try_fold(elem, |acc: usize, &d| acc.checked_mul(d))
+                .ok_or_else(|| {
+                    C3dError::Invalid(format!(
+                        "parameter {name} has dimensions {dims:?} too large"
+                    ))
+                })?;
+            let data = r
+                .slice(
+                    body + 2 + ndims,
+                    bytes,
+                    &format!("data of parameter {name}"),
+                )?
+                .to_vec();
+            raw.push((
+                id as u8,
+                name,
+                Parameter {
+                    data_type,
+                    dims,
+                    data,
+                },
+            ));
+        }
+        if next == 0 {
+            break;
+        }
+        pos = offset_at + next;
+    }
+    let mut map = HashMap::new();
+    for (gid, name, p) in raw {
+        if let Some(g) = groups.get(&gid) {
+            map.insert((g.clone(), name), p);
+        }
+    }
+    Ok(Parameters { map })
+}
+
+/// Reads a whole C3D file from its bytes.
+pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
+    if bytes.len() < BLOCK {
+        return Err(C3dError::NotC3d(format!(
+            "the file is {} bytes, shorter than the 512-byte C3D header",
+            bytes.len()
+        )));
+    }
+    if bytes[1] != C3D_KEY {
+        return Err(C3dError::NotC3d(format!(
+            "byte 2 is 0x{:02x}, not the C3D key 0x50",
+            bytes[1]
+        )));
+    }
+    let param_block = bytes[0] as usize;
+    if param_block == 0 {
+        return Err(C3dError::NotC3d(
+            "the header's parameter section pointer is block 0".into(),
+        ));
+    }
+    let param_start = (param_block - 1) * BLOCK;
+    let mut r = Reader {
+        bytes,
+        processor: Processor::Intel,
+    };
+    r.processor = match r.u8_at(param_start + 3, "parameter section processor byte")? {
+        84 => Processor::Intel,
+        85 => Processor::Dec,
+        86 => Processor::Mips,
+        other => {
+            return Err(C3dError::NotC3d(format!(
+                "processor type {other} in the parameter section (expected 84 Intel, 85 DEC or \
+                 86 MIPS)"
+            )))
+        }
+    };
+    let header_points = r.u16_at(2, "header")? as usize;
+    let header_analog = r.u16_at(4, "header")? as usize;
+    let header_first = r.u16_at(6, "header")? as u64;
+    let header_last = r.u16_at(8, "header")? as u64;
+    let header_scale = r.f32_at(12, "header")?;
+    let header_data_start = r.u16_at(16, "header")? as usize;
+    let header_rate = r.f32_at(20, "header")?;
+
+    let params = parse_parameters(&r, param_start)?;
+
+    let points = params
+        .unsigned(&r, "POINT", "USED")
+        .and_then(|v| v.first().copied())
+        .map_or(header_points, |v| v as usize);
+    let scale = params
+        .first_number(&r, "POINT", "SCALE")
+        .unwrap_or(header_scale);
+    if !scale.is_finite() || scale == 0.0 {
+        return Err(C3dError::Invalid(format!(
+            "POINT:SCALE is {scale}: expected a non-zero number (negative = float data)"
+        )));
+    }
+    let float_data = scale < 0.0;
+    let rate = params
+        .first_number(&r, "POINT", "RATE")
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .unwrap_or(header_rate);
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(C3dError::Invalid(format!(
+            "the frame rate (POINT:RATE / header) is {rate}: expected a positive number"
+        )));
+    }
+    let data_start = params
+        .unsigned(&r, "POINT", "DATA_START")
+        .and_then(|v| v.first().copied())
+        .filter(|&v| v > 0)
+        .map_or(header_data_start, |v| v as usize);
+    if data_start == 0 {
+        return Err(C3dError::Invalid(
+            "the data section starts at block 0".into(),
+        ));
+    }
+
+    // Frames: TRIAL:ACTUAL_START/END_FIELD (two 16-bit words, low first) when present, as they
+    // go past 65535; else the header's first/last frame, or POINT:FRAMES when it says more.
+    let field = |name: &str| {
+        params
+            .unsigned(&r, "TRIAL", name)
+            .filter(|v| v.len() >= 2)
+            .map(|v| v[0] + (v[1] << 16))
+    };
+    let (first_frame, frames) = match (field("ACTUAL_START_FIELD"), field("ACTUAL_END_FIELD")) {
+        (Some(s), Some(e)) if e >= s => (s, (e - s + 1) as usize),
+        _ => {
+            let from_header = if header_last >= header_first {
+                (header_last - header_first + 1) as usize
+            } else {
+                0
+            };
+            let from_param = params
+                .unsigned(&r, "POINT", "FRAMES")
+                .and_then(|v| v.first().copied())
+                .unwrap_or(0) as usize;
+            (header_first, from_header.max(from_param))
+        }
+    };
+
+    // Analog values per frame: ANALOG:USED × (ANALOG:RATE / POINT:RATE), else the header word.
+    let analog_per_frame = match (
+        params.first_number(&r, "ANALOG", "USED"),
+        params.first_number(&r, "ANALOG", "RATE"),
+    ) {
+        (Some(used), Some(arate)) if used.is_finite() && arate.is_finite() && arate > 0.0 => {
+            let used = (used.max(0.0) as usize) & 0xffff;
+            // Saturating float-to-int cast; an absurd ratio fails the size checks below.
+            let per = (arate / rate).round().max(0.0) as u32 as usize;
+            used * per
+        }
+        _ => header_analog,
+    };
+
+    let mut labels: Vec<String> = params.strings("POINT", "LABELS").unwrap_or_default();
+    for k in 2.. {
+        match params.strings("POINT", &format!("LABELS{k}")) {
+            Some(more) => labels.extend(more),
+            None => break,
+        }
+    }
+    labels.truncate(points);
+    for i in labels.len()..points {
+        labels.push(format!("point_{}", i + 1));
+    }
+    let units = params
+        .strings("POINT", "UNITS")
+        .and_then(|v| v.into_iter().next())
+        .unwrap_or_default();
+
+    let word = if float_data { 4 } else { 2 };
+    let too_large = || {
+        C3dError::Invalid(format!(
+            "{frames} frames of {points} points and {analog_per_frame} analog values do not fit \
+             in memory"
+        ))
+    };
+    let frame_bytes = (4 * points)
+        .checked_add(analog_per_frame)
+        .and_then(|v| v.checked_mul(word))
+        .ok_or_else(too_large)?;
+    let data_offset = (data_start - 1) * BLOCK;
+    let total = frame_bytes.checked_mul(frames).ok_or_else(too_large)?;
+    let data = r.slice(
+        data_offset,
+        total,
+        &format!("the data section ({frames} frames of {points} points and {analog_per_frame} analog values)"),
+    )?;
+    let mut samples = Vec::with_capacity(frames);
+    for f in 0..frames {
+        let frame = &data[f * frame_bytes..f * frame_bytes + 4 * points * word];
+        let mut row = Vec::with_capacity(points);
+        for p in 0..points {
+            let at = p * 4 * word;
+            let (xyz, residual) = if float_data {
+                let v = |k: usize| {
+                    let b = &frame[at + 4 * k..at + 4 * k + 4];
+                    r.f32_of([b[0], b[1], b[2], b[3]])
+                };
+                ([v(0), v(1), v(2)], v(3))
+            } else {
+                let v = |k: usize| {
+                    let b = &frame[at + 2 * k..at + 2 * k + 2];
+                    r.u16_of([b[0], b[1]]) as i16 as f64
+                };
+                ([v(0) * scale, v(1) * scale, v(2) * scale], v(3))
+            };
+            let missing = residual < 0.0 || xyz.iter().any(|c| !c.is_finite());
+            row.push(if missing { None } else { Some(xyz) });
+        }
+        samples.push(row);
+    }
+    let times = (0..frames).map(|f| f as f64 / rate).collect();
+    Recording::new(
+        SourceFormat::C3d,
+        labels,
+        rate,
+        first_frame,
+        times,
+        samples,
+        units,
+    )
+    .map_err(C3dError::Invalid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vax_floats_decode() {
+        // VAX F 1.0 is the word 0x4080 then 0x0000.
+        assert_eq!(vax_f_to_f64([0x80, 0x40, 0, 0]), 1.0);
+        assert_eq!(vax_f_to_f64([0x80, 0xc0, 0, 0]), -1.0);
+        // 160.0 = 0.625 × 2^8: exponent 136, fraction 0.125 × 2^24 -> high bits 0x20.
+        assert_eq!(vax_f_to_f64([0x20, 0x44, 0, 0]), 160.0);
+        assert_eq!(vax_f_to_f64([0, 0, 0, 0]), 0.0);
+        assert!(vax_f_to_f64([0, 0x80, 0, 0]).is_nan());
+    }
+
+    #[test]
+    fn short_and_keyless_inputs_are_errors() {
+        assert!(matches!(read_c3d(&[]), Err(C3dError::NotC3d(_))));
+        let mut png = vec![0u8; 600];
+        png[..8].copy_from_slice(&[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a]);
+        assert!(read_c3d(&png).is_err());
+        assert!(!looks_like_c3d(&png));
+    }
+}

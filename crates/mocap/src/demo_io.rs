@@ -1,0 +1,65 @@
+//! Demonstration JSON files: atomic writing and checked reading.
+
+use std::io::Write;
+use std::path::Path;
+
+use lfd_core::Demo;
+
+use crate::error::ImportError;
+
+/// Validates `demo` (without a layout), then writes it as pretty JSON to a temporary file in
+/// the same directory and renames it over `path`, so `path` never holds a partial file.
+pub fn write_demo_atomic(path: &Path, demo: &Demo) -> Result<(), ImportError> {
+    demo.validate(None).map_err(|e| ImportError::InvalidDemo {
+        file: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let io = |source| ImportError::Io {
+        file: path.to_path_buf(),
+        source,
+    };
+    let text = serde_json::to_string_pretty(demo).map_err(|e| ImportError::InvalidDemo {
+        file: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let file_name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "demo.json".into());
+    let tmp = dir.join(format!(".{file_name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.write_all(b"\n")?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// Reads a demonstration JSON file: syntax and field errors carry the line and column, then
+/// [`Demo::validate`] checks the shapes, finiteness and Σ.
+pub fn read_demo(path: &Path) -> Result<Demo, ImportError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ImportError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let demo: Demo = serde_json::from_str(&text).map_err(|e| ImportError::Json {
+        file: path.to_path_buf(),
+        line: e.line(),
+        column: e.column(),
+        reason: e.to_string(),
+    })?;
+    demo.validate(None).map_err(|e| ImportError::InvalidDemo {
+        file: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    Ok(demo)
+}
