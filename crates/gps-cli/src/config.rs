@@ -1,0 +1,320 @@
+//! The typed training configuration: a task preset shipped with the binary, with any field
+//! overridden by the user's TOML file, parsed once and validated with errors that name the key.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::error::CliError;
+
+/// The presets shipped with the binary, one per task.
+const PRESETS: [(&str, &str); 3] = [
+    ("valve", include_str!("../presets/valve.toml")),
+    ("abacus", include_str!("../presets/abacus.toml")),
+    ("bottle", include_str!("../presets/bottle.toml")),
+];
+
+/// How controllers are matched to demonstrations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Selection {
+    /// The paper's demonstration selection by mixture-KL correspondence weights.
+    MixtureKl,
+    /// A fixed, hand-made controller-to-demonstration assignment.
+    Oracle,
+    /// Every controller follows one demonstration.
+    Single,
+}
+
+/// Everything a training run depends on, apart from the demonstrations' contents.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub task: String,
+    pub seed: u64,
+    /// K, the number of outer iterations.
+    pub iterations: usize,
+    pub demos: DemoConfig,
+    pub samples: SampleConfig,
+    pub controller: ControllerConfig,
+    pub trajectory: TrajectoryConfig,
+    pub dynamics: DynamicsConfig,
+    pub policy: PolicyConfig,
+    pub badmm: BadmmConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemoConfig {
+    /// Demonstration files, relative to the working directory or else the project root.
+    pub files: Vec<String>,
+    pub selection: Selection,
+    /// For `oracle`: the demonstration index each training condition follows.
+    pub oracle_assignment: Vec<usize>,
+    /// For `single`: the demonstration every controller follows.
+    pub single_demo: usize,
+    /// Multiplies every demonstration's tracking covariance Σ.
+    pub tracking_scale: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SampleConfig {
+    /// N, rollouts of each controller per iteration.
+    pub per_condition: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Variance of the initial controllers' zero-gain Gaussian actions.
+    pub initial_variance: f64,
+    /// Mean of the initial controllers' actions (every component).
+    pub initial_mean: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectoryConfig {
+    /// ε per time step of the KL constraint, before the step multiplier.
+    pub base_kl_step: f64,
+    pub min_step_multiplier: f64,
+    pub max_step_multiplier: f64,
+    /// n, BADMM inner iterations per outer iteration.
+    pub inner_iterations: usize,
+    /// R = action_penalty · I in the LfD cost.
+    pub action_penalty: f64,
+    /// Entropy bonus weight of the maximum-entropy LQG (0 = none).
+    pub max_entropy_weight: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DynamicsPrior {
+    /// Normal-inverse-Wishart prior from a Gaussian mixture over (x, u, x') tuples.
+    Gmm,
+    /// Plain ridge regression per time step.
+    None,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsConfig {
+    pub regularization: f64,
+    pub prior: DynamicsPrior,
+    pub max_clusters: usize,
+    pub min_samples_per_cluster: usize,
+    /// Bounded history of trajectories kept for the prior.
+    pub max_trajectories: usize,
+    pub strength: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// Widths of the hidden layers of the MLP.
+    pub hidden: Vec<usize>,
+    pub learning_rate: f64,
+    /// Passes over the samples per policy update.
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub weight_decay: f64,
+    /// "cpu" or "cuda" (falls back to an error when CUDA is asked for and absent).
+    pub device: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BadmmConfig {
+    /// ν_t at the first iteration.
+    pub initial_policy_weight: f64,
+    /// Step of the Lagrange multipliers' dual ascent.
+    pub lagrange_step: f64,
+    /// Factor by which ν_t grows where the policy stays far from the controller.
+    pub policy_weight_multiplier: f64,
+}
+
+/// The shipped preset of a task, as TOML text.
+pub fn preset_text(task: &str) -> Result<&'static str, CliError> {
+    PRESETS
+        .iter()
+        .find(|(name, _)| *name == task)
+        .map(|(_, text)| *text)
+        .ok_or_else(|| CliError::Config {
+            file: "--task".into(),
+            message: format!(
+                "unknown task `{task}`, expected one of: {}",
+                PRESETS.map(|(n, _)| n).join(", ")
+            ),
+        })
+}
+
+/// Overlays `overlay` onto `base` key by key (tables merge recursively, other values replace).
+fn merge(base: &mut toml::Table, overlay: toml::Table) {
+    for (key, value) in overlay {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(key, v);
+            }
+        }
+    }
+}
+
+fn parse_table(text: &str, file: &str) -> Result<toml::Table, CliError> {
+    text.parse::<toml::Table>().map_err(|e| CliError::Config {
+        file: file.into(),
+        message: e.to_string(),
+    })
+}
+
+impl TrainConfig {
+    /// The effective configuration: the task's preset, overridden by `user_file` if given.
+    pub fn load(task: &str, user_file: Option<&Path>) -> Result<TrainConfig, CliError> {
+        let mut table = parse_table(preset_text(task)?, &format!("preset {task}"))?;
+        let mut source = format!("preset {task}");
+        if let Some(path) = user_file {
+            source = path.display().to_string();
+            let text = std::fs::read_to_string(path).map_err(|e| CliError::Config {
+                file: source.clone(),
+                message: format!("cannot read: {e}"),
+            })?;
+            let overlay = parse_table(&text, &source)?;
+            if let Some(t) = overlay.get("task") {
+                if t.as_str() != Some(task) {
+                    return Err(CliError::Config {
+                        file: source,
+                        message: format!("key `task` is {t}, but --task is `{task}`"),
+                    });
+                }
+            }
+            merge(&mut table, overlay);
+        }
+        let config: TrainConfig = serde_path_to_error::deserialize(toml::Value::Table(table))
+            .map_err(|e| CliError::Config {
+                file: source.clone(),
+                message: format!("key `{}`: {}", e.path(), e.inner()),
+            })?;
+        config.validate().map_err(|message| CliError::Config {
+            file: source,
+            message,
+        })?;
+        Ok(config)
+    }
+
+    /// The configuration as TOML text (what `--print-config` shows and the run folder keeps).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a TrainConfig always serialises to TOML")
+    }
+
+    /// Range checks; the message names the offending key.
+    pub fn validate(&self) -> Result<(), String> {
+        fn positive(key: &str, v: f64) -> Result<(), String> {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("key `{key}`: must be positive and finite, got {v}"))
+            }
+        }
+        fn non_negative(key: &str, v: f64) -> Result<(), String> {
+            if v >= 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "key `{key}`: must be non-negative and finite, got {v}"
+                ))
+            }
+        }
+        fn at_least(key: &str, v: usize, min: usize) -> Result<(), String> {
+            if v >= min {
+                Ok(())
+            } else {
+                Err(format!("key `{key}`: must be at least {min}, got {v}"))
+            }
+        }
+        at_least("iterations", self.iterations, 1)?;
+        at_least("samples.per_condition", self.samples.per_condition, 2)?;
+        if self.demos.files.is_empty() {
+            return Err("key `demos.files`: at least one demonstration is needed".into());
+        }
+        let demo_count = self.demos.files.len();
+        if let Some(&i) = self
+            .demos
+            .oracle_assignment
+            .iter()
+            .find(|&&i| i >= demo_count)
+        {
+            return Err(format!(
+                "key `demos.oracle_assignment`: demonstration index {i} out of range (there are {demo_count})"
+            ));
+        }
+        if self.demos.single_demo >= demo_count {
+            return Err(format!(
+                "key `demos.single_demo`: index {} out of range (there are {demo_count})",
+                self.demos.single_demo
+            ));
+        }
+        positive("demos.tracking_scale", self.demos.tracking_scale)?;
+        positive(
+            "controller.initial_variance",
+            self.controller.initial_variance,
+        )?;
+        if !self.controller.initial_mean.is_finite() {
+            return Err("key `controller.initial_mean`: must be finite".into());
+        }
+        positive("trajectory.base_kl_step", self.trajectory.base_kl_step)?;
+        positive(
+            "trajectory.min_step_multiplier",
+            self.trajectory.min_step_multiplier,
+        )?;
+        if self.trajectory.max_step_multiplier < self.trajectory.min_step_multiplier {
+            return Err(
+                "key `trajectory.max_step_multiplier`: must be at least min_step_multiplier".into(),
+            );
+        }
+        at_least(
+            "trajectory.inner_iterations",
+            self.trajectory.inner_iterations,
+            1,
+        )?;
+        non_negative("trajectory.action_penalty", self.trajectory.action_penalty)?;
+        non_negative(
+            "trajectory.max_entropy_weight",
+            self.trajectory.max_entropy_weight,
+        )?;
+        positive("dynamics.regularization", self.dynamics.regularization)?;
+        at_least("dynamics.max_clusters", self.dynamics.max_clusters, 2)?;
+        at_least(
+            "dynamics.min_samples_per_cluster",
+            self.dynamics.min_samples_per_cluster,
+            1,
+        )?;
+        at_least(
+            "dynamics.max_trajectories",
+            self.dynamics.max_trajectories,
+            2,
+        )?;
+        positive("dynamics.strength", self.dynamics.strength)?;
+        if self.policy.hidden.is_empty() || self.policy.hidden.contains(&0) {
+            return Err("key `policy.hidden`: one or more positive layer widths".into());
+        }
+        positive("policy.learning_rate", self.policy.learning_rate)?;
+        at_least("policy.epochs", self.policy.epochs, 1)?;
+        at_least("policy.batch_size", self.policy.batch_size, 1)?;
+        non_negative("policy.weight_decay", self.policy.weight_decay)?;
+        if !matches!(self.policy.device.as_str(), "cpu" | "cuda") {
+            return Err(format!(
+                "key `policy.device`: expected \"cpu\" or \"cuda\", got \"{}\"",
+                self.policy.device
+            ));
+        }
+        positive(
+            "badmm.initial_policy_weight",
+            self.badmm.initial_policy_weight,
+        )?;
+        non_negative("badmm.lagrange_step", self.badmm.lagrange_step)?;
+        if !(self.badmm.policy_weight_multiplier >= 1.0) {
+            return Err("key `badmm.policy_weight_multiplier`: must be at least 1".into());
+        }
+        Ok(())
+    }
+}

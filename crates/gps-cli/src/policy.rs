@@ -1,0 +1,537 @@
+//! The neural-network policy π_θ(u|x) = N(μ_θ(x), diag σ²): an MLP on tch (libtorch) trained
+//! by BADMM's precision-weighted regression, and its [`PolicySnapshot`], the saved form.
+//!
+//! The network sees the normalised state z = (x - x_mean) / x_std and outputs the normalised
+//! action; μ_θ(x) = u_offset + u_scale ⊙ MLP(z). Both normalisations are fitted once, on the
+//! first policy update's data, and are part of the saved policy. Rollouts and evaluation run the
+//! snapshot's plain-Rust forward pass (no libtorch, thread-safe, deterministic); training runs
+//! on libtorch on the CPU, or on CUDA when asked for and available.
+
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module, OptimizerConfig};
+use tch::{Device, Kind, Tensor};
+
+use crate::error::CliError;
+
+/// The saved policy format version.
+pub const POLICY_FORMAT_VERSION: u32 = 1;
+
+/// One dense layer, y = W x + b, W stored row-major [outputs, inputs] in f32 as trained.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DenseLayer {
+    pub inputs: usize,
+    pub outputs: usize,
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+/// A trained policy as plain data (the `policy.json` of a run): ReLU MLP weights, state and
+/// action normalisation, and the diagonal action variance σ².
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicySnapshot {
+    pub format_version: u32,
+    pub state_dim: usize,
+    pub action_dim: usize,
+    pub state_mean: Vec<f64>,
+    pub state_std: Vec<f64>,
+    pub action_offset: Vec<f64>,
+    pub action_scale: Vec<f64>,
+    /// Hidden layers (ReLU after each) then the linear output layer.
+    pub layers: Vec<DenseLayer>,
+    /// σ², the policy's diagonal action variance.
+    pub action_variance: Vec<f64>,
+}
+
+impl PolicySnapshot {
+    /// μ_θ(x), computed in f64 from the f32 weights.
+    pub fn mean_action(&self, state: &[f64], action: &mut [f64]) {
+        let mut h: Vec<f64> = state
+            .iter()
+            .zip(self.state_mean.iter().zip(&self.state_std))
+            .map(|(x, (m, s))| (x - m) / s)
+            .collect();
+        for (li, layer) in self.layers.iter().enumerate() {
+            let mut out = vec![0.0; layer.outputs];
+            for (o, v) in out.iter_mut().enumerate() {
+                let row = &layer.weight[o * layer.inputs..(o + 1) * layer.inputs];
+                let mut s = layer.bias[o] as f64;
+                for (w, x) in row.iter().zip(&h) {
+                    s += *w as f64 * x;
+                }
+                *v = if li + 1 < self.layers.len() {
+                    s.max(0.0)
+                } else {
+                    s
+                };
+            }
+            h = out;
+        }
+        for (i, a) in action.iter_mut().enumerate() {
+            *a = self.action_offset[i] + self.action_scale[i] * h[i];
+        }
+    }
+
+    /// Checks the version and every shape; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.format_version != POLICY_FORMAT_VERSION {
+            return Err(format!(
+                "field `format_version`: expected {POLICY_FORMAT_VERSION}, got {}",
+                self.format_version
+            ));
+        }
+        let (dx, du) = (self.state_dim, self.action_dim);
+        for (name, v, n) in [
+            ("state_mean", &self.state_mean, dx),
+            ("state_std", &self.state_std, dx),
+            ("action_offset", &self.action_offset, du),
+            ("action_scale", &self.action_scale, du),
+            ("action_variance", &self.action_variance, du),
+        ] {
+            if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+                return Err(format!("field `{name}`: expected {n} finite numbers"));
+            }
+        }
+        let mut inputs = dx;
+        for (i, l) in self.layers.iter().enumerate() {
+            if l.inputs != inputs
+                || l.weight.len() != l.inputs * l.outputs
+                || l.bias.len() != l.outputs
+            {
+                return Err(format!("field `layers[{i}]`: inconsistent shape"));
+            }
+            inputs = l.outputs;
+        }
+        if self.layers.is_empty() || inputs != du {
+            return Err("field `layers`: the last layer must output the action".into());
+        }
+        Ok(())
+    }
+}
+
+impl lfd_core::Policy for PolicySnapshot {
+    /// u = μ_θ(x) + σ ⊙ z.
+    fn act(&self, _t: usize, state: &[f64], noise: &[f64], action: &mut [f64]) {
+        self.mean_action(state, action);
+        for ((a, z), v) in action.iter_mut().zip(noise).zip(&self.action_variance) {
+            *a += v.sqrt() * z;
+        }
+    }
+}
+
+/// The snapshot without exploration noise: u = μ_θ(x) (used for evaluation).
+pub struct MeanPolicy<'a>(pub &'a PolicySnapshot);
+
+impl lfd_core::Policy for MeanPolicy<'_> {
+    fn act(&self, _t: usize, state: &[f64], _noise: &[f64], action: &mut [f64]) {
+        self.0.mean_action(state, action);
+    }
+}
+
+/// The data of one supervised policy update (BADMM step 2), N rows:
+/// minimise Σ_n w_n (μ_θ(x_n) - u_n)ᵀ P_n (μ_θ(x_n) - u_n) / Σ_n w_n.
+pub struct RegressionBatch {
+    /// x_n, [N, dX].
+    pub states: Vec<f64>,
+    /// u_n, the targets, [N, dU].
+    pub targets: Vec<f64>,
+    /// P_n, the precisions, [N, dU, dU].
+    pub precisions: Vec<f64>,
+    /// w_n ≥ 0.
+    pub weights: Vec<f64>,
+}
+
+/// Training settings of one policy update.
+pub struct TrainSettings {
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub weight_decay: f64,
+    /// Seeds the minibatch order.
+    pub shuffle_seed: u64,
+}
+
+/// The trainable network: a libtorch MLP plus the normalisation it was built with.
+pub struct PolicyNetwork {
+    vars: nn::VarStore,
+    mlp: nn::Sequential,
+    hidden: Vec<usize>,
+    snapshot: PolicySnapshot,
+}
+
+fn device_from_name(name: &str) -> Result<Device, CliError> {
+    match name {
+        "cpu" => Ok(Device::Cpu),
+        "cuda" if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
+        "cuda" => Err(CliError::Policy(
+            "policy.device = \"cuda\" but no CUDA device is available to libtorch".into(),
+        )),
+        other => Err(CliError::Policy(format!("unknown device `{other}`"))),
+    }
+}
+
+fn build_mlp(root: &nn::Path, dx: usize, du: usize, hidden: &[usize]) -> nn::Sequential {
+    let mut seq = nn::seq();
+    let mut inputs = dx as i64;
+    for (i, &h) in hidden.iter().enumerate() {
+        seq = seq
+            .add(nn::linear(
+                root / format!("hidden{i}"),
+                inputs,
+                h as i64,
+                Default::default(),
+            ))
+            .add_fn(|x| x.relu());
+        inputs = h as i64;
+    }
+    seq.add(nn::linear(
+        root / "output",
+        inputs,
+        du as i64,
+        Default::default(),
+    ))
+}
+
+/// Layers with weights and biases uniform in ±1/√fan_in, from a generator seeded with `seed`.
+fn initial_layers(dx: usize, du: usize, hidden: &[usize], seed: u64) -> Vec<DenseLayer> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut inputs = dx;
+    hidden
+        .iter()
+        .copied()
+        .chain(std::iter::once(du))
+        .map(|outputs| {
+            let bound = 1.0 / (inputs as f32).sqrt();
+            let mut draw = |n: usize| -> Vec<f32> {
+                (0..n).map(|_| rng.random_range(-bound..bound)).collect()
+            };
+            let layer = DenseLayer {
+                inputs,
+                outputs,
+                weight: draw(inputs * outputs),
+                bias: draw(outputs),
+            };
+            inputs = outputs;
+            layer
+        })
+        .collect()
+}
+
+impl PolicyNetwork {
+    /// A freshly initialised network, with identity normalisation and unit action variance
+    /// until the first update. Weights and biases are drawn uniformly from ±1/√fan_in (the
+    /// bound of libtorch's default linear initialisation) by our own generator seeded with
+    /// `seed`, so initialisation does not depend on libtorch's global random state.
+    pub fn new(
+        state_dim: usize,
+        action_dim: usize,
+        hidden: &[usize],
+        seed: u64,
+        device: &str,
+    ) -> Result<PolicyNetwork, CliError> {
+        let device = device_from_name(device)?;
+        let vars = nn::VarStore::new(device);
+        let mlp = build_mlp(&vars.root(), state_dim, action_dim, hidden);
+        let mut net = PolicyNetwork {
+            vars,
+            mlp,
+            hidden: hidden.to_vec(),
+            snapshot: PolicySnapshot {
+                format_version: POLICY_FORMAT_VERSION,
+                state_dim,
+                action_dim,
+                state_mean: vec![0.0; state_dim],
+                state_std: vec![1.0; state_dim],
+                action_offset: vec![0.0; action_dim],
+                action_scale: vec![1.0; action_dim],
+                layers: Vec::new(),
+                action_variance: vec![1.0; action_dim],
+            },
+        };
+        let layers = initial_layers(state_dim, action_dim, hidden, seed);
+        net.write_layers(&layers)?;
+        net.snapshot.layers = layers;
+        Ok(net)
+    }
+
+    /// A network holding exactly the weights of `snapshot` (for resuming training).
+    pub fn from_snapshot(snapshot: &PolicySnapshot, device: &str) -> Result<Self, CliError> {
+        snapshot.validate().map_err(CliError::Policy)?;
+        let hidden: Vec<usize> = snapshot.layers[..snapshot.layers.len() - 1]
+            .iter()
+            .map(|l| l.outputs)
+            .collect();
+        let mut net =
+            PolicyNetwork::new(snapshot.state_dim, snapshot.action_dim, &hidden, 0, device)?;
+        net.write_layers(&snapshot.layers)?;
+        net.snapshot = snapshot.clone();
+        Ok(net)
+    }
+
+    /// The current policy as plain data.
+    pub fn snapshot(&self) -> &PolicySnapshot {
+        &self.snapshot
+    }
+
+    fn layer_names(&self) -> Vec<String> {
+        (0..self.hidden.len())
+            .map(|i| format!("hidden{i}"))
+            .chain(std::iter::once("output".to_string()))
+            .collect()
+    }
+
+    fn read_layers(&self) -> Result<Vec<DenseLayer>, CliError> {
+        let vars = self.vars.variables();
+        self.layer_names()
+            .iter()
+            .map(|name| {
+                let w = &vars[&format!("{name}.weight")];
+                let b = &vars[&format!("{name}.bias")];
+                let size = w.size();
+                let to_vec = |t: &Tensor| -> Result<Vec<f32>, CliError> {
+                    Vec::<f32>::try_from(t.to_device(Device::Cpu).flatten(0, -1))
+                        .map_err(|e| CliError::Policy(e.to_string()))
+                };
+                Ok(DenseLayer {
+                    inputs: size[1] as usize,
+                    outputs: size[0] as usize,
+                    weight: to_vec(w)?,
+                    bias: to_vec(b)?,
+                })
+            })
+            .collect()
+    }
+
+    fn write_layers(&mut self, layers: &[DenseLayer]) -> Result<(), CliError> {
+        let mut vars = self.vars.variables();
+        let device = self.vars.device();
+        for (name, layer) in self.layer_names().iter().zip(layers) {
+            let w = vars
+                .get_mut(&format!("{name}.weight"))
+                .ok_or_else(|| CliError::Policy(format!("network has no layer `{name}`")))?;
+            let src = Tensor::from_slice(&layer.weight)
+                .reshape([layer.outputs as i64, layer.inputs as i64])
+                .to_device(device);
+            tch::no_grad(|| w.copy_(&src));
+            let b = vars
+                .get_mut(&format!("{name}.bias"))
+                .ok_or_else(|| CliError::Policy(format!("network has no layer `{name}`")))?;
+            let src = Tensor::from_slice(&layer.bias).to_device(device);
+            tch::no_grad(|| b.copy_(&src));
+        }
+        Ok(())
+    }
+
+    /// Fits the state and action normalisation to the batch (done once, before the first
+    /// update): x_std and u_scale are per-coordinate standard deviations floored at 1e-3.
+    pub fn fit_normalisation(&mut self, batch: &RegressionBatch) {
+        let (dx, du) = (self.snapshot.state_dim, self.snapshot.action_dim);
+        let stats = |data: &[f64], d: usize| -> (Vec<f64>, Vec<f64>) {
+            let n = (data.len() / d).max(1) as f64;
+            let mut mean = vec![0.0; d];
+            for row in data.chunks(d) {
+                for (m, v) in mean.iter_mut().zip(row) {
+                    *m += v / n;
+                }
+            }
+            let mut std = vec![0.0; d];
+            for row in data.chunks(d) {
+                for ((s, v), m) in std.iter_mut().zip(row).zip(&mean) {
+                    *s += (v - m) * (v - m) / n;
+                }
+            }
+            (mean, std.into_iter().map(|v| v.sqrt().max(1e-3)).collect())
+        };
+        let (sm, ss) = stats(&batch.states, dx);
+        let (am, asd) = stats(&batch.targets, du);
+        self.snapshot.state_mean = sm;
+        self.snapshot.state_std = ss;
+        self.snapshot.action_offset = am;
+        self.snapshot.action_scale = asd;
+    }
+
+    /// One supervised update (BADMM step 2) with a fresh Adam optimiser; returns the final
+    /// epoch's mean loss. Afterwards σ² = 1 / diag(mean weighted precision), as in the public
+    /// GPS code, and the snapshot holds the new weights.
+    pub fn train(
+        &mut self,
+        batch: &RegressionBatch,
+        settings: &TrainSettings,
+    ) -> Result<f64, CliError> {
+        use rand::seq::SliceRandom;
+        use rand::SeedableRng;
+        let (dx, du) = (self.snapshot.state_dim, self.snapshot.action_dim);
+        let n = batch.weights.len();
+        if n == 0
+            || batch.states.len() != n * dx
+            || batch.targets.len() != n * du
+            || batch.precisions.len() != n * du * du
+        {
+            return Err(CliError::Policy(
+                "regression batch has inconsistent sizes".into(),
+            ));
+        }
+        let device = self.vars.device();
+        let total_weight: f64 = batch.weights.iter().sum();
+        if !(total_weight > 0.0) {
+            return Err(CliError::Policy("regression weights sum to zero".into()));
+        }
+        // Normalised inputs, and weights scaled so that they average to one.
+        let z: Vec<f32> = batch
+            .states
+            .chunks(dx)
+            .flat_map(|x| {
+                x.iter()
+                    .zip(
+                        self.snapshot
+                            .state_mean
+                            .iter()
+                            .zip(&self.snapshot.state_std),
+                    )
+                    .map(|(v, (m, s))| ((v - m) / s) as f32)
+            })
+            .collect();
+        let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        let inputs = Tensor::from_slice(&z)
+            .reshape([n as i64, dx as i64])
+            .to_device(device);
+        let targets = Tensor::from_slice(&to_f32(&batch.targets))
+            .reshape([n as i64, du as i64])
+            .to_device(device);
+        let precisions = Tensor::from_slice(&to_f32(&batch.precisions))
+            .reshape([n as i64, du as i64, du as i64])
+            .to_device(device);
+        let scaled: Vec<f64> = batch
+            .weights
+            .iter()
+            .map(|w| w * n as f64 / total_weight)
+            .collect();
+        let weights = Tensor::from_slice(&to_f32(&scaled)).to_device(device);
+        let offset = Tensor::from_slice(&to_f32(&self.snapshot.action_offset)).to_device(device);
+        let scale = Tensor::from_slice(&to_f32(&self.snapshot.action_scale)).to_device(device);
+
+        let mut optimiser = nn::Adam {
+            wd: settings.weight_decay,
+            ..Default::default()
+        }
+        .build(&self.vars, settings.learning_rate)
+        .map_err(|e| CliError::Policy(e.to_string()))?;
+        let mut order: Vec<i64> = (0..n as i64).collect();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.shuffle_seed);
+        let mut last_loss = f64::NAN;
+        for _ in 0..settings.epochs {
+            order.shuffle(&mut rng);
+            let (mut sum, mut count) = (0.0, 0.0);
+            for chunk in order.chunks(settings.batch_size) {
+                let idx = Tensor::from_slice(chunk).to_device(device);
+                let mean = self.mlp.forward(&inputs.index_select(0, &idx)) * &scale + &offset;
+                let diff = mean - targets.index_select(0, &idx);
+                let prec_diff = precisions
+                    .index_select(0, &idx)
+                    .matmul(&diff.unsqueeze(-1))
+                    .squeeze_dim(-1);
+                let per_row =
+                    (&diff * prec_diff).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
+                let loss = (per_row * weights.index_select(0, &idx)).mean(Kind::Float);
+                optimiser.backward_step(&loss);
+                sum += loss.double_value(&[]) * chunk.len() as f64;
+                count += chunk.len() as f64;
+            }
+            last_loss = sum / count;
+        }
+        // σ² = 1 / diag(Σ_n w_n P_n / Σ_n w_n).
+        let mut mean_precision = vec![0.0; du];
+        for (p, w) in batch.precisions.chunks(du * du).zip(&batch.weights) {
+            for (i, mp) in mean_precision.iter_mut().enumerate() {
+                *mp += w * p[i * du + i] / total_weight;
+            }
+        }
+        self.snapshot.action_variance = mean_precision.iter().map(|p| 1.0 / p).collect();
+        self.snapshot.layers = self.read_layers()?;
+        if !last_loss.is_finite() {
+            return Err(CliError::Policy(format!(
+                "training diverged (loss {last_loss})"
+            )));
+        }
+        Ok(last_loss)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A linear target u = A x + b with identity precisions: training must fit it, and the
+    /// snapshot's plain-Rust forward pass must agree with libtorch's.
+    #[test]
+    fn learns_a_linear_map_and_snapshot_matches_network() {
+        let (dx, du, n) = (3, 2, 200);
+        let mut states = Vec::new();
+        let mut targets = Vec::new();
+        for i in 0..n {
+            let x = [
+                (i as f64 * 0.37).sin(),
+                (i as f64 * 0.11).cos(),
+                i as f64 / n as f64,
+            ];
+            targets.push(0.5 * x[0] - x[1] + 0.2);
+            targets.push(x[2] * 2.0 - 0.3);
+            states.extend_from_slice(&x);
+        }
+        let mut precisions = Vec::new();
+        for _ in 0..n {
+            precisions.extend_from_slice(&[1.0, 0.0, 0.0, 4.0]);
+        }
+        let batch = RegressionBatch {
+            states,
+            targets,
+            precisions,
+            weights: vec![1.0; n],
+        };
+        let mut net = PolicyNetwork::new(dx, du, &[32, 32], 7, "cpu").unwrap();
+        net.fit_normalisation(&batch);
+        let settings = TrainSettings {
+            epochs: 200,
+            batch_size: 32,
+            learning_rate: 3e-3,
+            weight_decay: 0.0,
+            shuffle_seed: 1,
+        };
+        let loss = net.train(&batch, &settings).unwrap();
+        assert!(loss < 0.01, "loss {loss}");
+        let snap = net.snapshot().clone();
+        assert!((snap.action_variance[0] - 1.0).abs() < 1e-12);
+        assert!((snap.action_variance[1] - 0.25).abs() < 1e-12);
+        let mut u = [0.0; 2];
+        snap.mean_action(&batch.states[..3], &mut u);
+        assert!((u[0] - batch.targets[0]).abs() < 0.1, "{u:?}");
+        // Restoring the snapshot gives a network with the same weights.
+        let restored = PolicyNetwork::from_snapshot(&snap, "cpu").unwrap();
+        assert_eq!(restored.snapshot(), &snap);
+        assert_eq!(restored.read_layers().unwrap(), snap.layers);
+    }
+
+    #[test]
+    fn training_is_deterministic() {
+        let batch = RegressionBatch {
+            states: (0..40).map(|i| i as f64 / 10.0).collect(),
+            targets: (0..20).map(|i| (i as f64).sin()).collect(),
+            precisions: vec![1.0; 20],
+            weights: vec![1.0; 20],
+        };
+        let settings = TrainSettings {
+            epochs: 5,
+            batch_size: 8,
+            learning_rate: 1e-3,
+            weight_decay: 1e-4,
+            shuffle_seed: 3,
+        };
+        let run = || {
+            let mut net = PolicyNetwork::new(2, 1, &[8], 11, "cpu").unwrap();
+            net.fit_normalisation(&batch);
+            net.train(&batch, &settings).unwrap();
+            net.snapshot().clone()
+        };
+        assert_eq!(run(), run());
+    }
+}

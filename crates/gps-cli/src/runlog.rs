@@ -1,0 +1,210 @@
+//! The run log: JSON messages with JSON Schemas, written to `run.mcap` for any MCAP reader and
+//! Foxglove.
+//!
+//! Each iteration's messages are kept as a segment file in the run folder
+//! (`log/iteration-NNNN.json`); `run.mcap` is rebuilt from all segments after every iteration
+//! (atomically). A resumed run therefore writes exactly the log an uninterrupted one writes.
+//! Message times are simulated or iteration-based, never wall-clock, so logs are deterministic.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::atomic::write_atomic;
+use crate::error::CliError;
+
+/// The message types of the log, each with its JSON Schema.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Schema {
+    Metrics,
+    Correspondence,
+    SampleTrajectory,
+    SceneUpdate,
+    Log,
+}
+
+impl Schema {
+    const ALL: [Schema; 5] = [
+        Schema::Metrics,
+        Schema::Correspondence,
+        Schema::SampleTrajectory,
+        Schema::SceneUpdate,
+        Schema::Log,
+    ];
+
+    /// The schema name (Foxglove's well-known names where one exists).
+    pub fn name(self) -> &'static str {
+        match self {
+            Schema::Metrics => "gps.IterationMetrics",
+            Schema::Correspondence => "gps.CorrespondenceWeights",
+            Schema::SampleTrajectory => "gps.SampleTrajectory",
+            Schema::SceneUpdate => "foxglove.SceneUpdate",
+            Schema::Log => "foxglove.Log",
+        }
+    }
+
+    /// The JSON Schema document.
+    pub fn json_schema(self) -> &'static str {
+        match self {
+            Schema::Metrics => include_str!("../schemas/gps.IterationMetrics.json"),
+            Schema::Correspondence => include_str!("../schemas/gps.CorrespondenceWeights.json"),
+            Schema::SampleTrajectory => include_str!("../schemas/gps.SampleTrajectory.json"),
+            Schema::SceneUpdate => include_str!("../schemas/foxglove.SceneUpdate.json"),
+            Schema::Log => include_str!("../schemas/foxglove.Log.json"),
+        }
+    }
+}
+
+/// One message: its topic, schema, log time in nanoseconds and JSON body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogRecord {
+    pub topic: String,
+    pub schema: Schema,
+    pub log_time_ns: u64,
+    pub message: serde_json::Value,
+}
+
+/// A Foxglove timestamp `{sec, nsec}`.
+pub fn timestamp(ns: u64) -> serde_json::Value {
+    serde_json::json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+/// A `foxglove.Log` record at info level.
+pub fn log_line(log_time_ns: u64, message: String) -> LogRecord {
+    LogRecord {
+        topic: "/log".into(),
+        schema: Schema::Log,
+        log_time_ns,
+        message: serde_json::json!({
+            "timestamp": timestamp(log_time_ns),
+            "level": 2,
+            "message": message,
+            "name": "gps-cli",
+            "file": "",
+            "line": 0,
+        }),
+    }
+}
+
+/// The segment file of one iteration.
+pub fn segment_path(run_dir: &Path, iteration: usize) -> PathBuf {
+    run_dir
+        .join("log")
+        .join(format!("iteration-{iteration:04}.json"))
+}
+
+/// Saves one iteration's records as its segment (atomically).
+pub fn write_segment(
+    run_dir: &Path,
+    iteration: usize,
+    records: &[LogRecord],
+) -> Result<(), CliError> {
+    let path = segment_path(run_dir, iteration);
+    std::fs::create_dir_all(run_dir.join("log")).map_err(|e| CliError::file(&path, e))?;
+    let bytes = serde_json::to_vec(records).map_err(|e| CliError::file(&path, e))?;
+    write_atomic(&path, &bytes)
+}
+
+/// Reads the segments of iterations 0..iterations in order.
+pub fn read_segments(run_dir: &Path, iterations: usize) -> Result<Vec<LogRecord>, CliError> {
+    let mut all = Vec::new();
+    for k in 0..iterations {
+        let path = segment_path(run_dir, k);
+        let bytes = std::fs::read(&path).map_err(|e| CliError::file(&path, e))?;
+        let records: Vec<LogRecord> =
+            serde_json::from_slice(&bytes).map_err(|e| CliError::file(&path, e))?;
+        all.extend(records);
+    }
+    Ok(all)
+}
+
+/// Writes `records` as an MCAP file at `path` (atomically): one schema per message type used,
+/// one channel per topic, JSON message encoding, zstd-compressed chunks.
+pub fn write_mcap(path: &Path, records: &[LogRecord]) -> Result<(), CliError> {
+    let err = |e: mcap::McapError| CliError::file(path, format!("MCAP: {e}"));
+    let mut buffer = std::io::Cursor::new(Vec::new());
+    {
+        let mut writer = mcap::WriteOptions::new()
+            .profile("")
+            .library("gps-cli")
+            .create(&mut buffer)
+            .map_err(err)?;
+        let mut schema_ids = BTreeMap::new();
+        for schema in Schema::ALL {
+            if records.iter().any(|r| r.schema == schema) {
+                let id = writer
+                    .add_schema(schema.name(), "jsonschema", schema.json_schema().as_bytes())
+                    .map_err(err)?;
+                schema_ids.insert(schema, id);
+            }
+        }
+        let mut channels: BTreeMap<&str, (u16, u32)> = BTreeMap::new();
+        for record in records {
+            if !channels.contains_key(record.topic.as_str()) {
+                let id = writer
+                    .add_channel(
+                        schema_ids[&record.schema],
+                        &record.topic,
+                        "json",
+                        &BTreeMap::new(),
+                    )
+                    .map_err(err)?;
+                channels.insert(&record.topic, (id, 0));
+            }
+            let entry = channels
+                .get_mut(record.topic.as_str())
+                .expect("channel added above");
+            let data = serde_json::to_vec(&record.message).map_err(|e| CliError::file(path, e))?;
+            writer
+                .write_to_known_channel(
+                    &mcap::records::MessageHeader {
+                        channel_id: entry.0,
+                        sequence: entry.1,
+                        log_time: record.log_time_ns,
+                        publish_time: record.log_time_ns,
+                    },
+                    &data,
+                )
+                .map_err(err)?;
+            entry.1 += 1;
+        }
+        writer.finish().map_err(err)?;
+    }
+    write_atomic(path, &buffer.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mcap_round_trips_through_the_reader() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let records = vec![
+            log_line(5, "hello".into()),
+            log_line(7, "again".into()),
+            LogRecord {
+                topic: "/metrics".into(),
+                schema: Schema::Metrics,
+                log_time_ns: 6,
+                message: serde_json::json!({"iteration": 0}),
+            },
+        ];
+        write_mcap(&path, &records).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let messages: Vec<_> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .collect();
+        assert_eq!(messages.len(), 3);
+        assert_eq!(messages[0].channel.topic, "/log");
+        assert_eq!(
+            messages[0].channel.schema.as_ref().unwrap().name,
+            "foxglove.Log"
+        );
+        let body: serde_json::Value = serde_json::from_slice(&messages[1].data).unwrap();
+        assert_eq!(body["message"], "again");
+        assert_eq!(messages[1].sequence, 1);
+    }
+}

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# One-time set-up: a project-local Python virtual environment (.venv, git-ignored) holding
+# PyTorch 2.13.0, whose libtorch tch 0.26 links against (see .cargo/config.toml), and the
+# Python `mcap` reader that the end-to-end tests use to check the logs independently.
+# Idempotent: does nothing when the right versions are already installed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+    "$PY" -m venv .venv
+fi
+if ! .venv/bin/python -c 'import torch, mcap, sys; sys.exit(0 if torch.__version__.startswith("2.13.0") else 1)' 2>/dev/null; then
+    .venv/bin/pip install --quiet --disable-pip-version-check torch==2.13.0 mcap==1.6.0
+fi
+.venv/bin/python -c 'import torch; print("libtorch", torch.__version__, "at", torch.__path__[0])'
