@@ -74,19 +74,25 @@ fn bad_actions_are_errors() {
 
 #[test]
 fn invalid_params_are_errors_naming_the_field() {
-    let mut p = HandParams::default();
-    p.tip_stiffness_n_per_m = -1.0;
+    let p = HandParams {
+        tip_stiffness_n_per_m: -1.0,
+        ..HandParams::default()
+    };
     let err = Scene::new(Task::Valve, p).unwrap_err();
     assert!(err.to_string().contains("tip_stiffness_n_per_m"), "{err}");
-    let mut p = HandParams::default();
-    p.supply_kpa = 90.0;
+    let p = HandParams {
+        supply_kpa: 90.0,
+        ..HandParams::default()
+    };
     let err = p.validate().unwrap_err();
     assert!(
         err.to_string().contains("supply_kpa") && err.to_string().contains("atmosphere"),
         "{err}"
     );
-    let mut p = HandParams::default();
-    p.physics_dt_s = 0.003;
+    let p = HandParams {
+        physics_dt_s: 0.003,
+        ..HandParams::default()
+    };
     assert!(p.validate().is_err());
     assert!(HandParams::default().validate().is_ok());
 }
