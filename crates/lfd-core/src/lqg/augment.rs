@@ -27,9 +27,23 @@ use super::kl::ControllerForms;
 pub trait CostAugmentation {
     /// (T, dX, dU) of the augmented cost.
     fn dims(&self) -> (usize, usize, usize);
-    /// Writes the augmented Hessians C̃ [T, d, d] and gradients c̃ [T, d] for KL multiplier
-    /// `kl_multiplier` (η).
-    fn augment(&self, kl_multiplier: f64, hessian: &mut [f64], gradient: &mut [f64]);
+    /// Writes the augmented Hessian C̃_t (d x d) and gradient c̃_t (d) of step `t` for KL
+    /// multiplier `kl_multiplier` (η).
+    fn augment_step(&self, kl_multiplier: f64, t: usize, hessian: &mut [f64], gradient: &mut [f64]);
+
+    /// Writes C̃ [T, d, d] and c̃ [T, d] of every step.
+    fn augment(&self, kl_multiplier: f64, hessian: &mut [f64], gradient: &mut [f64]) {
+        let (horizon, dx, du) = self.dims();
+        let d = dx + du;
+        for t in 0..horizon {
+            self.augment_step(
+                kl_multiplier,
+                t,
+                &mut hessian[t * d * d..(t + 1) * d * d],
+                &mut gradient[t * d..(t + 1) * d],
+            );
+        }
+    }
     /// The factor by which the value function of step t+1 is scaled when forming Q_t.
     fn value_multiplier(&self, kl_multiplier: f64, t: usize) -> f64;
 }
@@ -73,20 +87,19 @@ fn forms_of(c: &LinearGaussianController) -> ControllerForms {
 
 /// The trajectory-optimisation augmentation (module doc): cost/(η+me) plus η/(η+me) times
 /// the KL terms to the previous controller.
-pub struct TrajOptAugmentation {
+pub struct TrajOptAugmentation<'a> {
     dims: (usize, usize, usize),
-    cost_hessian: Vec<f64>,
-    cost_gradient: Vec<f64>,
+    cost: &'a QuadraticCost,
     anchor: ControllerForms,
     max_entropy_weight: f64,
 }
 
-impl TrajOptAugmentation {
+impl<'a> TrajOptAugmentation<'a> {
     /// The augmentation of `cost` with KL anchor `previous` and max-entropy weight
     /// `max_entropy_weight` (`max_ent_traj`, 0 by default). The anchor's forms are computed
     /// once here.
     pub fn new(
-        cost: &QuadraticCost,
+        cost: &'a QuadraticCost,
         previous: &LinearGaussianController,
         max_entropy_weight: f64,
     ) -> Result<Self> {
@@ -98,35 +111,37 @@ impl TrajOptAugmentation {
         check_max_ent(max_entropy_weight)?;
         Ok(TrajOptAugmentation {
             dims: cost_dims(cost),
-            cost_hessian: cost.hessian.clone(),
-            cost_gradient: cost.gradient.clone(),
+            cost,
             anchor: forms_of(previous),
             max_entropy_weight,
         })
     }
 }
 
-impl CostAugmentation for TrajOptAugmentation {
+impl CostAugmentation for TrajOptAugmentation<'_> {
     fn dims(&self) -> (usize, usize, usize) {
         self.dims
     }
 
-    fn augment(&self, kl_multiplier: f64, hessian: &mut [f64], gradient: &mut [f64]) {
-        let denom = kl_multiplier + self.max_entropy_weight;
-        let kl_weight = kl_multiplier / denom;
+    fn augment_step(&self, kl_multiplier: f64, t: usize, hessian: &mut [f64], gradient: &mut [f64]) {
+        let d = self.dims.1 + self.dims.2;
+        // c/(η+me) as c·(1/(η+me)): within an ulp of the reference's division.
+        let inv_denom = 1.0 / (kl_multiplier + self.max_entropy_weight);
+        let kl_weight = kl_multiplier * inv_denom;
+        let (hs, gs) = (t * d * d..(t + 1) * d * d, t * d..(t + 1) * d);
         for ((h, c), m) in hessian
             .iter_mut()
-            .zip(&self.cost_hessian)
-            .zip(&self.anchor.m)
+            .zip(&self.cost.hessian[hs.clone()])
+            .zip(&self.anchor.m[hs])
         {
-            *h = c / denom + kl_weight * m;
+            *h = c * inv_denom + kl_weight * m;
         }
         for ((g, c), v) in gradient
             .iter_mut()
-            .zip(&self.cost_gradient)
-            .zip(&self.anchor.v)
+            .zip(&self.cost.gradient[gs.clone()])
+            .zip(&self.anchor.v[gs])
         {
-            *g = c / denom + kl_weight * v;
+            *g = c * inv_denom + kl_weight * v;
         }
     }
 
@@ -205,29 +220,26 @@ impl CostAugmentation for BadmmAugmentation {
         self.dims
     }
 
-    fn augment(&self, kl_multiplier: f64, hessian: &mut [f64], gradient: &mut [f64]) {
-        let (t, dx, du) = self.dims;
-        let d = dx + du;
-        for s in 0..t {
-            let wt = self.policy_weight[s];
-            let denom = kl_multiplier + wt + self.max_entropy_weight;
-            let (hs, ds) = (s * d * d..(s + 1) * d * d, s * d..(s + 1) * d);
-            for (((h, c), m), p) in hessian[hs.clone()]
-                .iter_mut()
-                .zip(&self.shifted_hessian[hs.clone()])
-                .zip(&self.current.m[hs.clone()])
-                .zip(&self.policy.m[hs])
-            {
-                *h = (c + m * kl_multiplier + p * wt) / denom;
-            }
-            for (((g, c), v), p) in gradient[ds.clone()]
-                .iter_mut()
-                .zip(&self.shifted_gradient[ds.clone()])
-                .zip(&self.current.v[ds.clone()])
-                .zip(&self.policy.v[ds])
-            {
-                *g = (c + v * kl_multiplier + p * wt) / denom;
-            }
+    fn augment_step(&self, kl_multiplier: f64, s: usize, hessian: &mut [f64], gradient: &mut [f64]) {
+        let d = self.dims.1 + self.dims.2;
+        let wt = self.policy_weight[s];
+        let inv_denom = 1.0 / (kl_multiplier + wt + self.max_entropy_weight);
+        let (hs, ds) = (s * d * d..(s + 1) * d * d, s * d..(s + 1) * d);
+        for (((h, c), m), p) in hessian
+            .iter_mut()
+            .zip(&self.shifted_hessian[hs.clone()])
+            .zip(&self.current.m[hs.clone()])
+            .zip(&self.policy.m[hs])
+        {
+            *h = (c + m * kl_multiplier + p * wt) * inv_denom;
+        }
+        for (((g, c), v), p) in gradient
+            .iter_mut()
+            .zip(&self.shifted_gradient[ds.clone()])
+            .zip(&self.current.v[ds.clone()])
+            .zip(&self.policy.v[ds])
+        {
+            *g = (c + v * kl_multiplier + p * wt) * inv_denom;
         }
     }
 

@@ -19,7 +19,7 @@ use crate::error::{LfdError, Result};
 use crate::linalg::{cholesky_upper, inverse_from_upper_cholesky};
 
 use super::augment::CostAugmentation;
-use super::dense::{gemm, gemv, gemv_t, symmetrize, view, view_mut};
+use super::dense::{gemm, gemm_upper, gemv, gemv_t, mirror_upper, symmetrize, view, view_mut};
 
 /// The first η increment after a non-positive-definite Q_uu (`del0`).
 pub const ETA_INCREMENT_START: f64 = 1e-4;
@@ -57,8 +57,6 @@ pub struct BackwardTrace {
 /// Buffers of the backward pass, allocated once per call (or once per dual gradient descent).
 pub(crate) struct BackwardWorkspace {
     dims: (usize, usize, usize),
-    cost_hessian: Vec<f64>,
-    cost_gradient: Vec<f64>,
     q_hessian: Vec<f64>,
     q_gradient: Vec<f64>,
     value_hessian: Vec<f64>,
@@ -70,9 +68,8 @@ pub(crate) struct BackwardWorkspace {
     quu: Vec<f64>,
     chol: Vec<f64>,
     chol_inv: Vec<f64>,
-    /// Per-step Q_t kept only when a trace is asked for.
-    q_hessian_all: Option<Vec<f64>>,
-    q_gradient_all: Option<Vec<f64>>,
+    /// The trace of the sweep, kept only when asked for.
+    trace: Option<BackwardTrace>,
     gain: Vec<f64>,
     bias: Vec<f64>,
     covariance: Vec<f64>,
@@ -83,8 +80,6 @@ impl BackwardWorkspace {
         let d = dx + du;
         BackwardWorkspace {
             dims: (horizon, dx, du),
-            cost_hessian: vec![0.0; horizon * d * d],
-            cost_gradient: vec![0.0; horizon * d],
             q_hessian: vec![0.0; d * d],
             q_gradient: vec![0.0; d],
             value_hessian: vec![0.0; horizon * dx * dx],
@@ -94,8 +89,14 @@ impl BackwardWorkspace {
             quu: vec![0.0; du * du],
             chol: vec![0.0; du * du],
             chol_inv: vec![0.0; du * du],
-            q_hessian_all: keep_trace.then(|| vec![0.0; horizon * d * d]),
-            q_gradient_all: keep_trace.then(|| vec![0.0; horizon * d]),
+            trace: keep_trace.then(|| BackwardTrace {
+                cost_hessian: vec![0.0; horizon * d * d],
+                cost_gradient: vec![0.0; horizon * d],
+                q_hessian: vec![0.0; horizon * d * d],
+                q_gradient: vec![0.0; horizon * d],
+                value_hessian: vec![0.0; horizon * dx * dx],
+                value_gradient: vec![0.0; horizon * dx],
+            }),
             gain: vec![0.0; horizon * du * dx],
             bias: vec![0.0; horizon * du],
             covariance: vec![0.0; horizon * du * du],
@@ -151,14 +152,16 @@ pub fn backward_pass_traced(
     let (t, dx, du) = augmentation.dims();
     let mut work = BackwardWorkspace::new(t, dx, du, true);
     let result = backward_with(dynamics, augmentation, kl_multiplier, condition, &mut work)?;
-    let trace = BackwardTrace {
-        cost_hessian: work.cost_hessian,
-        cost_gradient: work.cost_gradient,
-        q_hessian: work.q_hessian_all.unwrap_or_default(),
-        q_gradient: work.q_gradient_all.unwrap_or_default(),
-        value_hessian: work.value_hessian,
-        value_gradient: work.value_gradient,
-    };
+    let mut trace = work.trace.take().unwrap_or_else(|| BackwardTrace {
+        cost_hessian: Vec::new(),
+        cost_gradient: Vec::new(),
+        q_hessian: Vec::new(),
+        q_gradient: Vec::new(),
+        value_hessian: Vec::new(),
+        value_gradient: Vec::new(),
+    });
+    trace.value_hessian.copy_from_slice(&work.value_hessian);
+    trace.value_gradient.copy_from_slice(&work.value_gradient);
     Ok((result, trace))
 }
 
@@ -218,12 +221,17 @@ fn sweep(
 ) -> std::result::Result<(), usize> {
     let (horizon, dx, du) = w.dims;
     let d = dx + du;
-    augmentation.augment(eta, &mut w.cost_hessian, &mut w.cost_gradient);
     for t in (0..horizon).rev() {
         let qtt = &mut w.q_hessian;
         let qt = &mut w.q_gradient;
-        qtt.copy_from_slice(&w.cost_hessian[t * d * d..(t + 1) * d * d]);
-        qt.copy_from_slice(&w.cost_gradient[t * d..(t + 1) * d]);
+        augmentation.augment_step(eta, t, qtt, qt);
+        if let Some(trace) = w.trace.as_mut() {
+            trace.cost_hessian[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
+            trace.cost_gradient[t * d..(t + 1) * d].copy_from_slice(qt);
+        }
+        // Q = sym(C̃ + m FᵀVF) = sym(C̃) + m FᵀVF: FᵀVF is symmetric, so only its upper
+        // triangle is computed and then mirrored.
+        symmetrize(qtt, d);
         if t + 1 < horizon {
             let mult = augmentation.value_multiplier(eta, t);
             let fm = dynamics.matrix_at(t);
@@ -231,18 +239,15 @@ fn sweep(
             let vxx = &w.value_hessian[(t + 1) * dx * dx..(t + 2) * dx * dx];
             let vx = &w.value_gradient[(t + 1) * dx..(t + 2) * dx];
             gemm(view_mut(&mut w.vf, dx, d), false, view(vxx, dx, dx), f_mat, 1.0);
-            // Q += m Fᵀ (V F): only the upper triangle is computed, then mirrored.
-            gemm_upper_at_b(qtt, fm, &w.vf, dx, d, mult);
+            gemm_upper(view_mut(qtt, d, d), f_mat.transpose(), view(&w.vf, dx, d), mult);
             w.vf_offset.copy_from_slice(vx);
             gemv(&mut w.vf_offset, true, vxx, dynamics.offset_at(t), 1.0);
             gemv_t(qt, true, fm, &w.vf_offset, mult);
         }
-        symmetrize(qtt, d);
-        if let Some(all) = w.q_hessian_all.as_mut() {
-            all[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
-        }
-        if let Some(all) = w.q_gradient_all.as_mut() {
-            all[t * d..(t + 1) * d].copy_from_slice(qt);
+        mirror_upper(qtt, d);
+        if let Some(trace) = w.trace.as_mut() {
+            trace.q_hessian[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
+            trace.q_gradient[t * d..(t + 1) * d].copy_from_slice(qt);
         }
         for i in 0..du {
             w.quu[i * du..(i + 1) * du].copy_from_slice(&qtt[(dx + i) * d + dx..(dx + i + 1) * d]);
@@ -274,18 +279,15 @@ fn sweep(
         let vxx = &mut w.value_hessian[t * dx * dx..(t + 1) * dx * dx];
         let vx = &mut w.value_gradient[t * dx..(t + 1) * dx];
         for i in 0..dx {
+            vxx[i * dx..(i + 1) * dx].copy_from_slice(&qtt[i * d..i * d + dx]);
+        }
+        let q_full = view(qtt, d, d);
+        let v_mat = view_mut(vxx, dx, dx);
+        let q_xu = q_full.submatrix(0, dx, dx, du);
+        gemm(v_mat, true, q_xu, view(gain, du, dx), 1.0);
+        for i in 0..dx {
             let qrow = &qtt[i * d..(i + 1) * d];
-            let vrow = &mut vxx[i * dx..(i + 1) * dx];
-            vrow.copy_from_slice(&qrow[..dx]);
-            let mut s = qt[i];
-            for (l, q_xu) in qrow[dx..].iter().enumerate() {
-                let grow = &gain[l * dx..(l + 1) * dx];
-                for (v, g) in vrow.iter_mut().zip(grow) {
-                    *v += q_xu * g;
-                }
-                s += q_xu * bias[l];
-            }
-            vx[i] = s;
+            vx[i] = qt[i] + qrow[dx..].iter().zip(bias.iter()).map(|(q, b)| q * b).sum::<f64>();
         }
         symmetrize(vxx, dx);
     }
@@ -318,23 +320,6 @@ fn solve_upper_cholesky(r: &[f64], n: usize, b: &mut [f64], cols: usize) {
         let inv = 1.0 / r[i * n + i];
         for c in 0..cols {
             b[i * cols + c] *= inv;
-        }
-    }
-}
-
-/// dst += alpha · Aᵀ B for A, B row-major `rows x n`, where Aᵀ B is known to be symmetric:
-/// the upper triangle is computed and mirrored into the lower one.
-fn gemm_upper_at_b(dst: &mut [f64], a: &[f64], b: &[f64], rows: usize, n: usize, alpha: f64) {
-    for i in 0..n {
-        for j in i..n {
-            let mut s = 0.0;
-            for k in 0..rows {
-                s += a[k * n + i] * b[k * n + j];
-            }
-            dst[i * n + j] += alpha * s;
-            if j != i {
-                dst[j * n + i] += alpha * s;
-            }
         }
     }
 }

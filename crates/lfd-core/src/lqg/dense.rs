@@ -2,6 +2,7 @@
 //! (dX x (dX+dU) and up) go through faer's single-threaded matmul; nothing here allocates.
 
 use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, MatMut, MatRef, Par};
 
 /// A row-major `rows x cols` view of `data`.
@@ -58,6 +59,31 @@ pub(crate) fn symmetrize(a: &mut [f64], n: usize) {
             let s = 0.5 * (a[i * n + j] + a[j * n + i]);
             a[i * n + j] = s;
             a[j * n + i] = s;
+        }
+    }
+}
+
+/// The upper triangle (with the diagonal) of dst += alpha · lhs · rhs, for a product known
+/// to be symmetric; the strict lower triangle of dst is left as it is.
+pub(crate) fn gemm_upper(dst: MatMut<'_, f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) {
+    triangular::matmul(
+        dst,
+        BlockStructure::TriangularUpper,
+        Accum::Add,
+        lhs,
+        BlockStructure::Rectangular,
+        rhs,
+        BlockStructure::Rectangular,
+        alpha,
+        Par::Seq,
+    );
+}
+
+/// Copies the strict upper triangle of the `n x n` row-major `a` into its lower triangle.
+pub(crate) fn mirror_upper(a: &mut [f64], n: usize) {
+    for i in 0..n {
+        for j in i + 1..n {
+            a[j * n + i] = a[i * n + j];
         }
     }
 }

@@ -16,7 +16,7 @@ use crate::dynamics_model::LinearDynamics;
 use crate::error::{check_finite_len, LfdError, Result};
 use crate::linalg::cholesky_upper;
 
-use super::dense::{gemm, gemv, view, view_mut};
+use super::dense::{gemm, gemm_upper, gemv, view, view_mut};
 
 /// Gaussian state-action marginals over horizon T: means [T, d] and covariances [T, d, d],
 /// d = dX + dU, of y_t = [x_t; u_t].
@@ -199,10 +199,17 @@ pub(crate) fn forward_into(
             let k_mat = view(gain, du, dx);
             gemm(sxu.as_mut(), false, sxx.as_ref(), k_mat.transpose(), 1.0);
             // K S = (S Kᵀ)ᵀ into the lower-left block; K (S Kᵀ) + Σ into the action block.
-            let (mut sux, mut suu) = bottom.split_at_col_mut(dx);
-            sux.copy_from(sxu.as_ref().transpose());
-            suu.copy_from(view(controller.covariance(t), du, du));
-            gemm(suu.as_mut(), true, k_mat, sxu.as_ref(), 1.0);
+            let (_, mut suu) = bottom.split_at_col_mut(dx);
+            gemm(suu.as_mut(), false, k_mat, sxu.as_ref(), 1.0);
+        }
+        let cov = controller.covariance(t);
+        for i in 0..du {
+            for j in 0..dx {
+                sigma_t[(dx + i) * d + j] = sigma_t[j * d + dx + i];
+            }
+            for j in 0..du {
+                sigma_t[(dx + i) * d + dx + j] += cov[i * du + j];
+            }
         }
         {
             let mu_t = &mut out.mean[t * d..(t + 1) * d];
@@ -224,11 +231,19 @@ pub(crate) fn forward_into(
                 1.0,
             );
             let w = dynamics.covariance_at(t);
+            // S_{t+1} = W + (F Σ̂) Fᵀ, symmetric: the upper triangle, then mirrored.
+            for i in 0..dx {
+                next[i * d..i * d + dx].copy_from_slice(&w[i * dx..(i + 1) * dx]);
+            }
             let mut next_full = view_mut(next, d, d);
             let (top, _) = next_full.as_mut().split_at_row_mut(dx);
-            let (mut sxx, _) = top.split_at_col_mut(dx);
-            sxx.copy_from(view(w, dx, dx));
-            gemm(sxx, true, view(&work.f_sigma, dx, d), f_mat.transpose(), 1.0);
+            let (sxx, _) = top.split_at_col_mut(dx);
+            gemm_upper(sxx, view(&work.f_sigma, dx, d), f_mat.transpose(), 1.0);
+            for i in 0..dx {
+                for j in i + 1..dx {
+                    next[j * d + i] = next[i * d + j];
+                }
+            }
             let (mhead, mtail) = out.mean.split_at_mut((t + 1) * d);
             let mu_t = &mhead[t * d..];
             let mx_next = &mut mtail[..dx];

@@ -133,7 +133,8 @@ fn compare_controller(case: &Case, c: &LinearGaussianController, rtol: f64) -> R
 fn check_backward_trajopt(case: &Case) -> Result<(), String> {
     let (t, dx, du) = sizes(case)?;
     let prev = controller(case, "prev_", t, dx, du)?;
-    let aug = TrajOptAugmentation::new(&cost(case, t, dx, du)?, &prev, max_ent(case))
+    let cost = cost(case, t, dx, du)?;
+    let aug = TrajOptAugmentation::new(&cost, &prev, max_ent(case))
         .map_err(err("TrajOptAugmentation"))?;
     let dynamics = dynamics_from(&case.inputs, t, dx, du, false)?;
     let (result, trace) = backward_pass_traced(&dynamics, &aug, case.input_f64("eta")?, 0)
@@ -218,7 +219,8 @@ fn check_traj_distr_kl(case: &Case) -> Result<(), String> {
 fn check_dgd(case: &Case) -> Result<(), String> {
     let (t, dx, du) = sizes(case)?;
     let prev = controller(case, "prev_", t, dx, du)?;
-    let aug = TrajOptAugmentation::new(&cost(case, t, dx, du)?, &prev, max_ent(case))
+    let cost = cost(case, t, dx, du)?;
+    let aug = TrajOptAugmentation::new(&cost, &prev, max_ent(case))
         .map_err(err("TrajOptAugmentation"))?;
     let dynamics = dynamics_from(&case.inputs, t, dx, du, true)?;
     let settings = DualSettings {

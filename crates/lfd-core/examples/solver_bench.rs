@@ -1,0 +1,161 @@
+//! Benchmark of the solver steps the reference times, on reference case files:
+//! `cargo run --release -p lfd-core --example solver_bench -- FILE...`.
+//!
+//! For each file, `main` dispatches on `config.kind` to one `bench_*` function that runs the
+//! operation on the file's inputs repeatedly and prints one JSON line
+//! `{"file": ..., "kind": ..., "reps": ..., "median_s": ...}`; files of other kinds are
+//! skipped with a note on stderr. Single-threaded.
+
+use std::path::Path;
+use std::time::Instant;
+
+use lfd_core::lqg::{dual_gradient_descent, DualSettings, TrajOptAugmentation};
+use lfd_core::{LinearDynamics, LinearGaussianController, QuadraticCost};
+use serde_json::Value;
+
+/// Repetitions and median wall time of one timed operation.
+struct Timing {
+    reps: usize,
+    median_s: f64,
+}
+
+/// Runs `op` at least 20 times and for at least one second (at most 10 000 times); the
+/// median of the per-call times.
+fn time_repeatedly(mut op: impl FnMut() -> Result<(), String>) -> Result<Timing, String> {
+    op()?; // warm-up
+    let mut times = Vec::new();
+    let start = Instant::now();
+    while times.len() < 20 || (start.elapsed().as_secs_f64() < 1.0 && times.len() < 10_000) {
+        let t0 = Instant::now();
+        op()?;
+        times.push(t0.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(Timing {
+        reps: times.len(),
+        median_s: times[times.len() / 2],
+    })
+}
+
+/// A nested JSON array of numbers, flattened row-major.
+fn flat(v: &Value, key: &str) -> Result<Vec<f64>, String> {
+    fn walk(v: &Value, out: &mut Vec<f64>) -> bool {
+        match v {
+            Value::Array(items) => items.iter().all(|i| walk(i, out)),
+            Value::Number(n) => n.as_f64().map(|x| out.push(x)).is_some(),
+            _ => false,
+        }
+    }
+    let mut out = Vec::new();
+    if walk(&v[key], &mut out) {
+        Ok(out)
+    } else {
+        Err(format!("inputs.{key}: not a numeric array"))
+    }
+}
+
+fn number(v: &Value, key: &str) -> Result<f64, String> {
+    v[key].as_f64().ok_or_else(|| format!("{key}: not a number"))
+}
+
+fn size(config: &Value, key: &str) -> Result<usize, String> {
+    config[key]
+        .as_u64()
+        .map(|v| v as usize)
+        .ok_or_else(|| format!("config.{key}: not an integer"))
+}
+
+/// The full η search (`TrajOptLQRPython.update`) on an `lqr_dgd` case.
+fn bench_lqr_dgd(config: &Value, inputs: &Value) -> Result<Timing, String> {
+    let (t, dx, du) = (size(config, "T")?, size(config, "dX")?, size(config, "dU")?);
+    let e = |e: lfd_core::LfdError| e.to_string();
+    let prev = LinearGaussianController::new(
+        t,
+        dx,
+        du,
+        flat(inputs, "prev_K")?,
+        flat(inputs, "prev_k")?,
+        flat(inputs, "prev_pol_covar")?,
+    )
+    .map_err(e)?;
+    let dynamics = LinearDynamics::new(
+        t,
+        dx,
+        du,
+        flat(inputs, "Fm")?,
+        flat(inputs, "fv")?,
+        flat(inputs, "dyn_covar")?,
+    )
+    .map_err(e)?;
+    let cost = QuadraticCost::new(
+        t,
+        dx,
+        du,
+        flat(inputs, "Cm")?,
+        flat(inputs, "cv")?,
+        vec![0.0; t],
+    )
+    .map_err(e)?;
+    let max_ent = config["max_ent_traj"].as_f64().unwrap_or(0.0);
+    let settings = DualSettings {
+        initial_kl_multiplier: number(inputs, "eta")?,
+        base_kl_step: number(inputs, "base_kl_step")?,
+        step_mult: number(inputs, "step_mult")?,
+        ..DualSettings::default()
+    };
+    let (x0_mean, x0_cov) = (flat(inputs, "x0mu")?, flat(inputs, "x0sigma")?);
+    // As in the reference, the timed call includes the cost augmentation set-up.
+    time_repeatedly(|| {
+        let aug = TrajOptAugmentation::new(&cost, &prev, max_ent).map_err(e)?;
+        dual_gradient_descent(&dynamics, &x0_mean, &x0_cov, &aug, &prev, &settings, 0)
+            .map(|_| ())
+            .map_err(e)
+    })
+}
+
+fn run(path: &Path) -> Result<Option<(String, Timing)>, String> {
+    if path.extension().is_none_or(|e| e != "json") {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+    let case: Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+    let kind = case["config"]["kind"]
+        .as_str()
+        .ok_or("no config.kind")?
+        .to_string();
+    let timing = match kind.as_str() {
+        "lqr_dgd" => bench_lqr_dgd(&case["config"], &case["inputs"])?,
+        _ => return Ok(None),
+    };
+    Ok(Some((kind, timing)))
+}
+
+fn main() {
+    let files: Vec<String> = std::env::args().skip(1).collect();
+    if files.is_empty() {
+        eprintln!("usage: solver_bench FILE...");
+        std::process::exit(2);
+    }
+    let mut failed = false;
+    for file in &files {
+        match run(Path::new(file)) {
+            Ok(Some((kind, timing))) => println!(
+                "{}",
+                serde_json::json!({
+                    "file": file,
+                    "kind": kind,
+                    "reps": timing.reps,
+                    "median_s": timing.median_s,
+                })
+            ),
+            Ok(None) => eprintln!("{file}: not a case of a benchmarked kind, skipped"),
+            Err(e) => {
+                eprintln!("{file}: {e}");
+                failed = true;
+            }
+        }
+    }
+    if failed {
+        std::process::exit(1);
+    }
+}
