@@ -50,9 +50,6 @@ pub const BOTTLE_RADIUS_M: f64 = 0.03;
 pub const BOTTLE_HALF_HEIGHT_M: f64 = 0.09;
 /// Bottle mass (kg): nearly empty.
 pub const BOTTLE_MASS_KG: f64 = 0.1;
-/// Extra solver iterations for the bottle: squeezed between fingers, thumb and table, two
-/// iterations let it sink into the table.
-pub const BOTTLE_EXTRA_SOLVER_ITERATIONS: usize = 6;
 /// Friction coefficient of the objects' surfaces (plastic).
 pub const OBJECT_FRICTION: f64 = 0.8;
 /// Height (m) above the table the bottle's base must reach for success (the arm lifts 0.1 m).
@@ -275,7 +272,6 @@ pub fn build(world: &mut PhysicsWorld, task: Task, origin: [f64; 3]) -> ObjectBo
             let bottle = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .translation(vec3(add(origin, [0.0, 0.0, h])))
-                    .additional_solver_iterations(BOTTLE_EXTRA_SOLVER_ITERATIONS)
                     .can_sleep(false),
             );
             world.insert_collider(
