@@ -89,7 +89,8 @@ fn inflate_then_hold(task: Task, chambers: &[usize], inflate_steps: usize) -> Ve
 /// - abacus `index` / `middle`: push with that finger alone for 2.4 s and hold (designed at
 ///   `yellow_at_index` / `yellow_at_middle`);
 /// - bottle `grasp`: close all fingers and the thumb's flexion chambers for 2 s and hold
-///   through the lift.
+///   through the lift. Known weakness: with the current bottle geometry the thumb presses
+///   high and the fingers low, and this sequence tips the bottle over instead of lifting it.
 pub fn open_loop(task: Task, name: &str) -> Result<Vec<Vec<f64>>, SimError> {
     let seq = match (task, name) {
         (Task::Valve, "ring_little") => inflate_then_hold(task, &[2, 3], 10),
