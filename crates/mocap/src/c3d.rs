@@ -222,10 +222,20 @@ impl Parameters {
     }
 }
 
-fn parse_parameters(r: &Reader, start: usize) -> Result<Parameters, C3dError> {
+/// Parses the parameter records from `start` until a record with a zero name length or a zero
+/// offset to the next one, and at the latest at `data_start` (the data section) if that lies
+/// after the parameters, else at the section's declared end.
+fn parse_parameters(r: &Reader, start: usize, data_start: usize) -> Result<Parameters, C3dError> {
     let blocks = r.u8_at(start + 2, "parameter section header")? as usize;
-    // The section's declared end, but never past the file: some writers declare too few blocks.
-    let end = (start + blocks.max(1) * BLOCK).min(r.bytes.len());
+    // Some writers declare too few parameter blocks, so the data section bounds the records
+    // when it follows them.
+    let declared_end = start + blocks.max(1) * BLOCK;
+    let end = if data_start > start {
+        data_start.max(declared_end)
+    } else {
+        declared_end
+    }
+    .min(r.bytes.len());
     let mut groups: HashMap<u8, String> = HashMap::new();
     let mut raw: Vec<(u8, String, Parameter)> = Vec::new();
     let mut pos = start + 4;
@@ -346,7 +356,7 @@ pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
     let header_data_start = r.u16_at(16, "header")? as usize;
     let header_rate = r.f32_at(20, "header")?;
 
-    let params = parse_parameters(&r, param_start)?;
+    let params = parse_parameters(&r, param_start, header_data_start.saturating_sub(1) * BLOCK)?;
 
     let points = params
         .unsigned(&r, "POINT", "USED")

@@ -14,14 +14,26 @@ pub fn write_demo_atomic(path: &Path, demo: &Demo) -> Result<(), ImportError> {
         file: path.to_path_buf(),
         reason: e.to_string(),
     })?;
-    let io = |source| ImportError::Io {
-        file: path.to_path_buf(),
-        source,
-    };
-    let text = serde_json::to_string_pretty(demo).map_err(|e| ImportError::InvalidDemo {
+    let mut text = serde_json::to_string_pretty(demo).map_err(|e| ImportError::InvalidDemo {
         file: path.to_path_buf(),
         reason: e.to_string(),
     })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
+
+/// Writes a demonstration's positions as a plain CSV ([`crate::csv::plain_csv_of_demo`]),
+/// through a temporary file and a rename like [`write_demo_atomic`].
+pub fn write_demo_csv(path: &Path, demo: &Demo) -> Result<(), ImportError> {
+    let text = crate::csv::plain_csv_of_demo(demo).map_err(|reason| ImportError::InvalidDemo {
+        file: path.to_path_buf(),
+        reason,
+    })?;
+    write_atomic(path, text.as_bytes())
+}
+
+/// Writes `bytes` to a temporary file next to `path`, syncs it and renames it over `path`.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ImportError> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => std::path::PathBuf::from("."),
@@ -29,19 +41,21 @@ pub fn write_demo_atomic(path: &Path, demo: &Demo) -> Result<(), ImportError> {
     let file_name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "demo.json".into());
+        .unwrap_or_else(|| "demo".into());
     let tmp = dir.join(format!(".{file_name}.tmp-{}", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.write_all(b"\n")?;
+        f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    result.map_err(io)
+    result.map_err(|source| ImportError::Io {
+        file: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Reads a demonstration JSON file: syntax and field errors carry the line and column, then

@@ -37,6 +37,9 @@ use crate::frame::{apply, FrameSpec};
 use crate::recording::{read_recording, strip_subject_prefix, Recording, SourceFormat};
 use crate::units::LengthUnit;
 
+/// The most control steps an import produces (a guard against a mistyped rate).
+pub const MAX_STEPS: usize = 1_000_000;
+
 /// Trimming to the motion (module docs, step 4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrimConfig {
@@ -654,7 +657,17 @@ pub fn import_recording(
     // 7. Resample.
     let local: Vec<f64> = (w0..=w1).map(|f| times[f] - times[w0]).collect();
     let span = local[local.len() - 1];
-    let available = (span * config.rate_hz + 1e-9).floor() as usize + 1;
+    let available = (span * config.rate_hz + 1e-9).floor() + 1.0;
+    if available > MAX_STEPS as f64 {
+        return Err(ImportError::Config {
+            file: file.to_path_buf(),
+            reason: format!(
+                "{span} s at {} Hz would give {available} steps, more than {MAX_STEPS}",
+                config.rate_hz
+            ),
+        });
+    }
+    let available = available as usize;
     let mut positions: Vec<Vec<[f64; 3]>> = Vec::with_capacity(available);
     for k in 0..available {
         let t = k as f64 / config.rate_hz;

@@ -17,7 +17,7 @@ pub mod import;
 pub mod recording;
 pub mod units;
 
-pub use demo_io::{read_demo, write_demo_atomic};
+pub use demo_io::{read_demo, write_demo_atomic, write_demo_csv};
 pub use error::ImportError;
 pub use frame::FrameSpec;
 pub use import::{
