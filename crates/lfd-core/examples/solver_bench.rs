@@ -55,7 +55,9 @@ fn flat(v: &Value, key: &str) -> Result<Vec<f64>, String> {
 }
 
 fn number(v: &Value, key: &str) -> Result<f64, String> {
-    v[key].as_f64().ok_or_else(|| format!("{key}: not a number"))
+    v[key]
+        .as_f64()
+        .ok_or_else(|| format!("{key}: not a number"))
 }
 
 fn size(config: &Value, key: &str) -> Result<usize, String> {

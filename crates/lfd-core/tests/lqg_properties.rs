@@ -32,7 +32,9 @@ fn spd(vals: &[f64], n: usize, s: f64) -> Vec<f64> {
     let mut m = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..n {
-            m[i * n + j] = (0..n).map(|k| vals[i * n + k] * vals[j * n + k]).sum::<f64>();
+            m[i * n + j] = (0..n)
+                .map(|k| vals[i * n + k] * vals[j * n + k])
+                .sum::<f64>();
         }
         m[i * n + i] += s;
     }
@@ -177,8 +179,14 @@ fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
 }
 
 fn dims() -> impl Strategy<Value = (usize, usize, usize, Vec<f64>)> {
-    (2usize..6, 1usize..5, 1usize..4)
-        .prop_flat_map(|(t, dx, du)| (Just(t), Just(dx), Just(du), prop::collection::vec(-1.0f64..1.0, 400)))
+    (2usize..6, 1usize..5, 1usize..4).prop_flat_map(|(t, dx, du)| {
+        (
+            Just(t),
+            Just(dx),
+            Just(du),
+            prop::collection::vec(-1.0f64..1.0, 400),
+        )
+    })
 }
 
 proptest! {
@@ -244,7 +252,9 @@ proptest! {
 }
 
 fn small() -> System {
-    let v: Vec<f64> = (0..400).map(|i| ((i * 37 % 101) as f64 / 50.0) - 1.0).collect();
+    let v: Vec<f64> = (0..400)
+        .map(|i| ((i * 37 % 101) as f64 / 50.0) - 1.0)
+        .collect();
     system(4, 3, 2, &v)
 }
 
@@ -289,7 +299,14 @@ fn non_spd_covariances_are_rejected() {
         pol_cov[step * du * du] = if step == 2 { -0.5 } else { 0.5 };
         pol_cov[step * du * du + du + 1] = 0.5;
     }
-    let e = sample_policy_kl(&s.controller, n, &vec![0.0; n * t * dx], &vec![0.0; n * t * du], &pol_cov).unwrap_err();
+    let e = sample_policy_kl(
+        &s.controller,
+        n,
+        &vec![0.0; n * t * dx],
+        &vec![0.0; n * t * du],
+        &pol_cov,
+    )
+    .unwrap_err();
     assert!(matches!(e, LfdError::NotPositiveDefinite { .. }), "{e}");
 }
 
@@ -305,7 +322,12 @@ fn eta_limit_names_condition_and_step() {
     let aug = TrajOptAugmentation::new(&cost, &s.controller, 0.0).unwrap();
     let e = backward_pass(&s.dynamics, &aug, 1.0, 3).unwrap_err();
     match e {
-        LfdError::EtaLimit { condition, step, eta, .. } => {
+        LfdError::EtaLimit {
+            condition,
+            step,
+            eta,
+            ..
+        } => {
             assert_eq!((condition, step), (3, s.t - 1));
             assert!(eta >= 1e16);
         }

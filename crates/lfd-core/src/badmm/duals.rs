@@ -84,7 +84,7 @@ impl BadmmDuals {
                 format!("T={horizon}, dX={state_dim}, dU={action_dim}"),
             ));
         }
-        if !(initial_weight >= 0.0) || !initial_weight.is_finite() {
+        if !(initial_weight.is_finite() && initial_weight >= 0.0) {
             return Err(LfdError::InvalidParameter {
                 what: "init_pol_wt".into(),
                 reason: format!("must be finite and >= 0, got {initial_weight}"),
@@ -110,11 +110,7 @@ impl BadmmDuals {
         policy_weight: Vec<f64>,
     ) -> Result<Self> {
         let mut duals = Self::new(horizon, state_dim, action_dim, 0.0)?;
-        check_finite_len(
-            "lambda_K",
-            &lambda_gain,
-            horizon * action_dim * state_dim,
-        )?;
+        check_finite_len("lambda_K", &lambda_gain, horizon * action_dim * state_dim)?;
         check_finite_len("lambda_k", &lambda_bias, horizon * action_dim)?;
         check_finite_len("pol_wt", &policy_weight, horizon)?;
         if let Some(t) = policy_weight.iter().position(|w| *w < 0.0) {
@@ -178,7 +174,11 @@ impl BadmmDuals {
         check_finite("dual rates", &[rates.mean_rate, rates.gain_rate])?;
         let mut gap = vec![0.0; du];
         for t in 0..horizon {
-            let (gain, bias, prec) = (controller.gain(t), controller.bias(t), controller.precision(t));
+            let (gain, bias, prec) = (
+                controller.gain(t),
+                controller.bias(t),
+                controller.precision(t),
+            );
             gap.fill(0.0);
             for i in 0..n_samples {
                 let x = &states[(i * horizon + t) * dx..(i * horizon + t + 1) * dx];

@@ -35,7 +35,8 @@ pub fn sample_policy_kl(
     check_finite_len("sample states", states, n_samples * horizon * dx)?;
     check_finite_len("policy means", policy_means, n_samples * horizon * du)?;
     check_finite_len("policy covariance", policy_covariance, horizon * du * du)?;
-    let (mut chol, mut work, mut prec) = (vec![0.0; du * du], vec![0.0; du * du], vec![0.0; du * du]);
+    let (mut chol, mut work, mut prec) =
+        (vec![0.0; du * du], vec![0.0; du * du], vec![0.0; du * du]);
     let mut diff = vec![0.0; du];
     let mut kl = vec![0.0; horizon];
     for t in 0..horizon {
@@ -70,9 +71,8 @@ pub fn sample_policy_kl(
             }
         }
         mahalanobis /= n_samples as f64;
-        kl[t] = 0.5 * trace - 0.5 * du as f64 - 0.5 * log_det_c
-            + 0.5 * log_det_pi
-            + 0.5 * mahalanobis;
+        kl[t] =
+            0.5 * trace - 0.5 * du as f64 - 0.5 * log_det_c + 0.5 * log_det_pi + 0.5 * mahalanobis;
     }
     Ok(kl)
 }

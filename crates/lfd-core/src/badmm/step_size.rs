@@ -77,7 +77,11 @@ pub fn laplace_policy_kl(
         ("controller vs marginals (T, dX, dU)", controller),
         ("policy linearisation vs marginals (T, dX, dU)", policy),
     ] {
-        check_dims(what, marginals, (c.horizon(), c.state_dim(), c.action_dim()))?;
+        check_dims(
+            what,
+            marginals,
+            (c.horizon(), c.state_dim(), c.action_dim()),
+        )?;
     }
     let (dx, du) = (marginals.state_dim, marginals.action_dim);
     let d = dx + du;
@@ -90,8 +94,7 @@ pub fn laplace_policy_kl(
             let p = policy.precision(t);
             let (kp, bp) = (policy.gain(t), policy.bias(t));
             for a in 0..du {
-                let ufb: f64 =
-                    bp[a] + (0..dx).map(|j| kp[a * dx + j] * mu[j]).sum::<f64>();
+                let ufb: f64 = bp[a] + (0..dx).map(|j| kp[a * dx + j] * mu[j]).sum::<f64>();
                 delta[a] = mu[dx + a] - ufb;
             }
             let gain = controller.gain(t);
@@ -123,7 +126,9 @@ pub fn laplace_policy_kl(
                     quad += delta[a] * p[a * du + b] * delta[b];
                 }
             }
-            0.5 * quad + 0.5 * trace_u + 0.5 * trace_x
+            0.5 * quad
+                + 0.5 * trace_u
+                + 0.5 * trace_x
                 + 0.5 * log_det_from_upper_cholesky(policy.chol_covariance(t), du)
                 - 0.5 * log_det_from_upper_cholesky(controller.chol_covariance(t), du)
                 - 0.5 * du as f64
@@ -201,8 +206,10 @@ impl StepSizeRule {
                 estimates.actual_new,
             ],
         )?;
-        if !(self.base_kl_step > 0.0)
-            || !(self.min_step_mult > 0.0)
+        if self.base_kl_step.is_nan()
+            || self.base_kl_step <= 0.0
+            || self.min_step_mult.is_nan()
+            || self.min_step_mult <= 0.0
             || self.min_step_mult > self.max_step_mult
             || horizon == 0
         {

@@ -60,7 +60,7 @@ fn check_same_dims(what: &str, a: (usize, usize, usize), b: (usize, usize, usize
 }
 
 fn check_max_ent(max_entropy_weight: f64) -> Result<()> {
-    if !(max_entropy_weight >= 0.0) || !max_entropy_weight.is_finite() {
+    if !(max_entropy_weight.is_finite() && max_entropy_weight >= 0.0) {
         return Err(LfdError::InvalidParameter {
             what: "max_ent_traj (maximum-entropy weight)".into(),
             reason: format!("must be finite and >= 0, got {max_entropy_weight}"),
@@ -123,7 +123,13 @@ impl CostAugmentation for TrajOptAugmentation<'_> {
         self.dims
     }
 
-    fn augment_step(&self, kl_multiplier: f64, t: usize, hessian: &mut [f64], gradient: &mut [f64]) {
+    fn augment_step(
+        &self,
+        kl_multiplier: f64,
+        t: usize,
+        hessian: &mut [f64],
+        gradient: &mut [f64],
+    ) {
         let d = self.dims.1 + self.dims.2;
         // c/(η+me) as c·(1/(η+me)): within an ulp of the reference's division.
         let inv_denom = 1.0 / (kl_multiplier + self.max_entropy_weight);
@@ -220,7 +226,13 @@ impl CostAugmentation for BadmmAugmentation {
         self.dims
     }
 
-    fn augment_step(&self, kl_multiplier: f64, s: usize, hessian: &mut [f64], gradient: &mut [f64]) {
+    fn augment_step(
+        &self,
+        kl_multiplier: f64,
+        s: usize,
+        hessian: &mut [f64],
+        gradient: &mut [f64],
+    ) {
         let d = self.dims.1 + self.dims.2;
         let wt = self.policy_weight[s];
         let inv_denom = 1.0 / (kl_multiplier + wt + self.max_entropy_weight);

@@ -118,7 +118,7 @@ pub(crate) fn check_backward_inputs(
             format!("{:?}", augmentation.dims()),
         ));
     }
-    if !(kl_multiplier > 0.0) || !kl_multiplier.is_finite() {
+    if !(kl_multiplier.is_finite() && kl_multiplier > 0.0) {
         return Err(LfdError::InvalidParameter {
             what: "eta (KL multiplier)".into(),
             reason: format!("must be positive and finite, got {kl_multiplier}"),
@@ -238,8 +238,19 @@ fn sweep(
             let f_mat = view(fm, dx, d);
             let vxx = &w.value_hessian[(t + 1) * dx * dx..(t + 2) * dx * dx];
             let vx = &w.value_gradient[(t + 1) * dx..(t + 2) * dx];
-            gemm(view_mut(&mut w.vf, dx, d), false, view(vxx, dx, dx), f_mat, 1.0);
-            gemm_upper(view_mut(qtt, d, d), f_mat.transpose(), view(&w.vf, dx, d), mult);
+            gemm(
+                view_mut(&mut w.vf, dx, d),
+                false,
+                view(vxx, dx, dx),
+                f_mat,
+                1.0,
+            );
+            gemm_upper(
+                view_mut(qtt, d, d),
+                f_mat.transpose(),
+                view(&w.vf, dx, d),
+                mult,
+            );
             w.vf_offset.copy_from_slice(vx);
             gemv(&mut w.vf_offset, true, vxx, dynamics.offset_at(t), 1.0);
             gemv_t(qt, true, fm, &w.vf_offset, mult);
@@ -287,7 +298,12 @@ fn sweep(
         gemm(v_mat, true, q_xu, view(gain, du, dx), 1.0);
         for i in 0..dx {
             let qrow = &qtt[i * d..(i + 1) * d];
-            vx[i] = qt[i] + qrow[dx..].iter().zip(bias.iter()).map(|(q, b)| q * b).sum::<f64>();
+            vx[i] = qt[i]
+                + qrow[dx..]
+                    .iter()
+                    .zip(bias.iter())
+                    .map(|(q, b)| q * b)
+                    .sum::<f64>();
         }
         symmetrize(vxx, dx);
     }

@@ -23,7 +23,11 @@ pub(crate) fn gemm(
     rhs: MatRef<'_, f64>,
     alpha: f64,
 ) {
-    let beta = if accumulate { Accum::Add } else { Accum::Replace };
+    let beta = if accumulate {
+        Accum::Add
+    } else {
+        Accum::Replace
+    };
     matmul(dst, beta, lhs, rhs, alpha, Par::Seq);
 }
 
@@ -33,7 +37,11 @@ pub(crate) fn gemv(y: &mut [f64], accumulate: bool, a: &[f64], x: &[f64], alpha:
     for (i, yi) in y.iter_mut().enumerate() {
         let row = &a[i * cols..(i + 1) * cols];
         let s: f64 = row.iter().zip(x).map(|(p, q)| p * q).sum();
-        *yi = if accumulate { *yi + alpha * s } else { alpha * s };
+        *yi = if accumulate {
+            *yi + alpha * s
+        } else {
+            alpha * s
+        };
     }
 }
 
@@ -65,7 +73,12 @@ pub(crate) fn symmetrize(a: &mut [f64], n: usize) {
 
 /// The upper triangle (with the diagonal) of dst += alpha · lhs · rhs, for a product known
 /// to be symmetric; the strict lower triangle of dst is left as it is.
-pub(crate) fn gemm_upper(dst: MatMut<'_, f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>, alpha: f64) {
+pub(crate) fn gemm_upper(
+    dst: MatMut<'_, f64>,
+    lhs: MatRef<'_, f64>,
+    rhs: MatRef<'_, f64>,
+    alpha: f64,
+) {
     triangular::matmul(
         dst,
         BlockStructure::TriangularUpper,

@@ -23,19 +23,21 @@ use crate::error::{LfdError, Result};
 use super::dense::{gemm, view, view_mut};
 use super::forward::StateActionMarginals;
 
-/// Writes M and v (see the module doc) of gain `gain` (dU x dX), bias `bias` and precision
-/// `precision` (dU x dU) into `m` (d x d) and `v` (d), using `pk` (dU x dX) as scratch;
-/// returns c = ½ kᵀ P k.
-pub(crate) fn controller_quadratic_form(
-    gain: &[f64],
-    bias: &[f64],
-    precision: &[f64],
-    dx: usize,
-    du: usize,
+/// Writes M and v (see the module doc) of step `t` of `controller` into `m` (d x d) and `v`
+/// (d), using `pk` (dU x dX) as scratch; returns c = ½ kᵀ P k.
+fn controller_quadratic_form(
+    controller: &LinearGaussianController,
+    t: usize,
     pk: &mut [f64],
     m: &mut [f64],
     v: &mut [f64],
 ) -> f64 {
+    let (gain, bias, precision) = (
+        controller.gain(t),
+        controller.bias(t),
+        controller.precision(t),
+    );
+    let (dx, du) = (controller.state_dim(), controller.action_dim());
     let d = dx + du;
     let p = view(precision, du, du);
     let k_mat = view(gain, du, dx);
@@ -61,7 +63,9 @@ pub(crate) fn controller_quadratic_form(
     // v = [Kᵀ P k; -P k], c = ½ kᵀ P k.
     let (vx, vu) = v.split_at_mut(dx);
     for i in 0..du {
-        vu[i] = -(0..du).map(|j| precision[i * du + j] * bias[j]).sum::<f64>();
+        vu[i] = -(0..du)
+            .map(|j| precision[i * du + j] * bias[j])
+            .sum::<f64>();
     }
     for (j, vxj) in vx.iter_mut().enumerate() {
         *vxj = -(0..du).map(|i| gain[i * dx + j] * vu[i]).sum::<f64>();
@@ -100,11 +104,8 @@ impl ControllerForms {
         let d = dx + du;
         for t in 0..controller.horizon() {
             self.c[t] = controller_quadratic_form(
-                controller.gain(t),
-                controller.bias(t),
-                controller.precision(t),
-                dx,
-                du,
+                controller,
+                t,
                 pk,
                 &mut self.m[t * d * d..(t + 1) * d * d],
                 &mut self.v[t * d..(t + 1) * d],

@@ -40,15 +40,31 @@ fn err<E: std::fmt::Display>(what: &str) -> impl Fn(E) -> String + '_ {
 }
 
 /// A controller from inputs `{prefix}K`, `{prefix}k`, `{prefix}pol_covar`.
-fn controller(case: &Case, prefix: &str, t: usize, dx: usize, du: usize) -> Result<LinearGaussianController, String> {
+fn controller(
+    case: &Case,
+    prefix: &str,
+    t: usize,
+    dx: usize,
+    du: usize,
+) -> Result<LinearGaussianController, String> {
     let gain = case.input(&format!("{prefix}K"))?.data;
     let bias = case.input(&format!("{prefix}k"))?.data;
     let cov = case.input(&format!("{prefix}pol_covar"))?.data;
     LinearGaussianController::new(t, dx, du, gain, bias, cov).map_err(err(prefix))
 }
 
-fn dynamics_from(v: &serde_json::Value, t: usize, dx: usize, du: usize, with_cov: bool) -> Result<LinearDynamics, String> {
-    let arr = |k: &str| crate::common::Array::from_value(&v[k]).map(|a| a.data).map_err(|e| format!("{k}: {e}"));
+fn dynamics_from(
+    v: &serde_json::Value,
+    t: usize,
+    dx: usize,
+    du: usize,
+    with_cov: bool,
+) -> Result<LinearDynamics, String> {
+    let arr = |k: &str| {
+        crate::common::Array::from_value(&v[k])
+            .map(|a| a.data)
+            .map_err(|e| format!("{k}: {e}"))
+    };
     let cov = if with_cov {
         arr("dyn_covar")?
     } else {
@@ -80,16 +96,35 @@ fn check_forward(case: &Case) -> Result<(), String> {
     let (t, dx, du) = sizes(case)?;
     let c = controller(case, "", t, dx, du)?;
     let dynamics = dynamics_from(&case.inputs, t, dx, du, true)?;
-    let m = forward_pass(&c, &dynamics, &case.input("x0mu")?.data, &case.input("x0sigma")?.data)
-        .map_err(err("forward_pass"))?;
+    let m = forward_pass(
+        &c,
+        &dynamics,
+        &case.input("x0mu")?.data,
+        &case.input("x0sigma")?.data,
+    )
+    .map_err(err("forward_pass"))?;
     compare("mu", &m.mean, &case.output("mu")?.data, RTOL_EXACT_PASS)?;
-    compare("sigma", &m.covariance, &case.output("sigma")?.data, RTOL_EXACT_PASS)
+    compare(
+        "sigma",
+        &m.covariance,
+        &case.output("sigma")?.data,
+        RTOL_EXACT_PASS,
+    )
 }
 
 /// Compares a backward pass result and trace with the case's outputs.
-fn compare_backward(case: &Case, result: &BackwardResult, trace: &BackwardTrace) -> Result<(), String> {
+fn compare_backward(
+    case: &Case,
+    result: &BackwardResult,
+    trace: &BackwardTrace,
+) -> Result<(), String> {
     compare_controller(case, &result.controller, RTOL_EXACT_PASS)?;
-    compare_scalar("eta", result.kl_multiplier, case.output_f64("eta")?, RTOL_EXACT_PASS)?;
+    compare_scalar(
+        "eta",
+        result.kl_multiplier,
+        case.output_f64("eta")?,
+        RTOL_EXACT_PASS,
+    )?;
     let attempts = case.output("eta_attempts")?.data;
     if attempts.len() != result.etas_tried.len() {
         return Err(format!(
@@ -98,19 +133,44 @@ fn compare_backward(case: &Case, result: &BackwardResult, trace: &BackwardTrace)
             attempts.len()
         ));
     }
-    compare("eta_attempts", &result.etas_tried, &attempts, RTOL_EXACT_PASS)?;
+    compare(
+        "eta_attempts",
+        &result.etas_tried,
+        &attempts,
+        RTOL_EXACT_PASS,
+    )?;
     if case.outputs.get("debug").is_some() {
         let dbg = |k: &str| {
             crate::common::Array::from_value(&case.outputs["debug"][k])
                 .map(|a| a.data)
                 .map_err(|e| format!("outputs.debug.{k}: {e}"))
         };
-        compare("debug.fCm", &trace.cost_hessian, &dbg("fCm")?, RTOL_EXACT_PASS)?;
-        compare("debug.fcv", &trace.cost_gradient, &dbg("fcv")?, RTOL_EXACT_PASS)?;
+        compare(
+            "debug.fCm",
+            &trace.cost_hessian,
+            &dbg("fCm")?,
+            RTOL_EXACT_PASS,
+        )?;
+        compare(
+            "debug.fcv",
+            &trace.cost_gradient,
+            &dbg("fcv")?,
+            RTOL_EXACT_PASS,
+        )?;
         compare("debug.Qtt", &trace.q_hessian, &dbg("Qtt")?, RTOL_EXACT_PASS)?;
         compare("debug.Qt", &trace.q_gradient, &dbg("Qt")?, RTOL_EXACT_PASS)?;
-        compare("debug.Vxx", &trace.value_hessian, &dbg("Vxx")?, RTOL_EXACT_PASS)?;
-        compare("debug.Vx", &trace.value_gradient, &dbg("Vx")?, RTOL_EXACT_PASS)?;
+        compare(
+            "debug.Vxx",
+            &trace.value_hessian,
+            &dbg("Vxx")?,
+            RTOL_EXACT_PASS,
+        )?;
+        compare(
+            "debug.Vx",
+            &trace.value_gradient,
+            &dbg("Vx")?,
+            RTOL_EXACT_PASS,
+        )?;
     }
     Ok(())
 }
@@ -122,12 +182,27 @@ fn compare_controller(case: &Case, c: &LinearGaussianController, rtol: f64) -> R
     };
     compare("K", c.gains(), &case.output("K")?.data, rtol)?;
     compare("k", c.biases(), &case.output("k")?.data, rtol)?;
-    compare("pol_covar", c.covariances(), &case.output("pol_covar")?.data, rtol)?;
+    compare(
+        "pol_covar",
+        c.covariances(),
+        &case.output("pol_covar")?.data,
+        rtol,
+    )?;
     let chol = per_step(LinearGaussianController::chol_covariance);
-    compare("chol_pol_covar", &chol, &case.output("chol_pol_covar")?.data, rtol)?;
+    compare(
+        "chol_pol_covar",
+        &chol,
+        &case.output("chol_pol_covar")?.data,
+        rtol,
+    )?;
     let prec = per_step(LinearGaussianController::precision);
     debug_assert_eq!(prec.len(), t * du * du);
-    compare("inv_pol_covar", &prec, &case.output("inv_pol_covar")?.data, rtol)
+    compare(
+        "inv_pol_covar",
+        &prec,
+        &case.output("inv_pol_covar")?.data,
+        rtol,
+    )
 }
 
 fn check_backward_trajopt(case: &Case) -> Result<(), String> {
@@ -143,7 +218,12 @@ fn check_backward_trajopt(case: &Case) -> Result<(), String> {
 }
 
 /// The policy linearisation (pol_K, pol_k, pol_S) and the duals of a BADMM case.
-fn badmm_inputs(case: &Case, t: usize, dx: usize, du: usize) -> Result<(LinearGaussianController, BadmmDuals), String> {
+fn badmm_inputs(
+    case: &Case,
+    t: usize,
+    dx: usize,
+    du: usize,
+) -> Result<(LinearGaussianController, BadmmDuals), String> {
     let policy = LinearGaussianController::new(
         t,
         dx,
@@ -169,8 +249,14 @@ fn check_backward_badmm(case: &Case) -> Result<(), String> {
     let (t, dx, du) = sizes(case)?;
     let current = controller(case, "prev_", t, dx, du)?;
     let (policy, duals) = badmm_inputs(case, t, dx, du)?;
-    let aug = BadmmAugmentation::new(&cost(case, t, dx, du)?, &current, &policy, &duals, max_ent(case))
-        .map_err(err("BadmmAugmentation"))?;
+    let aug = BadmmAugmentation::new(
+        &cost(case, t, dx, du)?,
+        &current,
+        &policy,
+        &duals,
+        max_ent(case),
+    )
+    .map_err(err("BadmmAugmentation"))?;
     let dynamics = dynamics_from(&case.inputs, t, dx, du, false)?;
     let (result, trace) = backward_pass_traced(&dynamics, &aug, case.input_f64("eta")?, 0)
         .map_err(err("backward_pass"))?;
@@ -182,8 +268,14 @@ fn check_badmm_costs(case: &Case) -> Result<(), String> {
     let d = dx + du;
     let current = controller(case, "traj_", t, dx, du)?;
     let (policy, duals) = badmm_inputs(case, t, dx, du)?;
-    let aug = BadmmAugmentation::new(&cost(case, t, dx, du)?, &current, &policy, &duals, max_ent(case))
-        .map_err(err("BadmmAugmentation"))?;
+    let aug = BadmmAugmentation::new(
+        &cost(case, t, dx, du)?,
+        &current,
+        &policy,
+        &duals,
+        max_ent(case),
+    )
+    .map_err(err("BadmmAugmentation"))?;
     let (mut h, mut g) = (vec![0.0; t * d * d], vec![0.0; t * d]);
     aug.augment(case.input_f64("eta")?, &mut h, &mut g);
     compare("fCm", &h, &case.output("fCm")?.data, RTOL_EXACT_PASS)?;
@@ -203,17 +295,47 @@ fn check_traj_distr_kl(case: &Case) -> Result<(), String> {
     )
     .map_err(err("marginals"))?;
     let kl = trajectory_kl(&marginals, &new, &prev).map_err(err("trajectory_kl"))?;
-    compare("kl_per_step", &kl.per_step, &case.output("kl_per_step")?.data, RTOL_EXACT_PASS)?;
-    compare_scalar("kl_total", kl.total, case.output_f64("kl_total")?, RTOL_EXACT_PASS)?;
+    compare(
+        "kl_per_step",
+        &kl.per_step,
+        &case.output("kl_per_step")?.data,
+        RTOL_EXACT_PASS,
+    )?;
+    compare_scalar(
+        "kl_total",
+        kl.total,
+        case.output_f64("kl_total")?,
+        RTOL_EXACT_PASS,
+    )?;
     // The alternative formula agrees when the marginals come from the new controller.
-    compare("kl_alt_per_step", &kl.per_step, &case.output("kl_alt_per_step")?.data, RTOL_EXACT_PASS)?;
+    compare(
+        "kl_alt_per_step",
+        &kl.per_step,
+        &case.output("kl_alt_per_step")?.data,
+        RTOL_EXACT_PASS,
+    )?;
     // And the marginals are the forward pass of `new` under the auxiliary dynamics.
     let aux = &case.inputs["aux_dynamics"];
     let dynamics = dynamics_from(aux, t, dx, du, true)?;
-    let arr = |k: &str| crate::common::Array::from_value(&aux[k]).map(|a| a.data).map_err(|e| format!("aux_dynamics.{k}: {e}"));
-    let fwd = forward_pass(&new, &dynamics, &arr("x0mu")?, &arr("x0sigma")?).map_err(err("forward_pass"))?;
-    compare("mu (forward of new)", &fwd.mean, &marginals.mean, RTOL_EXACT_PASS)?;
-    compare("sigma (forward of new)", &fwd.covariance, &marginals.covariance, RTOL_EXACT_PASS)
+    let arr = |k: &str| {
+        crate::common::Array::from_value(&aux[k])
+            .map(|a| a.data)
+            .map_err(|e| format!("aux_dynamics.{k}: {e}"))
+    };
+    let fwd = forward_pass(&new, &dynamics, &arr("x0mu")?, &arr("x0sigma")?)
+        .map_err(err("forward_pass"))?;
+    compare(
+        "mu (forward of new)",
+        &fwd.mean,
+        &marginals.mean,
+        RTOL_EXACT_PASS,
+    )?;
+    compare(
+        "sigma (forward of new)",
+        &fwd.covariance,
+        &marginals.covariance,
+        RTOL_EXACT_PASS,
+    )
 }
 
 fn check_dgd(case: &Case) -> Result<(), String> {
@@ -242,42 +364,87 @@ fn check_dgd(case: &Case) -> Result<(), String> {
     compare_controller(case, &r.controller, RTOL_DGD)?;
     compare_scalar("eta", r.kl_multiplier, case.output_f64("eta")?, RTOL_DGD)?;
     compare_scalar("kl_step", r.kl_step, case.output_f64("kl_step")?, RTOL_DGD)?;
-    compare_scalar("traj_distr_kl", r.kl_divergence, case.output_f64("traj_distr_kl")?, RTOL_DGD)?;
+    compare_scalar(
+        "traj_distr_kl",
+        r.kl_divergence,
+        case.output_f64("traj_distr_kl")?,
+        RTOL_DGD,
+    )?;
     compare(
         "traj_distr_kl_per_step",
         &r.kl_per_step,
         &case.output("traj_distr_kl_per_step")?.data,
         RTOL_DGD,
     )?;
-    let converged = case.outputs["converged"].as_bool().ok_or("outputs.converged: not a bool")?;
+    let converged = case.outputs["converged"]
+        .as_bool()
+        .ok_or("outputs.converged: not a bool")?;
     if r.converged != converged {
-        return Err(format!("converged: {} vs reference {converged}", r.converged));
+        return Err(format!(
+            "converged: {} vs reference {converged}",
+            r.converged
+        ));
     }
-    let n_iter = case.outputs["n_dgd_iterations"].as_u64().ok_or("outputs.n_dgd_iterations: not an integer")?;
+    let n_iter = case.outputs["n_dgd_iterations"]
+        .as_u64()
+        .ok_or("outputs.n_dgd_iterations: not an integer")?;
     if r.iterations as u64 != n_iter {
-        return Err(format!("n_dgd_iterations: {} vs reference {n_iter}", r.iterations));
+        return Err(format!(
+            "n_dgd_iterations: {} vs reference {n_iter}",
+            r.iterations
+        ));
     }
     let warned = r.kl_divergence > r.kl_step && !r.converged;
     let ref_warnings = case.outputs["warnings"].as_array().map_or(0, |w| w.len());
     if warned as usize != ref_warnings {
-        return Err(format!("warnings: {} vs reference {ref_warnings}", warned as usize));
+        return Err(format!(
+            "warnings: {} vs reference {ref_warnings}",
+            warned as usize
+        ));
     }
-    let ref_trace = case.outputs["dgd_trace"].as_array().ok_or("outputs.dgd_trace: not a list")?;
+    let ref_trace = case.outputs["dgd_trace"]
+        .as_array()
+        .ok_or("outputs.dgd_trace: not a list")?;
     if ref_trace.len() != r.trace.len() {
-        return Err(format!("dgd_trace: {} entries vs reference {}", r.trace.len(), ref_trace.len()));
+        return Err(format!(
+            "dgd_trace: {} entries vs reference {}",
+            r.trace.len(),
+            ref_trace.len()
+        ));
     }
     for (i, (ours, theirs)) in r.trace.iter().zip(ref_trace).enumerate() {
-        let f = |k: &str| theirs[k].as_f64().ok_or_else(|| format!("dgd_trace[{i}].{k}: not a number"));
-        compare_scalar(&format!("dgd_trace[{i}].eta_in"), ours.kl_multiplier_in, f("eta_in")?, RTOL_DGD)?;
+        let f = |k: &str| {
+            theirs[k]
+                .as_f64()
+                .ok_or_else(|| format!("dgd_trace[{i}].{k}: not a number"))
+        };
+        compare_scalar(
+            &format!("dgd_trace[{i}].eta_in"),
+            ours.kl_multiplier_in,
+            f("eta_in")?,
+            RTOL_DGD,
+        )?;
         compare_scalar(
             &format!("dgd_trace[{i}].eta_after_backward"),
             ours.kl_multiplier_after_backward,
             f("eta_after_backward")?,
             RTOL_DGD,
         )?;
-        compare_scalar(&format!("dgd_trace[{i}].kl_div"), ours.kl_divergence, f("kl_div")?, RTOL_DGD)?;
-        compare_scalar(&format!("dgd_trace[{i}].con"), ours.constraint, f("con")?, RTOL_DGD)?;
-        let attempts = theirs["n_backward_attempts"].as_u64().ok_or_else(|| format!("dgd_trace[{i}].n_backward_attempts"))?;
+        compare_scalar(
+            &format!("dgd_trace[{i}].kl_div"),
+            ours.kl_divergence,
+            f("kl_div")?,
+            RTOL_DGD,
+        )?;
+        compare_scalar(
+            &format!("dgd_trace[{i}].con"),
+            ours.constraint,
+            f("con")?,
+            RTOL_DGD,
+        )?;
+        let attempts = theirs["n_backward_attempts"]
+            .as_u64()
+            .ok_or_else(|| format!("dgd_trace[{i}].n_backward_attempts"))?;
         if ours.backward_attempts as u64 != attempts {
             return Err(format!(
                 "dgd_trace[{i}].n_backward_attempts: {} vs reference {attempts}",
@@ -286,8 +453,18 @@ fn check_dgd(case: &Case) -> Result<(), String> {
         }
     }
     if case.outputs.get("new_mu").is_some() {
-        compare("new_mu", &r.marginals.mean, &case.output("new_mu")?.data, RTOL_DGD)?;
-        compare("new_sigma", &r.marginals.covariance, &case.output("new_sigma")?.data, RTOL_DGD)?;
+        compare(
+            "new_mu",
+            &r.marginals.mean,
+            &case.output("new_mu")?.data,
+            RTOL_DGD,
+        )?;
+        compare(
+            "new_sigma",
+            &r.marginals.covariance,
+            &case.output("new_sigma")?.data,
+            RTOL_DGD,
+        )?;
     }
     Ok(())
 }
