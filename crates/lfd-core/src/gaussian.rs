@@ -6,6 +6,7 @@
 //! (μ-m)ᵀΣ⁻¹(μ-m) = ‖L⁻¹(μ-m)‖², with no explicit inverse.
 
 use crate::error::{check_finite, LfdError, Result};
+use crate::kernels::dot;
 
 /// Relative tolerance of the symmetry test on covariances.
 const SYMMETRY_TOLERANCE: f64 = 1e-10;
@@ -163,12 +164,7 @@ pub(crate) fn cholesky_lower_in_place(a: &mut [f64], n: usize) -> Option<f64> {
     for i in 0..n {
         for j in 0..=i {
             let (row_i, row_j) = (i * n, j * n);
-            let dot: f64 = a[row_i..row_i + j]
-                .iter()
-                .zip(&a[row_j..row_j + j])
-                .map(|(x, y)| x * y)
-                .sum();
-            let s = a[row_i + j] - dot;
+            let s = a[row_i + j] - dot(&a[row_i..row_i + j], &a[row_j..row_j + j]);
             if i == j {
                 if !(s.is_finite() && s > 0.0) {
                     return None;

@@ -22,6 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower;
 use crate::joint_gaussian_fit::NiwPrior;
+use crate::kernels::dot;
 
 /// How EM starts when the model is new or the number of clusters changed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -264,12 +265,7 @@ impl Gmm {
                 let l = &self.chol_lower[k * d * d..(k + 1) * d * d];
                 let mut norm = 0.0;
                 for i in 0..d {
-                    let dot: f64 = l[i * d..i * d + i]
-                        .iter()
-                        .zip(&diff[..i])
-                        .map(|(a, b)| a * b)
-                        .sum();
-                    let z = (p[i] - mu[i] - dot) / l[i * d + i];
+                    let z = (p[i] - mu[i] - dot(&l[i * d..i * d + i], &diff[..i])) / l[i * d + i];
                     diff[i] = z;
                     norm += z * z;
                 }

@@ -11,6 +11,7 @@
 
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower_in_place;
+use crate::kernels::dot;
 
 /// A Normal-inverse-Wishart prior (μ₀, Φ, m, n₀) over points of dimension D; Φ is already
 /// multiplied by m, as the reference's priors return it.
@@ -225,8 +226,7 @@ impl JointFitWorkspace {
             let z = &mut self.z_t[o * d1..(o + 1) * d1];
             for j in 0..d1 {
                 let l_row = &self.lower[j * d1..j * d1 + j];
-                let dot: f64 = l_row.iter().zip(&z[..j]).map(|(l, z)| l * z).sum();
-                z[j] = (s21[j] - dot) / self.lower[j * d1 + j];
+                z[j] = (s21[j] - dot(l_row, &z[..j])) / self.lower[j * d1 + j];
             }
         }
         // Σ₂|₁ = Σ₂₂ - Zᵀ Z.
@@ -234,8 +234,7 @@ impl JointFitWorkspace {
             for p in 0..=o {
                 let zo = &self.z_t[o * d1..(o + 1) * d1];
                 let zp = &self.z_t[p * d1..(p + 1) * d1];
-                let dot: f64 = zo.iter().zip(zp).map(|(a, b)| a * b).sum();
-                let v = sigma[(d1 + o) * dim + d1 + p] - dot;
+                let v = sigma[(d1 + o) * dim + d1 + p] - dot(zo, zp);
                 covariance[o * d2 + p] = v;
                 covariance[p * d2 + o] = v;
             }
@@ -246,10 +245,9 @@ impl JointFitWorkspace {
             let g = &mut gain[o * d1..(o + 1) * d1];
             for j in (0..d1).rev() {
                 let u_row = &self.upper[j * d1 + j + 1..(j + 1) * d1];
-                let dot: f64 = u_row.iter().zip(&g[j + 1..]).map(|(u, x)| u * x).sum();
-                g[j] = (z[j] - dot) / self.upper[j * d1 + j];
+                g[j] = (z[j] - dot(u_row, &g[j + 1..])) / self.upper[j * d1 + j];
             }
-            let fm: f64 = g.iter().zip(&self.mean[..d1]).map(|(g, m)| g * m).sum();
+            let fm = dot(g, &self.mean[..d1]);
             bias[o] = self.mean[d1 + o] - fm;
         }
         Ok(())

@@ -18,6 +18,7 @@ pub mod error;
 pub mod gaussian;
 pub mod gmm;
 pub mod joint_gaussian_fit;
+mod kernels;
 pub mod layout;
 pub mod lfd_cost;
 pub mod linalg;
