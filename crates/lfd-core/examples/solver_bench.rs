@@ -115,6 +115,34 @@ fn bench_lqr_dgd(config: &Value, inputs: &Value) -> Result<Timing, String> {
     })
 }
 
+/// The dynamics fit given the already-fitted GMM prior (`DynamicsLRPrior.fit`) on a
+/// `dynamics_fit_gmm_prior` case; the prior's EM (replayed from `gmm_init_cidx`) is not
+/// timed.
+fn bench_dynamics_fit(config: &Value, inputs: &Value) -> Result<Timing, String> {
+    use lfd_core::dynamics_fit::{fit_dynamics_with_prior, DynamicsPriorGmm, GmmPriorConfig};
+    use lfd_core::gmm::GmmInit;
+    use lfd_core::trajectory_batch::TrajectoryBatch;
+    let (t, dx, du) = (size(config, "T")?, size(config, "dX")?, size(config, "dU")?);
+    let e = |e: lfd_core::LfdError| e.to_string();
+    let (x, u) = (flat(inputs, "X")?, flat(inputs, "U")?);
+    let n = x.len() / (t * dx);
+    let batch = TrajectoryBatch::new(n, t, dx, du, x, u).map_err(e)?;
+    let cidx: Vec<usize> = flat(inputs, "gmm_init_cidx")?
+        .iter()
+        .map(|&c| c as usize)
+        .collect();
+    let mut prior = DynamicsPriorGmm::new(GmmPriorConfig::default()).map_err(e)?;
+    prior
+        .update(&batch, GmmInit::Assignment(&cidx))
+        .map_err(e)?;
+    let regularization = number(inputs, "regularization")?;
+    time_repeatedly(|| {
+        fit_dynamics_with_prior(&batch, &prior, regularization)
+            .map(|_| ())
+            .map_err(e)
+    })
+}
+
 fn run(path: &Path) -> Result<Option<(String, Timing)>, String> {
     if path.extension().is_none_or(|e| e != "json") {
         return Ok(None);
@@ -127,6 +155,7 @@ fn run(path: &Path) -> Result<Option<(String, Timing)>, String> {
         .to_string();
     let timing = match kind.as_str() {
         "lqr_dgd" => bench_lqr_dgd(&case["config"], &case["inputs"])?,
+        "dynamics_fit_gmm_prior" => bench_dynamics_fit(&case["config"], &case["inputs"])?,
         _ => return Ok(None),
     };
     Ok(Some((kind, timing)))

@@ -21,8 +21,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower;
-use crate::joint_gaussian_fit::NiwPrior;
-use crate::kernels::dot;
+use crate::joint_gaussian_fit::{NiwPrior, PhiForm};
 
 /// How EM starts when the model is new or the number of clusters changed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,7 +54,8 @@ pub struct Gmm {
     covariances: Vec<f64>,
     log_mass: Vec<f64>,
     mass: Vec<f64>,
-    chol_lower: Vec<f64>,
+    /// Lᵀ with Σ_k = L Lᵀ (upper triangular), [K, D, D].
+    chol_upper: Vec<f64>,
     /// Σ ln diag L_k + ½ D ln 2π, the normaliser of cluster k's log-density.
     log_normaliser: Vec<f64>,
     em_updates: usize,
@@ -138,7 +138,7 @@ impl Gmm {
             covariances,
             mass: log_mass.iter().map(|l| l.exp()).collect(),
             log_mass,
-            chol_lower: vec![0.0; clusters * dim * dim],
+            chol_upper: vec![0.0; clusters * dim * dim],
             log_normaliser: vec![0.0; clusters],
             em_updates: 0,
             stop: EmStop::MaxIterations,
@@ -190,17 +190,19 @@ impl Gmm {
         check_finite("prior strength", &[strength])?;
         let mut ws = GmmWorkspace::new(self, m);
         let mut prior = NiwPrior::none(self.dim);
-        self.niw_prior_into(points, strength, &mut ws, &mut prior);
+        self.niw_prior_into(points, strength, &mut ws, &mut prior, PhiForm::Full);
         Ok(prior)
     }
 
-    /// [`Gmm::niw_prior`] on checked inputs into `prior` (whose sizes are D).
+    /// [`Gmm::niw_prior`] on checked inputs into `prior` (whose sizes are D); with
+    /// [`PhiForm::SymmetrisedLower`] only the lower triangle of ½(Φ + Φᵀ) is written.
     pub(crate) fn niw_prior_into(
         &self,
         points: &[f64],
         strength: f64,
         ws: &mut GmmWorkspace,
         prior: &mut NiwPrior,
+        form: PhiForm,
     ) {
         let (d, k_len) = (self.dim, self.clusters);
         let m = points.len() / d;
@@ -241,12 +243,29 @@ impl Gmm {
             let w = ws.weights[k];
             let mu = &self.means[k * d..(k + 1) * d];
             let sigma = &self.covariances[k * d * d..(k + 1) * d * d];
+            for ((dk, &m), &m0) in ws.diff.iter_mut().zip(mu).zip(mu0.iter()) {
+                *dk = m - m0;
+            }
             for a in 0..d {
-                let wdiff = w * (mu[a] - mu0[a]);
-                let row = &mut phi[a * d..(a + 1) * d];
-                let s_row = &sigma[a * d..(a + 1) * d];
-                for ((p, &s), &mb) in row.iter_mut().zip(s_row).zip(mu) {
-                    *p += w * s + wdiff * mb;
+                let wdiff = w * ws.diff[a];
+                match form {
+                    PhiForm::Full => {
+                        let row = &mut phi[a * d..(a + 1) * d];
+                        let s_row = &sigma[a * d..(a + 1) * d];
+                        for ((p, &s), &mb) in row.iter_mut().zip(s_row).zip(mu) {
+                            *p += w * s + wdiff * mb;
+                        }
+                    }
+                    PhiForm::SymmetrisedLower => {
+                        let (hw_diff, hw_mu) = (0.5 * wdiff, 0.5 * w * mu[a]);
+                        let row = &mut phi[a * d..a * d + a + 1];
+                        let s_row = &sigma[a * d..a * d + a + 1];
+                        for (((p, &s), &mb), &db) in
+                            row.iter_mut().zip(s_row).zip(mu).zip(ws.diff.iter())
+                        {
+                            *p += w * s + hw_diff * mb + hw_mu * db;
+                        }
+                    }
                 }
             }
         }
@@ -256,18 +275,24 @@ impl Gmm {
         prior.n0 = (n - 2.0 - d as f64) / n * strength;
     }
 
-    /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns).
+    /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns);
+    /// the solve z = L_k⁻¹ (y_n - μ_k) runs column by column on Lᵀ (axpys, no reductions).
     fn log_observations(&self, points: &[f64], diff: &mut [f64], log_obs: &mut [f64]) {
         let (d, k_len) = (self.dim, self.clusters);
         for (n, p) in points.chunks_exact(d).enumerate() {
             for k in 0..k_len {
                 let mu = &self.means[k * d..(k + 1) * d];
-                let l = &self.chol_lower[k * d * d..(k + 1) * d * d];
+                let u = &self.chol_upper[k * d * d..(k + 1) * d * d];
+                for ((z, &y), &m) in diff.iter_mut().zip(p).zip(mu) {
+                    *z = y - m;
+                }
                 let mut norm = 0.0;
                 for i in 0..d {
-                    let z = (p[i] - mu[i] - dot(&l[i * d..i * d + i], &diff[..i])) / l[i * d + i];
-                    diff[i] = z;
-                    norm += z * z;
+                    let zi = diff[i] / u[i * d + i];
+                    norm += zi * zi;
+                    for (z, &l) in diff[i + 1..].iter_mut().zip(&u[i * d + i + 1..(i + 1) * d]) {
+                        *z -= l * zi;
+                    }
                 }
                 log_obs[n * k_len + k] = -0.5 * norm - self.log_normaliser[k] + self.log_mass[k];
             }
@@ -355,7 +380,7 @@ impl Gmm {
             covariances,
             mass: vec![1.0 / clusters as f64; clusters],
             log_mass,
-            chol_lower: vec![0.0; clusters * dim * dim],
+            chol_upper: vec![0.0; clusters * dim * dim],
             log_normaliser: vec![0.0; clusters],
             em_updates: 0,
             stop: EmStop::MaxIterations,
@@ -368,17 +393,20 @@ impl Gmm {
     fn factor(&mut self) -> Result<()> {
         let d = self.dim;
         let half_log_2pi = 0.5 * d as f64 * (2.0 * std::f64::consts::PI).ln();
+        let mut lower = vec![0.0; d * d];
         for k in 0..self.clusters {
             let block = k * d * d..(k + 1) * d * d;
-            let log_det = cholesky_lower(
-                &self.covariances[block.clone()],
-                d,
-                &mut self.chol_lower[block],
-            )
-            .ok_or_else(|| LfdError::NotPositiveDefinite {
-                what: format!("covariance of mixture cluster {k}"),
-                at: String::new(),
-            })?;
+            let log_det = cholesky_lower(&self.covariances[block.clone()], d, &mut lower)
+                .ok_or_else(|| LfdError::NotPositiveDefinite {
+                    what: format!("covariance of mixture cluster {k}"),
+                    at: String::new(),
+                })?;
+            let upper = &mut self.chol_upper[block];
+            for i in 0..d {
+                for j in 0..d {
+                    upper[i * d + j] = lower[j * d + i];
+                }
+            }
             self.log_normaliser[k] = 0.5 * log_det + half_log_2pi;
         }
         Ok(())

@@ -11,7 +11,6 @@
 
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower_in_place;
-use crate::kernels::dot;
 
 /// A Normal-inverse-Wishart prior (μ₀, Φ, m, n₀) over points of dimension D; Φ is already
 /// multiplied by m, as the reference's priors return it.
@@ -112,6 +111,7 @@ pub fn gauss_fit_joint_prior(
         points,
         weights,
         prior,
+        PhiForm::Full,
         regulariser,
         &mut fit.gain,
         &mut fit.bias,
@@ -124,6 +124,15 @@ pub fn gauss_fit_joint_prior(
     Ok(fit)
 }
 
+/// How a prior's Φ is stored for [`JointFitWorkspace::fit`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum PhiForm {
+    /// The full matrix (symmetrised by the fit).
+    Full,
+    /// Only the lower triangle, already holding ½(Φ + Φᵀ).
+    SymmetrisedLower,
+}
+
 /// Buffers of one joint fit, allocated once per call of a fit over many steps.
 pub(crate) struct JointFitWorkspace {
     dim: usize,
@@ -132,11 +141,10 @@ pub(crate) struct JointFitWorkspace {
     diff: Vec<f64>,
     /// Lower triangle of the symmetrised posterior covariance Σ (D x D).
     sigma: Vec<f64>,
-    /// L with Σ₁₁ = L Lᵀ, and Lᵀ, both d₁ x d₁.
+    /// L with Σ₁₁ = L Lᵀ, d₁ x d₁.
     lower: Vec<f64>,
-    upper: Vec<f64>,
-    /// Zᵀ = (L⁻¹ Σ₁₂)ᵀ, d₂ x d₁.
-    z_t: Vec<f64>,
+    /// Z = L⁻¹ Σ₁₂, then X = L⁻ᵀ Z = Fᵀ, d₁ x d₂.
+    z: Vec<f64>,
 }
 
 /// Σ₁₁ was not positive definite.
@@ -152,8 +160,7 @@ impl JointFitWorkspace {
             diff: vec![0.0; dim],
             sigma: vec![0.0; dim * dim],
             lower: vec![0.0; cond_dim * cond_dim],
-            upper: vec![0.0; cond_dim * cond_dim],
-            z_t: vec![0.0; out * cond_dim],
+            z: vec![0.0; cond_dim * out],
         }
     }
 
@@ -164,6 +171,7 @@ impl JointFitWorkspace {
         points: &[f64],
         weights: &[f64],
         prior: &NiwPrior,
+        phi_form: PhiForm,
         regulariser: Regulariser<'_>,
         gain: &mut [f64],
         bias: &mut [f64],
@@ -205,7 +213,10 @@ impl JointFitWorkspace {
         for a in 0..dim {
             let cda = c * self.diff[a];
             for b in 0..=a {
-                let sym_phi = 0.5 * (phi[a * dim + b] + phi[b * dim + a]);
+                let sym_phi = match phi_form {
+                    PhiForm::Full => 0.5 * (phi[a * dim + b] + phi[b * dim + a]),
+                    PhiForm::SymmetrisedLower => phi[a * dim + b],
+                };
                 sigma[a * dim + b] = (sigma[a * dim + b] + sym_phi + cda * self.diff[b]) * inv
                     + regulariser.entry(a, b, dim, d1);
             }
@@ -215,40 +226,61 @@ impl JointFitWorkspace {
             self.lower[a * d1..a * d1 + a + 1].copy_from_slice(&sigma[a * dim..a * dim + a + 1]);
         }
         cholesky_lower_in_place(&mut self.lower, d1).ok_or(NotPositiveDefinite)?;
-        for a in 0..d1 {
-            for b in 0..d1 {
-                self.upper[a * d1 + b] = self.lower[b * d1 + a];
+        // Z = L⁻¹ Σ₁₂ (d₁ x d₂), forward substitution on whole rows: Σ₁₂[j][o] = Σ₂₁[o][j].
+        let z = &mut self.z;
+        for j in 0..d1 {
+            for o in 0..d2 {
+                z[j * d2 + o] = sigma[(d1 + o) * dim + j];
+            }
+            let (done, rest) = z.split_at_mut(j * d2);
+            let row = &mut rest[..d2];
+            for (k, zk) in done.chunks_exact(d2).enumerate() {
+                let l = self.lower[j * d1 + k];
+                for (r, &v) in row.iter_mut().zip(zk) {
+                    *r -= l * v;
+                }
+            }
+            let inv_diag = 1.0 / self.lower[j * d1 + j];
+            row.iter_mut().for_each(|r| *r *= inv_diag);
+        }
+        // Σ₂|₁ = Σ₂₂ - Zᵀ Z, by rank-one updates on the lower triangle, then mirrored.
+        for o in 0..d2 {
+            covariance[o * d2..o * d2 + o + 1]
+                .copy_from_slice(&sigma[(d1 + o) * dim + d1..(d1 + o) * dim + d1 + o + 1]);
+        }
+        for zj in z.chunks_exact(d2) {
+            for o in 0..d2 {
+                let c = zj[o];
+                for (v, &zp) in covariance[o * d2..o * d2 + o + 1].iter_mut().zip(zj) {
+                    *v -= c * zp;
+                }
             }
         }
-        // Zᵀ rows: z_o = L⁻¹ Σ₁₂[:, o] = L⁻¹ (row o of Σ₂₁).
         for o in 0..d2 {
-            let s21 = &sigma[(d1 + o) * dim..(d1 + o) * dim + d1];
-            let z = &mut self.z_t[o * d1..(o + 1) * d1];
-            for j in 0..d1 {
-                let l_row = &self.lower[j * d1..j * d1 + j];
-                z[j] = (s21[j] - dot(l_row, &z[..j])) / self.lower[j * d1 + j];
+            for p in 0..o {
+                covariance[p * d2 + o] = covariance[o * d2 + p];
             }
         }
-        // Σ₂|₁ = Σ₂₂ - Zᵀ Z.
-        for o in 0..d2 {
-            for p in 0..=o {
-                let zo = &self.z_t[o * d1..(o + 1) * d1];
-                let zp = &self.z_t[p * d1..(p + 1) * d1];
-                let v = sigma[(d1 + o) * dim + d1 + p] - dot(zo, zp);
-                covariance[o * d2 + p] = v;
-                covariance[p * d2 + o] = v;
+        // X = L⁻ᵀ Z by back substitution on whole rows (in place), F = Xᵀ, f = μ̂₂ - F μ̂₁.
+        for j in (0..d1).rev() {
+            let (head, done) = z.split_at_mut((j + 1) * d2);
+            let row = &mut head[j * d2..];
+            for (k, xk) in done.chunks_exact(d2).enumerate() {
+                let l = self.lower[(j + 1 + k) * d1 + j];
+                for (r, &v) in row.iter_mut().zip(xk) {
+                    *r -= l * v;
+                }
             }
+            let inv_diag = 1.0 / self.lower[j * d1 + j];
+            row.iter_mut().for_each(|r| *r *= inv_diag);
         }
-        // F rows: F[o] = L⁻ᵀ z_o (back substitution with Lᵀ); f = μ̂₂ - F μ̂₁.
-        for o in 0..d2 {
-            let z = &self.z_t[o * d1..(o + 1) * d1];
-            let g = &mut gain[o * d1..(o + 1) * d1];
-            for j in (0..d1).rev() {
-                let u_row = &self.upper[j * d1 + j + 1..(j + 1) * d1];
-                g[j] = (z[j] - dot(u_row, &g[j + 1..])) / self.upper[j * d1 + j];
+        bias.copy_from_slice(&self.mean[d1..]);
+        for (j, xj) in z.chunks_exact(d2).enumerate() {
+            let m = self.mean[j];
+            for (o, (b, &x)) in bias.iter_mut().zip(xj).enumerate() {
+                *b -= x * m;
+                gain[o * d1 + j] = x;
             }
-            let fm = dot(g, &self.mean[..d1]);
-            bias[o] = self.mean[d1 + o] - fm;
         }
         Ok(())
     }

@@ -14,7 +14,7 @@ use crate::controller::LinearGaussianController;
 use crate::dynamics_fit::GmmPriorConfig;
 use crate::error::{check_finite_len, LfdError, Result};
 use crate::gmm::{Gmm, GmmInit, GmmWorkspace};
-use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, Regulariser};
+use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, PhiForm, Regulariser};
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// The regulariser on the x block of the posterior at t = 0.
@@ -153,7 +153,13 @@ pub fn fit_policy_linearisation(
             row[..dx].copy_from_slice(batch.state(i, t));
             row[dx..].copy_from_slice(batch.action(i, t));
         }
-        gmm.niw_prior_into(&points, prior.config.strength, &mut gmm_ws, &mut niw);
+        gmm.niw_prior_into(
+            &points,
+            prior.config.strength,
+            &mut gmm_ws,
+            &mut niw,
+            PhiForm::SymmetrisedLower,
+        );
         let regulariser = if t == 0 {
             Regulariser::ConditioningBlockDiagonal(FIRST_STEP_STATE_REGULARISER)
         } else {
@@ -164,6 +170,7 @@ pub fn fit_policy_linearisation(
             &points,
             &weights,
             &niw,
+            PhiForm::SymmetrisedLower,
             regulariser,
             &mut gain[t * du * dx..(t + 1) * du * dx],
             &mut bias[t * du..(t + 1) * du],

@@ -19,7 +19,7 @@ pub use gmm_prior::{DynamicsPriorGmm, GmmPriorConfig};
 use crate::dynamics_model::LinearDynamics;
 use crate::error::{check_finite, LfdError, Result};
 use crate::gmm::GmmWorkspace;
-use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, Regulariser};
+use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, PhiForm, Regulariser};
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// The dynamics fit with the GMM prior (module doc). Needs N >= 2 trajectories and a fitted
@@ -43,7 +43,15 @@ pub fn fit_dynamics_with_prior(
     fit_per_step(
         batch,
         Regulariser::ConditioningBlockAllEntries(regularization),
-        |points, niw| gmm.niw_prior_into(points, strength, &mut gmm_ws, niw),
+        |points, niw| {
+            gmm.niw_prior_into(
+                points,
+                strength,
+                &mut gmm_ws,
+                niw,
+                PhiForm::SymmetrisedLower,
+            )
+        },
     )
 }
 
@@ -102,6 +110,7 @@ fn fit_per_step(
             &points,
             &weights,
             &niw,
+            PhiForm::SymmetrisedLower,
             regulariser,
             &mut matrix[t * dx * d1..(t + 1) * dx * d1],
             &mut offset[t * dx..(t + 1) * dx],
