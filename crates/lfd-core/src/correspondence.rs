@@ -2,13 +2,17 @@
 //! (DESIGN.md 4.1): the Hershey-Olsen variational upper bound on the KL divergence between
 //! the controller mixture p = Σ_j w_j p_j and the demonstration mixture d = Σ_i v_i d_i,
 //!
-//!     KL(p ‖ d) <= B(a, b) = Σ_ij a_ij KL(p_j ‖ d_i) + Σ_ij a_ij ln(a_ij / b_ij),
-//!     Σ_i a_ij = w_j,  Σ_j b_ij = v_i,
+//! ```text
+//! KL(p ‖ d) <= B(a, b) = Σ_ij a_ij KL(p_j ‖ d_i) + Σ_ij a_ij ln(a_ij / b_ij),
+//! Σ_i a_ij = w_j,  Σ_j b_ij = v_i,
+//! ```
 //!
 //! minimised by alternating the closed forms
 //!
-//!     b_ij = v_i a_ij / Σ_j' a_ij'
-//!     a_ij = w_j b_ij exp(-KL_ij) / Σ_i' b_i'j exp(-KL_i'j)
+//! ```text
+//! b_ij = v_i a_ij / Σ_j' a_ij'
+//! a_ij = w_j b_ij exp(-KL_ij) / Σ_i' b_i'j exp(-KL_i'j)
+//! ```
 //!
 //! independently at every step t, with p_j the object-centric marginal of controller j at t
 //! and d_i = N(μ_it, Σ_i). Every update is done on ln a and ln b with log-sum-exp, so KLs in

@@ -1,6 +1,8 @@
 //! Multivariate Gaussians and their closed-form KL divergence:
 //!
-//!     KL(N(m,S) ‖ N(μ,Σ)) = ½ [ tr(Σ⁻¹S) + (μ-m)ᵀΣ⁻¹(μ-m) - k + ln|Σ| - ln|S| ]
+//! ```text
+//! KL(N(m,S) ‖ N(μ,Σ)) = ½ [ tr(Σ⁻¹S) + (μ-m)ᵀΣ⁻¹(μ-m) - k + ln|Σ| - ln|S| ]
+//! ```
 //!
 //! computed from Cholesky factors (Σ = L Lᵀ): tr(Σ⁻¹S) = ‖L⁻¹ L_S‖²_F and
 //! (μ-m)ᵀΣ⁻¹(μ-m) = ‖L⁻¹(μ-m)‖², with no explicit inverse.

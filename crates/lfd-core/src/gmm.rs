@@ -23,6 +23,9 @@ use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower;
 use crate::joint_gaussian_fit::{NiwPrior, PhiForm};
 
+/// Points per block of the E-step's triangular solves.
+const SOLVE_BLOCK: usize = 8;
+
 /// How EM starts when the model is new or the number of clusters changed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum GmmInit<'a> {
@@ -72,7 +75,7 @@ pub(crate) struct GmmWorkspace {
 impl GmmWorkspace {
     pub(crate) fn new(gmm: &Gmm, max_points: usize) -> Self {
         GmmWorkspace {
-            diff: vec![0.0; gmm.dim],
+            diff: vec![0.0; SOLVE_BLOCK * gmm.dim],
             log_obs: vec![0.0; max_points * gmm.clusters],
             weights: vec![0.0; gmm.clusters],
         }
@@ -111,7 +114,7 @@ impl Gmm {
     }
 
     /// A mixture from its parameters: means [K, D], covariances [K, D, D] (SPD), ln masses
-    /// [K], and the point count N used by the prior.
+    /// (K of them), and the point count N used by the prior.
     pub fn from_parameters(
         dim: usize,
         point_count: usize,
@@ -275,26 +278,39 @@ impl Gmm {
         prior.n0 = (n - 2.0 - d as f64) / n * strength;
     }
 
-    /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns);
-    /// the solve z = L_k⁻¹ (y_n - μ_k) runs column by column on Lᵀ (axpys, no reductions).
+    /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns).
+    /// The solves z = L_k⁻¹ (y_n - μ_k) run column by column on Lᵀ (axpys, no reductions),
+    /// for [`SOLVE_BLOCK`] points at a time so that each row of Lᵀ is read once per block;
+    /// `diff` holds `SOLVE_BLOCK * D` numbers.
     fn log_observations(&self, points: &[f64], diff: &mut [f64], log_obs: &mut [f64]) {
         let (d, k_len) = (self.dim, self.clusters);
-        for (n, p) in points.chunks_exact(d).enumerate() {
+        for (block, pts) in points.chunks(SOLVE_BLOCK * d).enumerate() {
+            let m = pts.len() / d;
+            let z = &mut diff[..m * d];
             for k in 0..k_len {
                 let mu = &self.means[k * d..(k + 1) * d];
                 let u = &self.chol_upper[k * d * d..(k + 1) * d * d];
-                for ((z, &y), &m) in diff.iter_mut().zip(p).zip(mu) {
-                    *z = y - m;
-                }
-                let mut norm = 0.0;
-                for i in 0..d {
-                    let zi = diff[i] / u[i * d + i];
-                    norm += zi * zi;
-                    for (z, &l) in diff[i + 1..].iter_mut().zip(&u[i * d + i + 1..(i + 1) * d]) {
-                        *z -= l * zi;
+                for (zp, p) in z.chunks_exact_mut(d).zip(pts.chunks_exact(d)) {
+                    for ((zi, &y), &mi) in zp.iter_mut().zip(p).zip(mu) {
+                        *zi = y - mi;
                     }
                 }
-                log_obs[n * k_len + k] = -0.5 * norm - self.log_normaliser[k] + self.log_mass[k];
+                let mut norms = [0.0; SOLVE_BLOCK];
+                for i in 0..d {
+                    let (diag, row) = (u[i * d + i], &u[i * d + i + 1..(i + 1) * d]);
+                    for (zp, norm) in z.chunks_exact_mut(d).zip(norms.iter_mut()) {
+                        let zi = zp[i] / diag;
+                        zp[i] = zi;
+                        *norm += zi * zi;
+                        for (zj, &l) in zp[i + 1..].iter_mut().zip(row) {
+                            *zj -= l * zi;
+                        }
+                    }
+                }
+                for (p, norm) in norms[..m].iter().enumerate() {
+                    log_obs[(block * SOLVE_BLOCK + p) * k_len + k] =
+                        -0.5 * norm - self.log_normaliser[k] + self.log_mass[k];
+                }
             }
         }
     }
@@ -416,7 +432,7 @@ impl Gmm {
     fn em(&mut self, points: &[f64], n: usize, max_iterations: usize) -> Result<()> {
         let (d, k_len) = (self.dim, self.clusters);
         let mut log_obs = vec![0.0; n * k_len];
-        let mut diff = vec![0.0; d];
+        let mut diff = vec![0.0; SOLVE_BLOCK * d];
         let mut column = vec![0.0; n];
         let mut weights = vec![0.0; n * k_len];
         let mut prev_ll = f64::NEG_INFINITY;

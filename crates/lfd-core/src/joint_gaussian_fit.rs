@@ -2,9 +2,11 @@
 //! conditioned to a linear-Gaussian map y₂ | y₁ (the reference's `gauss_fit_joint_prior`).
 //! With N points of weights w_n (N is the number of points, not Σ w):
 //!
-//!     μ̂ = Σ_n w_n y_n,   Ŝ = Σ_n w_n (y_n - μ̂)(y_n - μ̂)ᵀ
-//!     Σ = sym( N Ŝ + Φ + (N m / (N + m)) (μ̂ - μ₀)(μ̂ - μ₀)ᵀ ) / (N + n₀)  + Σ_reg
-//!     F = (Σ₁₁⁻¹ Σ₁₂)ᵀ,   f = μ̂₂ - F μ̂₁,   Σ₂|₁ = Σ₂₂ - F Σ₁₁ Fᵀ
+//! ```text
+//! μ̂ = Σ_n w_n y_n,   Ŝ = Σ_n w_n (y_n - μ̂)(y_n - μ̂)ᵀ
+//! Σ = sym( N Ŝ + Φ + (N m / (N + m)) (μ̂ - μ₀)(μ̂ - μ₀)ᵀ ) / (N + n₀)  + Σ_reg
+//! F = (Σ₁₁⁻¹ Σ₁₂)ᵀ,   f = μ̂₂ - F μ̂₁,   Σ₂|₁ = Σ₂₂ - F Σ₁₁ Fᵀ
+//! ```
 //!
 //! The mean is the data mean, not pulled toward μ₀. Σ₁₁ = L Lᵀ is factored once; with
 //! Z = L⁻¹ Σ₁₂, F = (L⁻ᵀ Z)ᵀ and Σ₂|₁ = Σ₂₂ - Zᵀ Z (symmetric by construction).
@@ -64,7 +66,7 @@ impl Regulariser<'_> {
     }
 }
 
-/// The linear-Gaussian conditional y₂ | y₁ ~ N(F y₁ + f, Σ₂|₁): F [d₂, d₁], f [d₂],
+/// The linear-Gaussian conditional y₂ | y₁ ~ N(F y₁ + f, Σ₂|₁): F [d₂, d₁], f (d₂),
 /// Σ₂|₁ [d₂, d₂], row-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConditionalGaussian {
@@ -73,7 +75,7 @@ pub struct ConditionalGaussian {
     pub covariance: Vec<f64>,
 }
 
-/// The fit of the module doc: `points` [N, D] (rows y_n), `weights` [N], the leading block
+/// The fit of the module doc: `points` [N, D] (rows y_n), `weights` (N), the leading block
 /// y₁ of size `cond_dim`. Fails on wrong sizes, non-finite numbers, or a Σ₁₁ that is not
 /// positive definite.
 pub fn gauss_fit_joint_prior(

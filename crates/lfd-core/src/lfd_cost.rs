@@ -1,12 +1,16 @@
 //! The LfD cost of one controller (DESIGN.md 4.2): with normalised correspondence weights
 //! ω_it (Σ_i ω_it = 1) and precisions P_i = Σ_i⁻¹,
 //!
-//!     ℓ_t(x, u) = Σ_i ω_it ½ (x̄ - μ_it)ᵀ P_i (x̄ - μ_it) + ½ uᵀ R u,   R = r I,
+//! ```text
+//! ℓ_t(x, u) = Σ_i ω_it ½ (x̄ - μ_it)ᵀ P_i (x̄ - μ_it) + ½ uᵀ R u,   R = r I,
+//! ```
 //!
 //! expanded exactly to ℓ_t = ½ yᵀ C_t y + c_tᵀ y + cc_t over y = [x; u]:
 //!
-//!     C_t[x̄, x̄] = Σ_i ω_it P_i,   c_t[x̄] = −Σ_i ω_it P_i μ_it,
-//!     cc_t = Σ_i ω_it ½ μ_itᵀ P_i μ_it,   C_t[u, u] = R,
+//! ```text
+//! C_t[x̄, x̄] = Σ_i ω_it P_i,   c_t[x̄] = −Σ_i ω_it P_i μ_it,
+//! cc_t = Σ_i ω_it ½ μ_itᵀ P_i μ_it,   C_t[u, u] = R,
+//! ```
 //!
 //! and zero elsewhere.
 

@@ -3,7 +3,9 @@
 //! t the N points [x_t, μ_θ(x_t)] (weights 1/N) are fitted by the joint Gaussian fit of
 //! [`crate::joint_gaussian_fit`] under the NIW prior of a GMM over [x, u] points, giving
 //!
-//!     π(u | x_t) ≈ N(K_π,t x + k_π,t, S_π,t),   S_π,t = Σ_u|x + Σ̄_π,t,
+//! ```text
+//! π(u | x_t) ≈ N(K_π,t x + k_π,t, S_π,t),   S_π,t = Σ_u|x + Σ̄_π,t,
+//! ```
 //!
 //! with Σ̄_π,t the policy's own covariance (averaged over samples by the caller) and 10⁻⁸ I
 //! added to the x block of the posterior at t = 0 only. The prior's mixture is fitted to
