@@ -15,6 +15,8 @@ pub enum SourceFormat {
     C3d,
     MotiveCsv,
     PlainCsv,
+    /// Generated in a simulator scene (the shipped demonstrations).
+    Synthetic,
 }
 
 impl fmt::Display for SourceFormat {
@@ -23,6 +25,7 @@ impl fmt::Display for SourceFormat {
             SourceFormat::C3d => "C3D",
             SourceFormat::MotiveCsv => "OptiTrack Motive CSV",
             SourceFormat::PlainCsv => "plain CSV",
+            SourceFormat::Synthetic => "simulated capture",
         })
     }
 }
