@@ -114,8 +114,9 @@ impl<'a> Reader<'a> {
 
 /// Decodes a VAX F float stored as two little-endian 16-bit words, the first holding the sign
 /// (bit 15), the 8-bit exponent e (bits 14-7) and the high 7 fraction bits, the second the low 16
-/// fraction bits f: value = (-1)^sign × (0.5 + f / 2^24) × 2^(e - 128); e = 0 is zero, or the
-/// reserved operand (NaN here) when the sign is set.
+/// fraction bits f: value = (-1)^sign × (0.5 + f / 2^24) × 2^(e - 128); e = 0 is zero (with the
+/// sign set it is VAX's reserved operand, which IEEE-to-VAX converters write for -0.0: read as
+/// zero).
 pub fn vax_f_to_f64(b: [u8; 4]) -> f64 {
     let hi = u16::from_le_bytes([b[0], b[1]]) as u32;
     let lo = u16::from_le_bytes([b[2], b[3]]) as u32;
@@ -123,7 +124,7 @@ pub fn vax_f_to_f64(b: [u8; 4]) -> f64 {
     let exponent = ((hi >> 7) & 0xff) as i32;
     let fraction = ((hi & 0x7f) << 16) | lo;
     if exponent == 0 {
-        return if sign == 0 { 0.0 } else { f64::NAN };
+        return 0.0;
     }
     let mantissa = 0.5 + fraction as f64 / (1u64 << 24) as f64;
     let v = mantissa * 2f64.powi(exponent - 128);
@@ -512,7 +513,7 @@ mod tests {
         // 160.0 = 0.625 × 2^8: exponent 136, fraction 0.125 × 2^24 -> high bits 0x20.
         assert_eq!(vax_f_to_f64([0x20, 0x44, 0, 0]), 160.0);
         assert_eq!(vax_f_to_f64([0, 0, 0, 0]), 0.0);
-        assert!(vax_f_to_f64([0, 0x80, 0, 0]).is_nan());
+        assert_eq!(vax_f_to_f64([0, 0x80, 0, 0]), 0.0);
     }
 
     #[test]

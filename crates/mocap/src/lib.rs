@@ -5,7 +5,7 @@
 //! - [`csv`]: OptiTrack Motive marker CSV and a plain `time,<m>_x,<m>_y,<m>_z` CSV, and the
 //!   plain CSV writer.
 //! - [`recording`]: [`Recording`], the format-independent marker samples.
-//! - [`import`]: the import pipeline from a recording to an [`lfd_core::Demo`].
+//! - [`mod@import`]: the import pipeline from a recording to an [`lfd_core::Demo`].
 //! - [`demo_io`]: reading and atomically writing demonstration JSON files.
 
 pub mod c3d;
@@ -21,8 +21,8 @@ pub use demo_io::{read_demo, write_demo_atomic, write_demo_csv};
 pub use error::ImportError;
 pub use frame::FrameSpec;
 pub use import::{
-    central_difference_velocities, import, import_recording, list, GapLimit, ImportConfig,
-    ImportSummary, MarkerSummary, RecordingInfo, TrackingStd, TrimConfig,
+    central_difference_velocities, import, import_recording, list, FilledGap, GapLimit,
+    ImportConfig, ImportSummary, MarkerSummary, RecordingInfo, TrackingStd, TrimConfig,
 };
 pub use recording::{read_recording, Recording, SourceFormat};
 pub use units::LengthUnit;
