@@ -3,6 +3,12 @@
 //! mount carries. Every joint has a torsional spring and damper, and the chamber's gauge
 //! pressure p bends it with the moment M = m_p p, realised as the spring's rest angle:
 //! tau = -k (q - M / k) - c q' = M - k q - c q'.
+//!
+//! A hand that the arm lifts (the bottle scene) carries each chain on a prismatic lift joint
+//! along +z whose stiff spring's rest position is the lift: rapier overwrites a kinematic
+//! multibody root's target pose with its current pose at every step, so moving the anchors
+//! would leave the chains behind, and teleporting them would give the links no velocity for
+//! friction to carry a grasped object with.
 
 use rapier3d::prelude::*;
 
@@ -19,6 +25,17 @@ pub const ENVIRONMENT_GROUP: Group = Group::GROUP_3;
 
 /// Angular x, the free coordinate of a revolute multibody joint in rapier's spatial layout.
 const REVOLUTE_DOF: usize = 3;
+/// Linear x, the free coordinate of a prismatic multibody joint (along its axis).
+const PRISMATIC_DOF: usize = 0;
+/// Lift joint spring stiffness (N/m): a chain of 30 g and its share of a grasped 0.1 kg
+/// bottle sag 0.2 mm; the spring is implicit, so stiffness does not limit the step.
+const LIFT_STIFFNESS_N_PER_M: f64 = 5000.0;
+/// Lift joint damping (N s/m): near critical for the chain's 50 g on the lift spring,
+/// 2 sqrt(k m) = 32.
+const LIFT_DAMPING_NS_PER_M: f64 = 30.0;
+/// Mass of the body a lift joint carries (kg), standing for the arm's wrist bracket; only
+/// its translation along z is free.
+const LIFT_BODY_MASS_KG: f64 = 0.02;
 
 /// One joint of an actuator chain: its handle, the chamber that bends it, its stiffness and
 /// its bending moment per kPa.
@@ -30,11 +47,13 @@ struct PressureJoint {
     moment_per_kpa: f64,
 }
 
-/// A built hand: kinematic bodies that follow the mount (palm and anchors, with their offsets
-/// from the mount), the links, and the pressure-driven joints.
+/// A built hand: the kinematic palm and where it was built, the chains' lift joints (empty
+/// for a hand that is not lifted), the links, and the pressure-driven joints.
 #[derive(Debug, Clone)]
 pub struct Hand {
-    carried: Vec<(RigidBodyHandle, [f64; 3])>,
+    palm: RigidBodyHandle,
+    built_mount: [f64; 3],
+    lift_joints: Vec<MultibodyJointHandle>,
     links: Vec<RigidBodyHandle>,
     joints: Vec<PressureJoint>,
     bodies: Vec<(RigidBodyHandle, RecordedBody)>,
@@ -61,13 +80,13 @@ impl Hand {
     /// Builds the hand with its mount at `mount` (task frame, m): palm at the mount, finger
     /// bases along x at the mount, hanging down (-z) and bending towards +y; the thumb across
     /// the palm at `thumb_base_m`, bending towards -y, its abduction swinging it towards -x.
-    pub fn build(world: &mut PhysicsWorld, params: &HandParams, mount: [f64; 3]) -> Hand {
-        let mut hand = Hand {
-            carried: Vec::new(),
-            links: Vec::new(),
-            joints: Vec::new(),
-            bodies: Vec::new(),
-        };
+    /// With `liftable` every chain hangs from a prismatic lift joint (see `set_lift`).
+    pub fn build(
+        world: &mut PhysicsWorld,
+        params: &HandParams,
+        mount: [f64; 3],
+        liftable: bool,
+    ) -> Hand {
         let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, Default::default());
 
         // The palm: a plate above the finger bases reaching across to the thumb.
@@ -89,7 +108,14 @@ impl Hand {
             .friction(params.skin_friction as f32),
             Some(palm),
         );
-        hand.carried.push((palm, [0.0; 3]));
+        let mut hand = Hand {
+            palm,
+            built_mount: mount,
+            lift_joints: Vec::new(),
+            links: Vec::new(),
+            joints: Vec::new(),
+            bodies: Vec::new(),
+        };
         hand.bodies.push((
             palm,
             RecordedBody {
@@ -139,7 +165,7 @@ impl Hand {
         });
 
         for spec in specs {
-            hand.build_chain(world, params, mount, &spec, hand_groups);
+            hand.build_chain(world, params, mount, &spec, hand_groups, liftable);
         }
         hand
     }
@@ -151,15 +177,29 @@ impl Hand {
         mount: [f64; 3],
         spec: &ChainSpec,
         groups: InteractionGroups,
+        liftable: bool,
     ) {
         let r = params.finger_radius_m;
-        let anchor = world.insert_body(
-            RigidBodyBuilder::kinematic_position_based()
-                .translation(vec3(add(mount, spec.base)))
-                .can_sleep(false),
-        );
-        self.carried.push((anchor, spec.base));
+        let base = vec3(add(mount, spec.base));
+        let anchor = world.insert_body(RigidBodyBuilder::fixed().translation(base));
         let mut parent = anchor;
+        if liftable {
+            let lift = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .translation(base)
+                    .additional_mass_properties(MassProperties::from_ball(
+                        (LIFT_BODY_MASS_KG / (4.0 / 3.0 * std::f64::consts::PI * r * r * r)) as f32,
+                        r as f32,
+                    ))
+                    .can_sleep(false),
+            );
+            if let Some(handle) =
+                world.insert_multibody_joint(anchor, lift, PrismaticJointBuilder::new(Vector::Z))
+            {
+                self.lift_joints.push(handle);
+            }
+            parent = lift;
+        }
         let mut parent_length = 0.0;
         let mut top = add(mount, spec.base);
         let lo = params.joint_limits_rad[0] as f32;
@@ -218,8 +258,13 @@ impl Hand {
             mb.damping_mut()
                 .fill(params.joint_damping_nms_per_rad as f32);
             mb.armature_mut().fill(params.joint_armature_kg_m2 as f32);
+            if liftable {
+                // The multibody's root is fixed, so the lift is its first coordinate.
+                mb.damping_mut()[PRISMATIC_DOF] = LIFT_DAMPING_NS_PER_M as f32;
+            }
         }
         self.set_springs(world, None);
+        self.set_lift(world, 0.0);
     }
 
     /// Sets every joint's spring to stiffness k and rest angle M / k, M = m_p p_gauge of its
@@ -242,12 +287,22 @@ impl Hand {
         self.set_springs(world, Some(pneumatics));
     }
 
-    /// Moves the palm and the anchors with the mount to `mount` by the end of the next
-    /// physics step.
-    pub fn move_mount(&self, world: &mut PhysicsWorld, mount: [f64; 3]) {
-        for &(h, offset) in &self.carried {
-            if let Some(b) = world.bodies.get_mut(h) {
-                b.set_next_kinematic_translation(vec3(add(mount, offset)));
+    /// Lifts the hand by `lift_m` (m) above where it was built: the palm reaches it by the
+    /// end of the next physics step, the chains follow on their lift springs (rest position
+    /// `lift_m`). Only a hand built `liftable` carries its chains along.
+    pub fn set_lift(&self, world: &mut PhysicsWorld, lift_m: f64) {
+        if let Some(b) = world.bodies.get_mut(self.palm) {
+            b.set_next_kinematic_translation(vec3(add(self.built_mount, [0.0, 0.0, lift_m])));
+        }
+        for &h in &self.lift_joints {
+            if let Some((mb, link)) = world.multibody_joints.get_mut(h) {
+                if let Some(link) = mb.link_mut(link) {
+                    link.joint.set_spring(
+                        PRISMATIC_DOF,
+                        LIFT_STIFFNESS_N_PER_M as f32,
+                        lift_m as f32,
+                    );
+                }
             }
         }
     }

@@ -38,8 +38,9 @@ pub const BEAD_MASS_KG: f64 = 0.02;
 /// Dry friction force of a bead on its rod (N): well below a finger's push, well above what
 /// a brushing contact gives.
 pub const BEAD_FRICTION_N: f64 = 0.06;
-/// Bead travel between the end stops along the rod (+y), from its start (m).
-pub const BEAD_TRAVEL_M: [f64; 2] = [-0.005, 0.11];
+/// Bead travel between the end stops along the rod (+y), from its start (m): the far stop
+/// 6 mm beyond the task's 8.4 cm, where a finger's full sweep leaves the pushed bead.
+pub const BEAD_TRAVEL_M: [f64; 2] = [-0.005, 0.09];
 /// Rod positions along x (m), bead order yellow, orange, red: the yellow bead in the middle,
 /// the rods 3 cm apart, the finger pitch, so that each finger faces one bead.
 pub const ROD_X_M: [f64; 3] = [0.0, -0.03, 0.03];

@@ -45,15 +45,22 @@ const VALVE_MOUNT_Z_M: f64 = 0.115;
 /// Abacus: finger line in -y from the rods (m); straight fingers clear the beads by
 /// 0.5 mm.
 const ABACUS_FINGER_Y_M: f64 = -0.0205;
-/// Abacus: mount height (m): fingertips 5 mm below the bead bottoms (the rods carry no
-/// collider), so that the fast-sweeping distal links meet the bead.
-const ABACUS_MOUNT_Z_M: f64 = 0.085;
+/// Abacus: mount height (m): straight fingertips hang 2 cm above the bead bottoms, and the
+/// thumb's tip (mount z - 0.062) clears the bead tops by 1.8 cm, so that the bead the index
+/// pushes slides under the thumb; a fully curling finger then sweeps its bead to the far end
+/// stop (9 cm). Lower, the thumb stops the index's bead at 5.8 cm.
+const ABACUS_MOUNT_Z_M: f64 = 0.11;
 /// Bottle: finger line in -y from the bottle axis (m); the thumb then sits 1.1 cm from the
 /// other side of the bottle.
 const BOTTLE_FINGER_Y_M: f64 = -0.045;
-/// Bottle: mount height above the table (m): the palm 1 cm above the bottle, fingertips 5 cm
-/// above the table, the thumb pressing on the bottle's upper half.
-const BOTTLE_MOUNT_Z_M: f64 = 0.17;
+/// Bottle: mount offset along x from the bottle's standard place (m): the thumb (at mount
+/// x - 0.04) then faces the bottle 1.5 cm off its axis, between the index (x = -0.02) and
+/// the middle finger (x = +0.01), so that the thumb opposes the two fingers across it.
+const BOTTLE_MOUNT_X_M: f64 = 0.025;
+/// Bottle: mount height above the table (m): the palm's underside (mount z + 0.02) rests on
+/// the bottle's top, which keeps the squeezed bottle from tipping about the table edge (the
+/// fingers press lower than the shorter thumb); fingertips 4 cm above the table.
+const BOTTLE_MOUNT_Z_M: f64 = 0.16;
 
 /// One placement of the hand relative to the object: its name, split, where the object
 /// stands and where the mount is (task frame, m), and what it is meant to show.
@@ -111,7 +118,7 @@ fn bottle_placement(
         name,
         split,
         object_origin: [x, y, 0.0],
-        mount: [0.0, BOTTLE_FINGER_Y_M, BOTTLE_MOUNT_Z_M],
+        mount: [BOTTLE_MOUNT_X_M, BOTTLE_FINGER_Y_M, BOTTLE_MOUNT_Z_M],
         purpose,
     }
 }
@@ -200,9 +207,17 @@ pub fn placements(task: Task) -> Vec<Placement> {
                 Train,
                 0.0,
                 0.0,
-                "bottle centred in the hand",
+                "bottle at its standard place, between the thumb and index and middle under the palm: \
+                 the scripted grasp holds it through the lift",
             ),
-            bottle_placement("train_left", Train, 0.015, 0.0, "bottle 1.5 cm towards +x"),
+            bottle_placement(
+                "train_left",
+                Train,
+                0.015,
+                0.0,
+                "bottle 1.5 cm towards +x: the fingers press it past the thumb, and the scripted \
+                 grasp tips it over in most samples",
+            ),
             bottle_placement(
                 "train_right",
                 Train,
@@ -412,7 +427,7 @@ impl Scene {
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = self.params.physics_dt_s as f32;
         world.integration_parameters.num_solver_iterations = self.params.solver_iterations;
-        let hand = Hand::build(&mut world, &self.params, mount);
+        let hand = Hand::build(&mut world, &self.params, mount, self.task == Task::Bottle);
         let objects = objects::build(&mut world, self.task, placement.object_origin);
         SimWorld {
             world,
@@ -530,7 +545,7 @@ impl Scene {
                 sim.hand.apply_pressures(&mut sim.world, &sim.pneumatics);
                 if self.task == Task::Bottle {
                     let mount = self.mount_at(mount0, time + tau + dt);
-                    sim.hand.move_mount(&mut sim.world, mount);
+                    sim.hand.set_lift(&mut sim.world, mount[2] - mount0[2]);
                 }
                 sim.world.step();
             }

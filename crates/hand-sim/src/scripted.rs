@@ -89,8 +89,9 @@ fn inflate_then_hold(task: Task, chambers: &[usize], inflate_steps: usize) -> Ve
 /// - abacus `index` / `middle`: push with that finger alone for 2.4 s and hold (designed at
 ///   `yellow_at_index` / `yellow_at_middle`);
 /// - bottle `grasp`: close all fingers and the thumb's flexion chambers for 2 s and hold
-///   through the lift. Known weakness: with the current bottle geometry the thumb presses
-///   high and the fingers low, and this sequence tips the bottle over instead of lifting it.
+///   through the lift (designed at `train_centre`: the thumb opposes index and middle under
+///   the palm; with the bottle 1.5 cm towards +x or beside the little finger the closing
+///   fingers tip it over).
 pub fn open_loop(task: Task, name: &str) -> Result<Vec<Vec<f64>>, SimError> {
     let seq = match (task, name) {
         (Task::Valve, "ring_little") => inflate_then_hold(task, &[2, 3], 10),

@@ -44,15 +44,81 @@ fn valve_training_placements_allow_only_one_direction() {
 
 #[test]
 fn abacus_sequences_aim_at_different_fingers() {
+    let pushes_only_yellow = |m: &hand_sim::Measures| {
+        m["yellow_cm"] >= 7.0 && m["orange_cm"].abs() < 1.5 && m["red_cm"].abs() < 1.5
+    };
     let index_here = measure(Task::Abacus, "yellow_at_index", "index");
-    assert!(index_here["yellow_cm"] > 4.0, "{index_here:?}");
-    assert!(index_here["orange_cm"].abs() < 1.5 && index_here["red_cm"].abs() < 1.5);
+    assert!(pushes_only_yellow(&index_here), "{index_here:?}");
     // At yellow_at_middle the index faces the orange bead: the wrong bead moves.
     let index_there = measure(Task::Abacus, "yellow_at_middle", "index");
     assert!(index_there["yellow_cm"].abs() < 1.0, "{index_there:?}");
     assert!(index_there["orange_cm"] > 3.0, "{index_there:?}");
     let middle_here = measure(Task::Abacus, "yellow_at_middle", "middle");
-    assert!(middle_here["yellow_cm"] > 4.0, "{middle_here:?}");
+    assert!(pushes_only_yellow(&middle_here), "{middle_here:?}");
     let middle_there = measure(Task::Abacus, "yellow_at_ring", "middle");
     assert!(middle_there["yellow_cm"].abs() < 1.0, "{middle_there:?}");
+    assert!(!pushes_only_yellow(&measure(
+        Task::Abacus,
+        "yellow_at_index",
+        "middle"
+    )));
+}
+
+#[test]
+fn abacus_yellow_bead_can_be_pushed_far_enough_at_every_placement() {
+    // The finger facing the yellow bead, inflated for 2.4 s and held, sweeps it at least
+    // 7 cm (the task asks 8.4 cm) and leaves the other beads.
+    let scene = Scene::new(Task::Abacus, HandParams::default()).unwrap();
+    for (placement, finger) in [
+        ("yellow_at_index", 0),
+        ("yellow_at_middle", 1),
+        ("yellow_at_ring", 2),
+    ] {
+        let actions = (0..25)
+            .map(|t| {
+                let mut a = vec![0.0; hand_sim::CHAMBERS];
+                if t < 12 {
+                    a[finger] = hand_sim::scripted::OPEN;
+                }
+                a
+            })
+            .collect();
+        let policy = hand_sim::OpenLoop::new(actions).unwrap();
+        let c = scene.condition_index(placement).unwrap();
+        for seed in 0..3 {
+            let m = scene.rollout_measured(c, &policy, seed).unwrap().1;
+            assert!(m["yellow_cm"] >= 7.0, "{placement} seed {seed}: {m:?}");
+            assert!(
+                m["orange_cm"].abs() < 1.5 && m["red_cm"].abs() < 1.5,
+                "{placement} seed {seed}: {m:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bottle_grasp_holds_through_the_lift_at_the_centre_and_misses_the_offset_bottle() {
+    let scene = Scene::new(Task::Bottle, HandParams::default()).unwrap();
+    let policy = open_loop_policy(Task::Bottle, "grasp").unwrap();
+    let successes = |placement: &str| -> (usize, Vec<f64>) {
+        let c = scene.condition_index(placement).unwrap();
+        let mut heights = Vec::new();
+        let mut n = 0;
+        for seed in 0..5 {
+            let m = scene.rollout_measured(c, &policy, seed).unwrap().1;
+            if m["success"] == 1.0 {
+                n += 1;
+                // Held at the arm's final height: the base rose by about the 0.1 m lift.
+                assert!((m["height_m"] - 0.1).abs() < 0.03, "{placement}: {m:?}");
+            }
+            heights.push(m["height_m"]);
+        }
+        (n, heights)
+    };
+    let (held, heights) = successes("train_centre");
+    assert!(held >= 4, "train_centre held {held}/5: {heights:?}");
+    // Beside the little finger the closing hand knocks the bottle over.
+    let (held, heights) = successes("train_offset");
+    assert_eq!(held, 0, "train_offset held {held}/5: {heights:?}");
+    assert!(heights.iter().all(|&h| h < 0.04), "{heights:?}");
 }

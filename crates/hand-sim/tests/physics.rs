@@ -174,6 +174,13 @@ fn bottle_falls_when_not_held() {
     let palm0 = recording.frames[0].poses[0].translation_m[2];
     let palm1 = recording.frames.last().unwrap().poses[0].translation_m[2];
     assert!(palm1 - palm0 > 0.09, "palm rose {}", palm1 - palm0);
+    // The fingers and the thumb are carried up with the palm, not left behind.
+    for tip in ["index_4", "little_4", "thumb_3"] {
+        let i = recording.bodies.iter().position(|b| b.name == tip).unwrap();
+        let z0 = recording.frames[0].poses[i].translation_m[2];
+        let z1 = recording.frames.last().unwrap().poses[i].translation_m[2];
+        assert!((z1 - z0 - 0.1).abs() < 0.01, "{tip} rose {}", z1 - z0);
+    }
 }
 
 #[test]
