@@ -34,7 +34,7 @@ pub enum GmmInit<'a> {
 }
 
 /// Why EM stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum EmStop {
     /// |ll - ll_prev| < 10⁻⁵ ll_prev.
     Converged,
@@ -45,7 +45,7 @@ pub enum EmStop {
 }
 
 /// A fitted mixture of K Gaussians in dimension D, with each covariance's Cholesky factor.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gmm {
     dim: usize,
     clusters: usize,

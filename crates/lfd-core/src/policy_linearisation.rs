@@ -21,7 +21,7 @@ use crate::trajectory_batch::TrajectoryBatch;
 const FIRST_STEP_STATE_REGULARISER: f64 = 1e-8;
 
 /// The GMM prior over [x, u] points of the policy (module doc).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PolicyPriorGmm {
     config: GmmPriorConfig,
     history: Option<TrajectoryBatch>,

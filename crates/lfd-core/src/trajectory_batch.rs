@@ -6,7 +6,7 @@ use crate::error::{check_finite_len, LfdError, Result};
 use crate::sample::Sample;
 
 /// States [N, T, dX] and actions [N, T, dU], flat and row-major.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrajectoryBatch {
     count: usize,
     horizon: usize,

@@ -16,7 +16,7 @@ use crate::controller::LinearGaussianController;
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 
 /// λ_K, λ_k and ν_t of one condition.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BadmmDuals {
     pub horizon: usize,
     pub state_dim: usize,

@@ -11,7 +11,7 @@ use crate::joint_gaussian_fit::NiwPrior;
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// Hyperparameters of a GMM prior (the reference's defaults in [`Default`]).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GmmPriorConfig {
     pub min_samples_per_cluster: usize,
     pub max_clusters: usize,
@@ -59,7 +59,7 @@ impl GmmPriorConfig {
 }
 
 /// The GMM dynamics prior of the module doc.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DynamicsPriorGmm {
     config: GmmPriorConfig,
     history: Option<TrajectoryBatch>,
