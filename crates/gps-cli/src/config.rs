@@ -129,8 +129,8 @@ pub struct BadmmConfig {
     pub initial_policy_weight: f64,
     /// Step of the Lagrange multipliers' dual ascent.
     pub lagrange_step: f64,
-    /// Factor by which ν_t grows where the policy stays far from the controller.
-    pub policy_weight_multiplier: f64,
+    /// Step s of the policy-weight update ν_t ← max(ν_t + s·KL_t, 0).
+    pub policy_weight_step: f64,
 }
 
 /// The shipped preset of a task, as TOML text.
@@ -312,8 +312,8 @@ impl TrainConfig {
             self.badmm.initial_policy_weight,
         )?;
         non_negative("badmm.lagrange_step", self.badmm.lagrange_step)?;
-        if !(self.badmm.policy_weight_multiplier >= 1.0) {
-            return Err("key `badmm.policy_weight_multiplier`: must be at least 1".into());
+        if !(self.badmm.policy_weight_step >= 0.0) {
+            return Err("key `badmm.policy_weight_step`: must be non-negative".into());
         }
         Ok(())
     }

@@ -16,6 +16,8 @@ pub enum CliError {
         context: String,
         source: lfd_core::LfdError,
     },
+    #[error("{0}")]
+    Import(#[from] mocap::ImportError),
     #[error("simulator: {0}")]
     Simulator(String),
     #[error("policy network: {0}")]

@@ -1,10 +1,179 @@
 //! gps-cli: learn dexterous manipulation for a soft robot hand from object-centric
-//! demonstrations by guided policy search.
+//! demonstrations by guided policy search (Gupta, Eppner, Levine, Abbeel, IROS 2016).
+//!
+//! The binary is thin: arguments are parsed once into typed settings here, and each
+//! subcommand's module does the work on top of lfd-core, hand-sim and mocap.
 
 mod atomic;
 mod config;
+mod demos;
 mod error;
+mod eval;
+mod import_demo;
 mod policy;
 mod runlog;
+mod train;
 
-fn main() {}
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use error::CliError;
+
+#[derive(Parser)]
+#[command(name = "gps-cli", version, about = "Guided policy search for a soft robot hand from object-centric demonstrations")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Learn a neural-network policy for a task from its demonstrations, on the simulator.
+    Train {
+        /// valve, abacus or bottle.
+        #[arg(long)]
+        task: String,
+        /// A TOML file overriding any field of the task's preset.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Number of outer iterations (overrides the config).
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/latest")]
+        out: PathBuf,
+        /// Continue from the output folder's last complete checkpoint.
+        #[arg(long, conflicts_with = "force")]
+        resume: bool,
+        /// Overwrite an existing output folder.
+        #[arg(long)]
+        force: bool,
+        /// No progress bar and no per-iteration lines.
+        #[arg(long)]
+        quiet: bool,
+        /// Print the run's summary (timings, peak memory) as JSON at the end.
+        #[arg(long)]
+        json: bool,
+        /// Print the full effective configuration as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// Stop after this many iterations of this invocation; the run can be resumed.
+        #[arg(long)]
+        stop_after: Option<usize>,
+    },
+    /// Evaluate a trained policy from the task's placements and write a report.
+    Eval {
+        #[arg(long)]
+        task: String,
+        /// The training run's output folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// Samples per placement, each with its own seed.
+        #[arg(long, default_value_t = 10)]
+        samples: usize,
+        /// Which placements: test, train or all.
+        #[arg(long, default_value = "test")]
+        placements: eval::PlacementSet,
+        /// Report folder (default: RUN/eval).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the report as one JSON object.
+        #[arg(long)]
+        json: bool,
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+    },
+    /// Turn a motion-capture recording (C3D or CSV) into a demonstration for a task.
+    ImportDemo(import_demo::ImportArgs),
+}
+
+fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Train {
+            task,
+            config,
+            seed,
+            iterations,
+            out,
+            resume,
+            force,
+            quiet,
+            json,
+            print_config,
+            stop_after,
+        } => {
+            let args = train::TrainArgs {
+                task,
+                config_file: config,
+                seed,
+                iterations,
+                out,
+                resume,
+                force,
+                quiet,
+                stop_after,
+            };
+            if print_config {
+                print!("{}", train::effective_config(&args)?.to_toml());
+                return Ok(());
+            }
+            let summary = train::run(&args)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&summary).map_err(|e| CliError::Usage(e.to_string()))?
+                );
+            } else if !quiet {
+                println!(
+                    "trained {} iterations in {:.1} s; policy at {}",
+                    summary.completed_iterations,
+                    summary.wall_seconds,
+                    args.out.join("policy.json").display()
+                );
+            }
+            Ok(())
+        }
+        Command::Eval {
+            task,
+            run,
+            samples,
+            placements,
+            out,
+            json,
+            seed,
+        } => {
+            let report = eval::run(&eval::EvalArgs {
+                task,
+                run,
+                samples,
+                placements,
+                out,
+                seed,
+            })?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&report).map_err(|e| CliError::Usage(e.to_string()))?
+                );
+            } else {
+                print!("{}", eval::markdown(&report));
+            }
+            Ok(())
+        }
+        Command::ImportDemo(args) => import_demo::run(&args),
+    }
+}
+
+fn main() -> ExitCode {
+    tch::set_num_threads(1);
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("gps-cli: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,64 @@
+//! Loading a task's demonstrations for training: resolve each configured path, parse and
+//! validate it against the task's state layout and horizon.
+
+use lfd_core::{Demo, StateLayout};
+use std::path::{Path, PathBuf};
+
+use crate::error::CliError;
+
+/// The project root (where the shipped `demos/` live), for paths not found from the
+/// working directory.
+fn project_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// `file` as given if it exists, else relative to the project root.
+pub fn resolve(file: &str) -> PathBuf {
+    let direct = PathBuf::from(file);
+    if direct.exists() || direct.is_absolute() {
+        return direct;
+    }
+    let shipped = project_root().join(file);
+    if shipped.exists() {
+        shipped
+    } else {
+        direct
+    }
+}
+
+/// Loads and validates the configured demonstrations for `task`.
+pub fn load_demos(
+    files: &[String],
+    task: &str,
+    layout: &StateLayout,
+    horizon: usize,
+) -> Result<Vec<Demo>, CliError> {
+    files
+        .iter()
+        .map(|file| {
+            let path = resolve(file);
+            let demo = mocap::read_demo(&path)?;
+            if demo.task != task {
+                return Err(CliError::file(
+                    &path,
+                    format!(
+                        "field `task`: the demonstration is for task `{}`, training is for `{task}`",
+                        demo.task
+                    ),
+                ));
+            }
+            demo.validate(Some(layout))
+                .map_err(|e| CliError::file(&path, e))?;
+            if demo.horizon() != horizon {
+                return Err(CliError::file(
+                    &path,
+                    format!(
+                        "field `positions`: {} steps, but task `{task}` has horizon {horizon}",
+                        demo.horizon()
+                    ),
+                ));
+            }
+            Ok(demo)
+        })
+        .collect()
+}

@@ -1,0 +1,242 @@
+//! The log records of one iteration (metrics, correspondence weights, sample trajectories, a
+//! Foxglove 3D scene of one sample per condition, a log line) and its one-line summary.
+//!
+//! Times: iteration k occupies [k·(episode + 1 s), k·(episode + 1 s) + episode) of simulated
+//! time; rollout messages are stamped with their simulated time within it.
+
+use hand_sim::{BodyShape, RolloutRecording};
+use lfd_core::{BlockKind, Environment};
+use serde_json::{json, Value};
+
+use super::iteration::{IterationOutcome, Problem};
+use super::state::TrainState;
+use crate::runlog::{log_line, timestamp, LogRecord, Schema};
+
+const NS: f64 = 1e9;
+
+fn iteration_start_ns(problem: &Problem, k: usize) -> u64 {
+    let episode = problem.scene.horizon() as f64 / problem.scene.control_rate_hz();
+    ((episode + 1.0) * NS) as u64 * k as u64
+}
+
+/// A Foxglove SceneUpdate of one recorded frame: a cube or sphere per body.
+fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Value {
+    let f = &recording.frames[frame];
+    let mut cubes = Vec::new();
+    let mut spheres = Vec::new();
+    for (body, pose) in recording.bodies.iter().zip(&f.poses) {
+        let (size, offset, is_cube) = match &body.shape {
+            BodyShape::Cuboid {
+                half_extents_m,
+                offset_m,
+            } => (half_extents_m.map(|h| 2.0 * h), *offset_m, true),
+            BodyShape::CapsuleZ {
+                half_height_m,
+                radius_m,
+                offset_m,
+            }
+            | BodyShape::CylinderZ {
+                half_height_m,
+                radius_m,
+                offset_m,
+            } => (
+                [2.0 * radius_m, 2.0 * radius_m, 2.0 * (half_height_m + radius_m)],
+                *offset_m,
+                true,
+            ),
+        };
+        let [x, y, z, w] = pose.rotation_xyzw;
+        // The shape's offset in the body frame, rotated into the task frame.
+        let rotate = |v: [f64; 3]| -> [f64; 3] {
+            let (qx, qy, qz) = (x, y, z);
+            let t = [
+                2.0 * (qy * v[2] - qz * v[1]),
+                2.0 * (qz * v[0] - qx * v[2]),
+                2.0 * (qx * v[1] - qy * v[0]),
+            ];
+            [
+                v[0] + w * t[0] + (qy * t[2] - qz * t[1]),
+                v[1] + w * t[1] + (qz * t[0] - qx * t[2]),
+                v[2] + w * t[2] + (qx * t[1] - qy * t[0]),
+            ]
+        };
+        let o = rotate(offset);
+        let p = pose.translation_m;
+        let primitive = json!({
+            "pose": {
+                "position": {"x": p[0] + o[0], "y": p[1] + o[1], "z": p[2] + o[2]},
+                "orientation": {"x": x, "y": y, "z": z, "w": w},
+            },
+            "size": {"x": size[0], "y": size[1], "z": size[2]},
+            "color": if body.name.starts_with("object") || body.name.contains("lever") || body.name.contains("bead") || body.name.contains("bottle") {
+                json!({"r": 0.9, "g": 0.6, "b": 0.1, "a": 1.0})
+            } else {
+                json!({"r": 0.3, "g": 0.5, "b": 0.9, "a": 0.9})
+            },
+        });
+        if is_cube {
+            cubes.push(primitive);
+        } else {
+            spheres.push(primitive);
+        }
+    }
+    json!({
+        "deletions": [],
+        "entities": [{
+            "timestamp": timestamp(time_ns),
+            "frame_id": "task",
+            "id": format!("{}", recording.condition),
+            "lifetime": {"sec": 0, "nsec": 0},
+            "frame_locked": false,
+            "metadata": [{"key": "seed", "value": recording.seed.to_string()}],
+            "arrows": [], "cubes": cubes, "spheres": spheres, "cylinders": [],
+            "lines": [], "triangles": [], "texts": [], "models": [],
+        }],
+    })
+}
+
+/// Every record of iteration `k`.
+pub fn iteration_records(
+    problem: &Problem,
+    state: &TrainState,
+    outcome: &IterationOutcome,
+    k: usize,
+    demo_names: &[String],
+) -> Vec<LogRecord> {
+    let start = iteration_start_ns(problem, k);
+    let dt_ns = (NS / problem.scene.control_rate_hz()) as u64;
+    let layout = problem.layout;
+    let markers = layout.marker_names();
+    let pos = layout.block(BlockKind::MarkerPositions).unwrap_or(0..0);
+    let pressures = layout.block(BlockKind::Pressures).unwrap_or(0..0);
+    let mut records = Vec::new();
+    let conditions: Vec<Value> = state
+        .conditions
+        .iter()
+        .enumerate()
+        .map(|(c, cond)| {
+            let mut measures = serde_json::Map::new();
+            if let Some(first) = outcome.measures[c].first() {
+                for name in first.keys() {
+                    let mean = outcome.measures[c].iter().map(|m| m[name]).sum::<f64>()
+                        / outcome.measures[c].len() as f64;
+                    measures.insert(name.clone(), json!(mean));
+                }
+            }
+            json!({
+                "name": cond.name,
+                "mean_cost": outcome.mean_cost[c],
+                "kl": outcome.update_kl[c],
+                "eta": outcome.kl_multiplier[c],
+                "step_multiplier": cond.step_multiplier,
+                "policy_kl": outcome.policy_kl[c],
+                "measures": measures,
+            })
+        })
+        .collect();
+    let t = &outcome.seconds;
+    records.push(LogRecord {
+        topic: "/metrics".into(),
+        schema: Schema::Metrics,
+        log_time_ns: start,
+        message: json!({
+            "iteration": k,
+            "conditions": conditions,
+            "policy_loss": if outcome.policy_loss.is_finite() { outcome.policy_loss } else { 0.0 },
+            "wall_seconds": {
+                "sampling": t.sampling,
+                "dynamics_fit": t.dynamics_fit,
+                "trajectory_optimisation": t.trajectory_optimisation,
+                "policy_training": t.policy_training,
+            },
+        }),
+    });
+    let horizon = problem.scene.horizon();
+    for (c, cond) in state.conditions.iter().enumerate() {
+        let w = &outcome.correspondence[c];
+        let d = demo_names.len();
+        let rows: Vec<Vec<f64>> = (0..horizon).map(|t| w[t * d..(t + 1) * d].to_vec()).collect();
+        let mean: Vec<f64> = (0..d)
+            .map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / horizon as f64)
+            .collect();
+        records.push(LogRecord {
+            topic: format!("/correspondence/{}", cond.name),
+            schema: Schema::Correspondence,
+            log_time_ns: start,
+            message: json!({
+                "iteration": k,
+                "condition": cond.name,
+                "demos": demo_names,
+                "weights": rows,
+                "mean_weights": mean,
+            }),
+        });
+        for (n, s) in outcome.samples[c].iter().enumerate() {
+            for step in 0..s.horizon() {
+                let x = s.state(step);
+                let mut marker_map = serde_json::Map::new();
+                for (m, name) in markers.iter().enumerate() {
+                    let p = &x[pos.start + 3 * m..pos.start + 3 * m + 3];
+                    marker_map.insert(name.clone(), json!(p));
+                }
+                records.push(LogRecord {
+                    topic: format!("/samples/{}", cond.name),
+                    schema: Schema::SampleTrajectory,
+                    log_time_ns: start + step as u64 * dt_ns,
+                    message: json!({
+                        "iteration": k,
+                        "condition": cond.name,
+                        "sample": n,
+                        "seed": s.seed,
+                        "step": step,
+                        "markers": marker_map,
+                        "pressures": &x[pressures.clone()],
+                        "action": s.action(step),
+                    }),
+                });
+            }
+        }
+        if let Some(recording) = outcome.recordings.get(c) {
+            for frame in 0..recording.frames.len() {
+                let time = start + (recording.frames[frame].time_s * NS) as u64;
+                records.push(LogRecord {
+                    topic: format!("/scene/{}", cond.name),
+                    schema: Schema::SceneUpdate,
+                    log_time_ns: time,
+                    message: scene_update(recording, frame, time),
+                });
+            }
+        }
+    }
+    records.push(log_line(start, summary_text(state, outcome, k)));
+    records.sort_by_key(|r| r.log_time_ns);
+    records
+}
+
+fn summary_text(state: &TrainState, outcome: &IterationOutcome, k: usize) -> String {
+    let costs: Vec<String> = state
+        .conditions
+        .iter()
+        .zip(&outcome.mean_cost)
+        .map(|(c, v)| format!("{}={:.3e}", c.name, v))
+        .collect();
+    format!(
+        "iteration {}: cost {} | policy loss {:.3e}",
+        k + 1,
+        costs.join(" "),
+        outcome.policy_loss
+    )
+}
+
+/// The one-line summary printed after each iteration.
+pub fn summary_line(state: &TrainState, outcome: &IterationOutcome, k: usize, total: usize) -> String {
+    let t = &outcome.seconds;
+    format!(
+        "{}/{total} | {:.1}s sampling, {:.1}s dynamics, {:.1}s trajopt, {:.1}s policy",
+        summary_text(state, outcome, k),
+        t.sampling,
+        t.dynamics_fit,
+        t.trajectory_optimisation,
+        t.policy_training
+    )
+}

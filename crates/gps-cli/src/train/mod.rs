@@ -1,0 +1,328 @@
+//! `gps-cli train`: guided policy search with demonstration selection on the simulated hand.
+
+mod iteration;
+mod logging;
+pub mod seeds;
+pub mod state;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use lfd_core::badmm::BadmmDuals;
+use lfd_core::demo_targets::DemoTargets;
+use lfd_core::dynamics_fit::{DynamicsPriorGmm, GmmPriorConfig};
+use lfd_core::policy_linearisation::PolicyPriorGmm;
+use lfd_core::{Environment, LinearGaussianController, Split};
+use serde::Serialize;
+
+use crate::atomic::write_atomic;
+use crate::config::{Selection, TrainConfig};
+use crate::demos::load_demos;
+use crate::error::CliError;
+use crate::policy::PolicyNetwork;
+use crate::runlog;
+use iteration::{run_iteration, Problem, Timings};
+use seeds::{derive, Stream};
+use state::{ConditionState, TrainState, CHECKPOINT_FORMAT_VERSION};
+
+/// The parsed `train` arguments.
+pub struct TrainArgs {
+    pub task: String,
+    pub config_file: Option<PathBuf>,
+    pub seed: Option<u64>,
+    pub iterations: Option<usize>,
+    pub out: PathBuf,
+    pub resume: bool,
+    pub force: bool,
+    pub quiet: bool,
+    /// Stop after this many iterations of this invocation (the run stays resumable).
+    pub stop_after: Option<usize>,
+}
+
+/// Per-iteration timings and the run's totals (`summary.json`, and `--json` output).
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainSummary {
+    pub task: String,
+    pub run: String,
+    pub completed_iterations: usize,
+    pub wall_seconds: f64,
+    pub peak_memory_bytes: Option<u64>,
+    pub iterations: Vec<IterationSummary>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct IterationSummary {
+    pub iteration: usize,
+    pub mean_cost: Vec<f64>,
+    pub policy_loss: f64,
+    pub seconds: Timings,
+}
+
+/// The effective configuration of a `train` invocation.
+pub fn effective_config(args: &TrainArgs) -> Result<TrainConfig, CliError> {
+    let mut config = TrainConfig::load(&args.task, args.config_file.as_deref())?;
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    if let Some(k) = args.iterations {
+        config.iterations = k;
+    }
+    config.validate().map_err(|message| CliError::Config {
+        file: "command line".into(),
+        message,
+    })?;
+    Ok(config)
+}
+
+/// Peak resident memory of this process (VmHWM), where the platform tells it.
+pub fn peak_memory_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+fn initial_state(
+    config: &TrainConfig,
+    scene: &hand_sim::Scene,
+    train_conditions: &[usize],
+) -> Result<TrainState, CliError> {
+    let layout = scene.layout();
+    let (horizon, dx, du) = (scene.horizon(), layout.state_dim(), layout.action_dim());
+    let numerics = |context: &str| {
+        let context = context.to_string();
+        move |source| CliError::Numerics { context, source }
+    };
+    let prior_config = GmmPriorConfig {
+        min_samples_per_cluster: config.dynamics.min_samples_per_cluster,
+        max_clusters: config.dynamics.max_clusters,
+        max_samples: config.dynamics.max_trajectories,
+        strength: config.dynamics.strength,
+        ..GmmPriorConfig::default()
+    };
+    let mean = vec![config.controller.initial_mean; du];
+    let conditions = train_conditions
+        .iter()
+        .map(|&c| {
+            Ok(ConditionState {
+                condition: c,
+                name: scene.conditions()[c].name.clone(),
+                controller: LinearGaussianController::open_loop(
+                    horizon,
+                    dx,
+                    &mean,
+                    config.controller.initial_variance,
+                )
+                .map_err(numerics("initial controller"))?,
+                kl_multiplier: 1.0,
+                step_multiplier: 1.0,
+                duals: BadmmDuals::new(horizon, dx, du, config.badmm.initial_policy_weight)
+                    .map_err(numerics("BADMM duals"))?,
+                policy_prior: PolicyPriorGmm::new(prior_config.clone())
+                    .map_err(numerics("policy prior"))?,
+                previous_policy_kl: None,
+                previous: None,
+            })
+        })
+        .collect::<Result<Vec<_>, CliError>>()?;
+    let network = PolicyNetwork::new(
+        dx,
+        du,
+        &config.policy.hidden,
+        derive(config.seed, Stream::PolicyInit, 0, 0, 0),
+        &config.policy.device,
+    )?;
+    Ok(TrainState {
+        format_version: CHECKPOINT_FORMAT_VERSION,
+        config: config.clone(),
+        completed_iterations: 0,
+        conditions,
+        dynamics_prior: DynamicsPriorGmm::new(prior_config).map_err(numerics("dynamics prior"))?,
+        policy: network.snapshot().clone(),
+        policy_normalised: false,
+    })
+}
+
+/// Prepares the output folder: a new run needs an absent or empty folder (or `--force`); a
+/// resumed run needs the same effective config as the one saved there.
+fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
+    let out = &args.out;
+    let config_path = out.join("config.toml");
+    if args.resume {
+        let saved = std::fs::read_to_string(&config_path).map_err(|e| {
+            CliError::file(&config_path, format!("cannot resume: no saved config ({e})"))
+        })?;
+        if saved != config_text {
+            return Err(CliError::file(
+                &config_path,
+                "cannot resume: the effective config differs from the one this run was started with",
+            ));
+        }
+        return Ok(());
+    }
+    let non_empty = std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false);
+    if non_empty {
+        if !args.force {
+            return Err(CliError::file(
+                out,
+                "output folder exists and is not empty (use --force to overwrite or --resume to continue)",
+            ));
+        }
+        for sub in ["checkpoints", "log"] {
+            let p = out.join(sub);
+            if p.exists() {
+                std::fs::remove_dir_all(&p).map_err(|e| CliError::file(&p, e))?;
+            }
+        }
+        for file in ["run.mcap", "policy.json", "summary.json", "config.toml"] {
+            let p = out.join(file);
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|e| CliError::file(&p, e))?;
+            }
+        }
+    }
+    std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+    write_atomic(&config_path, config_text.as_bytes())
+}
+
+fn progress_bar(quiet: bool, iterations: usize, done: usize) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(iterations as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} iteration {pos}/{len} [{bar:30}] {msg} (elapsed {elapsed}, ETA {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_position(done as u64);
+    bar
+}
+
+/// Runs `gps-cli train`.
+pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
+    let started = Instant::now();
+    let config = effective_config(args)?;
+    let task = hand_sim::Task::from_name(&config.task).map_err(|e| CliError::Usage(e.to_string()))?;
+    let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
+        .map_err(|e| CliError::Simulator(e.to_string()))?;
+    let train_conditions: Vec<usize> = scene
+        .conditions()
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.split == Split::Train)
+        .map(|(i, _)| i)
+        .collect();
+    let files: Vec<String> = match config.demos.selection {
+        Selection::Single => vec![config.demos.files[config.demos.single_demo].clone()],
+        _ => config.demos.files.clone(),
+    };
+    let mut demos = load_demos(&files, &config.task, scene.layout(), scene.horizon())?;
+    for demo in &mut demos {
+        for row in &mut demo.tracking_covariance {
+            for v in row {
+                *v *= config.demos.tracking_scale;
+            }
+        }
+    }
+    if config.demos.selection == Selection::Oracle
+        && config.demos.oracle_assignment.len() != train_conditions.len()
+    {
+        return Err(CliError::Config {
+            file: "config".into(),
+            message: format!(
+                "key `demos.oracle_assignment`: {} entries, but task `{}` has {} training conditions",
+                config.demos.oracle_assignment.len(),
+                config.task,
+                train_conditions.len()
+            ),
+        });
+    }
+    let targets = DemoTargets::from_demos(&demos).map_err(|source| CliError::Numerics {
+        context: "demonstrations".into(),
+        source,
+    })?;
+    let config_text = config.to_toml();
+    let mut state = if args.resume {
+        match TrainState::load_latest(&args.out)? {
+            Some(s) => s,
+            None => initial_state(&config, &scene, &train_conditions)?,
+        }
+    } else {
+        initial_state(&config, &scene, &train_conditions)?
+    };
+    prepare_output(args, &config_text)?;
+    if state.config != config {
+        return Err(CliError::file(
+            &args.out,
+            "cannot resume: the checkpoint was written with a different config",
+        ));
+    }
+    let mut network = PolicyNetwork::from_snapshot(&state.policy, &config.policy.device)?;
+    let problem = Problem {
+        scene: &scene,
+        layout: scene.layout(),
+        targets: &targets,
+        config: &config,
+    };
+    let demo_names: Vec<String> = demos.iter().map(|d| d.name.clone()).collect();
+    let bar = progress_bar(args.quiet, config.iterations, state.completed_iterations);
+    let mut summaries = Vec::new();
+    let mut ran = 0;
+    while state.completed_iterations < config.iterations {
+        if args.stop_after.is_some_and(|s| ran >= s) {
+            break;
+        }
+        let k = state.completed_iterations;
+        let (next, outcome) = run_iteration(&problem, state, &mut network, |stage| {
+            bar.set_message(format!(
+                "{stage}, {} conditions x {} samples",
+                train_conditions.len(),
+                config.samples.per_condition
+            ));
+        })?;
+        state = next;
+        let records = logging::iteration_records(&problem, &state, &outcome, k, &demo_names);
+        runlog::write_segment(&args.out, k, &records)?;
+        state.save(&args.out)?;
+        let all = runlog::read_segments(&args.out, state.completed_iterations)?;
+        runlog::write_mcap(&args.out.join("run.mcap"), &all)?;
+        let policy_text = serde_json::to_vec_pretty(&state.policy).map_err(|e| CliError::Policy(e.to_string()))?;
+        write_atomic(&args.out.join("policy.json"), &policy_text)?;
+        let line = logging::summary_line(&state, &outcome, k, config.iterations);
+        bar.inc(1);
+        if !args.quiet {
+            bar.println(line);
+        }
+        summaries.push(IterationSummary {
+            iteration: k,
+            mean_cost: outcome.mean_cost.clone(),
+            policy_loss: outcome.policy_loss,
+            seconds: outcome.seconds,
+        });
+        ran += 1;
+    }
+    bar.finish_and_clear();
+    let summary = TrainSummary {
+        task: config.task.clone(),
+        run: args.out.display().to_string(),
+        completed_iterations: state.completed_iterations,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        peak_memory_bytes: peak_memory_bytes(),
+        iterations: summaries,
+    };
+    let text = serde_json::to_vec_pretty(&summary).map_err(|e| CliError::Policy(e.to_string()))?;
+    write_atomic(&args.out.join("summary.json"), &text)?;
+    Ok(summary)
+}
+
+/// Reads a run folder's saved config (for eval).
+pub fn saved_config(run: &Path) -> Result<TrainConfig, CliError> {
+    let path = run.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| CliError::file(&path, format!("not a training run: {e}")))?;
+    let config: TrainConfig = toml::from_str(&text).map_err(|e| CliError::file(&path, e))?;
+    Ok(config)
+}
