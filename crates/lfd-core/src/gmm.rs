@@ -21,8 +21,10 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower;
-use crate::joint_gaussian_fit::NiwPrior;
-use crate::kernels::dot;
+use crate::joint_gaussian_fit::{NiwPrior, PhiForm};
+
+/// Points per block of the E-step's triangular solves.
+const SOLVE_BLOCK: usize = 8;
 
 /// How EM starts when the model is new or the number of clusters changed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,7 +57,8 @@ pub struct Gmm {
     covariances: Vec<f64>,
     log_mass: Vec<f64>,
     mass: Vec<f64>,
-    chol_lower: Vec<f64>,
+    /// Lᵀ with Σ_k = L Lᵀ (upper triangular), [K, D, D].
+    chol_upper: Vec<f64>,
     /// Σ ln diag L_k + ½ D ln 2π, the normaliser of cluster k's log-density.
     log_normaliser: Vec<f64>,
     em_updates: usize,
@@ -72,7 +75,7 @@ pub(crate) struct GmmWorkspace {
 impl GmmWorkspace {
     pub(crate) fn new(gmm: &Gmm, max_points: usize) -> Self {
         GmmWorkspace {
-            diff: vec![0.0; gmm.dim],
+            diff: vec![0.0; SOLVE_BLOCK * gmm.dim],
             log_obs: vec![0.0; max_points * gmm.clusters],
             weights: vec![0.0; gmm.clusters],
         }
@@ -111,7 +114,7 @@ impl Gmm {
     }
 
     /// A mixture from its parameters: means [K, D], covariances [K, D, D] (SPD), ln masses
-    /// [K], and the point count N used by the prior.
+    /// (K of them), and the point count N used by the prior.
     pub fn from_parameters(
         dim: usize,
         point_count: usize,
@@ -138,7 +141,7 @@ impl Gmm {
             covariances,
             mass: log_mass.iter().map(|l| l.exp()).collect(),
             log_mass,
-            chol_lower: vec![0.0; clusters * dim * dim],
+            chol_upper: vec![0.0; clusters * dim * dim],
             log_normaliser: vec![0.0; clusters],
             em_updates: 0,
             stop: EmStop::MaxIterations,
@@ -190,17 +193,19 @@ impl Gmm {
         check_finite("prior strength", &[strength])?;
         let mut ws = GmmWorkspace::new(self, m);
         let mut prior = NiwPrior::none(self.dim);
-        self.niw_prior_into(points, strength, &mut ws, &mut prior);
+        self.niw_prior_into(points, strength, &mut ws, &mut prior, PhiForm::Full);
         Ok(prior)
     }
 
-    /// [`Gmm::niw_prior`] on checked inputs into `prior` (whose sizes are D).
+    /// [`Gmm::niw_prior`] on checked inputs into `prior` (whose sizes are D); with
+    /// [`PhiForm::SymmetrisedLower`] only the lower triangle of ½(Φ + Φᵀ) is written.
     pub(crate) fn niw_prior_into(
         &self,
         points: &[f64],
         strength: f64,
         ws: &mut GmmWorkspace,
         prior: &mut NiwPrior,
+        form: PhiForm,
     ) {
         let (d, k_len) = (self.dim, self.clusters);
         let m = points.len() / d;
@@ -241,12 +246,29 @@ impl Gmm {
             let w = ws.weights[k];
             let mu = &self.means[k * d..(k + 1) * d];
             let sigma = &self.covariances[k * d * d..(k + 1) * d * d];
+            for ((dk, &m), &m0) in ws.diff.iter_mut().zip(mu).zip(mu0.iter()) {
+                *dk = m - m0;
+            }
             for a in 0..d {
-                let wdiff = w * (mu[a] - mu0[a]);
-                let row = &mut phi[a * d..(a + 1) * d];
-                let s_row = &sigma[a * d..(a + 1) * d];
-                for ((p, &s), &mb) in row.iter_mut().zip(s_row).zip(mu) {
-                    *p += w * s + wdiff * mb;
+                let wdiff = w * ws.diff[a];
+                match form {
+                    PhiForm::Full => {
+                        let row = &mut phi[a * d..(a + 1) * d];
+                        let s_row = &sigma[a * d..(a + 1) * d];
+                        for ((p, &s), &mb) in row.iter_mut().zip(s_row).zip(mu) {
+                            *p += w * s + wdiff * mb;
+                        }
+                    }
+                    PhiForm::SymmetrisedLower => {
+                        let (hw_diff, hw_mu) = (0.5 * wdiff, 0.5 * w * mu[a]);
+                        let row = &mut phi[a * d..a * d + a + 1];
+                        let s_row = &sigma[a * d..a * d + a + 1];
+                        for (((p, &s), &mb), &db) in
+                            row.iter_mut().zip(s_row).zip(mu).zip(ws.diff.iter())
+                        {
+                            *p += w * s + hw_diff * mb + hw_mu * db;
+                        }
+                    }
                 }
             }
         }
@@ -257,19 +279,38 @@ impl Gmm {
     }
 
     /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns).
+    /// The solves z = L_k⁻¹ (y_n - μ_k) run column by column on Lᵀ (axpys, no reductions),
+    /// for [`SOLVE_BLOCK`] points at a time so that each row of Lᵀ is read once per block;
+    /// `diff` holds `SOLVE_BLOCK * D` numbers.
     fn log_observations(&self, points: &[f64], diff: &mut [f64], log_obs: &mut [f64]) {
         let (d, k_len) = (self.dim, self.clusters);
-        for (n, p) in points.chunks_exact(d).enumerate() {
+        for (block, pts) in points.chunks(SOLVE_BLOCK * d).enumerate() {
+            let m = pts.len() / d;
+            let z = &mut diff[..m * d];
             for k in 0..k_len {
                 let mu = &self.means[k * d..(k + 1) * d];
-                let l = &self.chol_lower[k * d * d..(k + 1) * d * d];
-                let mut norm = 0.0;
-                for i in 0..d {
-                    let z = (p[i] - mu[i] - dot(&l[i * d..i * d + i], &diff[..i])) / l[i * d + i];
-                    diff[i] = z;
-                    norm += z * z;
+                let u = &self.chol_upper[k * d * d..(k + 1) * d * d];
+                for (zp, p) in z.chunks_exact_mut(d).zip(pts.chunks_exact(d)) {
+                    for ((zi, &y), &mi) in zp.iter_mut().zip(p).zip(mu) {
+                        *zi = y - mi;
+                    }
                 }
-                log_obs[n * k_len + k] = -0.5 * norm - self.log_normaliser[k] + self.log_mass[k];
+                let mut norms = [0.0; SOLVE_BLOCK];
+                for i in 0..d {
+                    let (diag, row) = (u[i * d + i], &u[i * d + i + 1..(i + 1) * d]);
+                    for (zp, norm) in z.chunks_exact_mut(d).zip(norms.iter_mut()) {
+                        let zi = zp[i] / diag;
+                        zp[i] = zi;
+                        *norm += zi * zi;
+                        for (zj, &l) in zp[i + 1..].iter_mut().zip(row) {
+                            *zj -= l * zi;
+                        }
+                    }
+                }
+                for (p, norm) in norms[..m].iter().enumerate() {
+                    log_obs[(block * SOLVE_BLOCK + p) * k_len + k] =
+                        -0.5 * norm - self.log_normaliser[k] + self.log_mass[k];
+                }
             }
         }
     }
@@ -355,7 +396,7 @@ impl Gmm {
             covariances,
             mass: vec![1.0 / clusters as f64; clusters],
             log_mass,
-            chol_lower: vec![0.0; clusters * dim * dim],
+            chol_upper: vec![0.0; clusters * dim * dim],
             log_normaliser: vec![0.0; clusters],
             em_updates: 0,
             stop: EmStop::MaxIterations,
@@ -368,17 +409,20 @@ impl Gmm {
     fn factor(&mut self) -> Result<()> {
         let d = self.dim;
         let half_log_2pi = 0.5 * d as f64 * (2.0 * std::f64::consts::PI).ln();
+        let mut lower = vec![0.0; d * d];
         for k in 0..self.clusters {
             let block = k * d * d..(k + 1) * d * d;
-            let log_det = cholesky_lower(
-                &self.covariances[block.clone()],
-                d,
-                &mut self.chol_lower[block],
-            )
-            .ok_or_else(|| LfdError::NotPositiveDefinite {
-                what: format!("covariance of mixture cluster {k}"),
-                at: String::new(),
-            })?;
+            let log_det = cholesky_lower(&self.covariances[block.clone()], d, &mut lower)
+                .ok_or_else(|| LfdError::NotPositiveDefinite {
+                    what: format!("covariance of mixture cluster {k}"),
+                    at: String::new(),
+                })?;
+            let upper = &mut self.chol_upper[block];
+            for i in 0..d {
+                for j in 0..d {
+                    upper[i * d + j] = lower[j * d + i];
+                }
+            }
             self.log_normaliser[k] = 0.5 * log_det + half_log_2pi;
         }
         Ok(())
@@ -388,7 +432,7 @@ impl Gmm {
     fn em(&mut self, points: &[f64], n: usize, max_iterations: usize) -> Result<()> {
         let (d, k_len) = (self.dim, self.clusters);
         let mut log_obs = vec![0.0; n * k_len];
-        let mut diff = vec![0.0; d];
+        let mut diff = vec![0.0; SOLVE_BLOCK * d];
         let mut column = vec![0.0; n];
         let mut weights = vec![0.0; n * k_len];
         let mut prev_ll = f64::NEG_INFINITY;

@@ -3,7 +3,9 @@
 //! t the N points [x_t, μ_θ(x_t)] (weights 1/N) are fitted by the joint Gaussian fit of
 //! [`crate::joint_gaussian_fit`] under the NIW prior of a GMM over [x, u] points, giving
 //!
-//!     π(u | x_t) ≈ N(K_π,t x + k_π,t, S_π,t),   S_π,t = Σ_u|x + Σ̄_π,t,
+//! ```text
+//! π(u | x_t) ≈ N(K_π,t x + k_π,t, S_π,t),   S_π,t = Σ_u|x + Σ̄_π,t,
+//! ```
 //!
 //! with Σ̄_π,t the policy's own covariance (averaged over samples by the caller) and 10⁻⁸ I
 //! added to the x block of the posterior at t = 0 only. The prior's mixture is fitted to
@@ -14,7 +16,7 @@ use crate::controller::LinearGaussianController;
 use crate::dynamics_fit::GmmPriorConfig;
 use crate::error::{check_finite_len, LfdError, Result};
 use crate::gmm::{Gmm, GmmInit, GmmWorkspace};
-use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, Regulariser};
+use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, PhiForm, Regulariser};
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// The regulariser on the x block of the posterior at t = 0.
@@ -153,7 +155,13 @@ pub fn fit_policy_linearisation(
             row[..dx].copy_from_slice(batch.state(i, t));
             row[dx..].copy_from_slice(batch.action(i, t));
         }
-        gmm.niw_prior_into(&points, prior.config.strength, &mut gmm_ws, &mut niw);
+        gmm.niw_prior_into(
+            &points,
+            prior.config.strength,
+            &mut gmm_ws,
+            &mut niw,
+            PhiForm::SymmetrisedLower,
+        );
         let regulariser = if t == 0 {
             Regulariser::ConditioningBlockDiagonal(FIRST_STEP_STATE_REGULARISER)
         } else {
@@ -164,6 +172,7 @@ pub fn fit_policy_linearisation(
             &points,
             &weights,
             &niw,
+            PhiForm::SymmetrisedLower,
             regulariser,
             &mut gain[t * du * dx..(t + 1) * du * dx],
             &mut bias[t * du..(t + 1) * du],
