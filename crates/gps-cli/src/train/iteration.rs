@@ -420,7 +420,6 @@ pub fn run_iteration(
             seconds.policy_training += clock.elapsed().as_secs_f64();
         }
         // Policy linearisation per condition.
-        let clock = Instant::now();
         let pol_cov = policy_covariance(network, horizon);
         policy_linearisations.clear();
         let mut all_policy_means = Vec::with_capacity(conditions);

@@ -294,7 +294,10 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         write_atomic(&args.out.join("policy.json"), &policy_text)?;
         let line = logging::summary_line(&state, &outcome, k, config.iterations);
         bar.inc(1);
-        if !args.quiet {
+        if args.quiet {
+        } else if bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
             bar.println(line);
         }
         summaries.push(IterationSummary {
