@@ -35,9 +35,11 @@ pub const VALVE_MARKERS: [[f64; 3]; 2] = [[0.075, 0.0, 0.02], [-0.075, 0.0, 0.02
 pub const BEAD_HALF_EXTENTS_M: [f64; 3] = [0.011, 0.011, 0.03];
 /// Bead mass (kg).
 pub const BEAD_MASS_KG: f64 = 0.02;
-/// Dry friction force of a bead on its rod (N): well below a finger's push, well above what
-/// a brushing contact gives.
-pub const BEAD_FRICTION_N: f64 = 0.06;
+/// Dry friction force of a bead on its rod (N): well below a finger's push (about 1.5 N
+/// blocked at 200 kPa), well above what a brushing contact gives, and enough that the bead
+/// stops where the finger leaves it (at 0.06 N a half-inflated finger flicked it to the end
+/// stop), so the push grows smoothly with the chamber pressure.
+pub const BEAD_FRICTION_N: f64 = 0.2;
 /// Bead travel between the end stops along the rod (+y), from its start (m): the far stop
 /// 6 mm beyond the task's 8.4 cm, where a finger's full sweep leaves the pushed bead.
 pub const BEAD_TRAVEL_M: [f64; 2] = [-0.005, 0.09];

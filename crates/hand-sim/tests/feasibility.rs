@@ -122,3 +122,27 @@ fn bottle_grasp_holds_through_the_lift_at_the_centre_and_misses_the_offset_bottl
     assert_eq!(held, 0, "train_offset held {held}/5: {heights:?}");
     assert!(heights.iter().all(|&h| h < 0.04), "{heights:?}");
 }
+
+#[test]
+fn abacus_push_grows_with_the_inflation() {
+    // One control step of partial inflation, then hold: the bead stops where the finger
+    // leaves it, so a longer valve opening pushes it further (smooth dynamics to learn).
+    let scene = Scene::new(Task::Abacus, HandParams::default()).unwrap();
+    let c = scene.condition_index("yellow_at_index").unwrap();
+    let push = |action: f64| {
+        let mut actions = vec![vec![0.0; hand_sim::CHAMBERS]; 25];
+        actions[0][0] = action;
+        let policy = hand_sim::OpenLoop::new(actions).unwrap();
+        scene.rollout_measured(c, &policy, 5).unwrap().1["yellow_cm"]
+    };
+    let (short, long) = (push(0.4), push(1.0));
+    assert!(short > 1.0, "short push {short} cm");
+    assert!(
+        long > short + 1.0,
+        "long push {long} cm vs short {short} cm"
+    );
+    assert!(
+        long < 8.9,
+        "a partial inflation reached the end stop: {long} cm"
+    );
+}
