@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One-time set-up: a project-local Python virtual environment (.venv, git-ignored) holding
 # PyTorch 2.13.0, whose libtorch tch 0.26 links against (see .cargo/config.toml), and the
-# Python `mcap` reader that the end-to-end tests use to check the logs independently.
+# Python `mcap` reader and `jsonschema` validator that the end-to-end tests use to check the
+# logs independently (tests/check_mcap.py).
 # Idempotent: does nothing when the right versions are already installed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -9,7 +10,7 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
     "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c 'import torch, mcap, sys; sys.exit(0 if torch.__version__.startswith("2.13.0") else 1)' 2>/dev/null; then
-    .venv/bin/pip install --quiet --disable-pip-version-check torch==2.13.0 mcap==1.6.0
+if ! .venv/bin/python -c 'import importlib.metadata as m, sys; v = {p: m.version(p) for p in ("torch", "mcap", "jsonschema")}; sys.exit(0 if v["torch"].startswith("2.13.0") and v["mcap"] == "1.6.0" and v["jsonschema"] == "4.26.0" else 1)' 2>/dev/null; then
+    .venv/bin/pip install --quiet --disable-pip-version-check torch==2.13.0 mcap==1.6.0 jsonschema==4.26.0
 fi
 .venv/bin/python -c 'import torch; print("libtorch", torch.__version__, "at", torch.__path__[0])'
