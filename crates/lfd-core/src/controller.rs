@@ -87,7 +87,7 @@ impl LinearGaussianController {
         variance: f64,
     ) -> Result<Self> {
         let du = mean.len();
-        if !(variance > 0.0) || !variance.is_finite() {
+        if !(variance.is_finite() && variance > 0.0) {
             return Err(LfdError::InvalidParameter {
                 what: "initial controller variance".into(),
                 reason: format!("must be positive and finite, got {variance}"),

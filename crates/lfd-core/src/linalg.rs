@@ -12,7 +12,8 @@ pub fn cholesky_upper(a: &[f64], n: usize, r: &mut [f64]) -> Result<()> {
         for k in 0..j {
             d -= r[k * n + j] * r[k * n + j];
         }
-        if !(d > 0.0) || !d.is_finite() {
+        // NaN and ±∞ fail `is_finite`, so they are rejected as well as d <= 0.
+        if !(d.is_finite() && d > 0.0) {
             return Err(LfdError::NotPositiveDefinite {
                 what: "matrix".into(),
                 at: format!(" (pivot {j})"),
