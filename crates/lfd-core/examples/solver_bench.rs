@@ -3,8 +3,15 @@
 //!
 //! For each file, `main` dispatches on `config.kind` to one `bench_*` function that runs the
 //! operation on the file's inputs repeatedly and prints one JSON line
-//! `{"file": ..., "kind": ..., "reps": ..., "median_s": ...}`; files of other kinds are
-//! skipped with a note on stderr. Single-threaded.
+//! `{"file": ..., "kind": ..., "reps": ..., "median_s": ..., "median_cpu_s": ...,
+//! "reference_s": ..., "speedup": ...}`; files of other kinds are skipped with a note on
+//! stderr. Single-threaded.
+//!
+//! `median_s` is the median wall time of one call, `median_cpu_s` the median CPU time of the
+//! calling thread over the same calls (null where the platform gives none; on a shared,
+//! loaded machine it is the steadier figure), `reference_s` the Python reference's time for
+//! the same operation on the project's 2-core development machine (issue 2) and
+//! `speedup = reference_s / median_s`.
 
 use std::path::Path;
 use std::time::Instant;
@@ -13,27 +20,74 @@ use lfd_core::lqg::{dual_gradient_descent, DualSettings, TrajOptAugmentation};
 use lfd_core::{LinearDynamics, LinearGaussianController, QuadraticCost};
 use serde_json::Value;
 
-/// Repetitions and median wall time of one timed operation.
+/// The Python reference's time (seconds) for the full η search (`TrajOptLQRPython.update`)
+/// on `lqr_dgd_realistic.json`, measured on the project's 2-core machine (issue 2).
+const REFERENCE_S_LQR_DGD: f64 = 0.065;
+/// The Python reference's time (seconds) for `DynamicsLRPrior.fit` given the fitted prior on
+/// `dynamics_fit_realistic.json`, measured on the same machine (issue 2).
+const REFERENCE_S_DYNAMICS_FIT: f64 = 0.019;
+
+/// Repetitions and median wall and CPU times of one timed operation.
 struct Timing {
     reps: usize,
     median_s: f64,
+    median_cpu_s: Option<f64>,
+}
+
+/// CPU time consumed so far by the calling thread, in seconds
+/// (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`), on 64-bit Linux.
+#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
+fn thread_cpu_seconds() -> Option<f64> {
+    /// `struct timespec` of 64-bit Linux.
+    #[repr(C)]
+    struct Timespec {
+        seconds: i64,
+        nanoseconds: i64,
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    extern "C" {
+        fn clock_gettime(clock: i32, time: *mut Timespec) -> i32;
+    }
+    let mut time = Timespec {
+        seconds: 0,
+        nanoseconds: 0,
+    };
+    // SAFETY: `time` is a valid, writable `struct timespec` for the duration of the call.
+    let status = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut time) };
+    (status == 0).then(|| time.seconds as f64 + time.nanoseconds as f64 * 1e-9)
+}
+
+#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
+fn thread_cpu_seconds() -> Option<f64> {
+    None
+}
+
+/// The middle element of `values` after sorting.
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
 }
 
 /// Runs `op` at least 20 times and for at least one second (at most 10 000 times); the
-/// median of the per-call times.
+/// medians of the per-call wall and thread-CPU times.
 fn time_repeatedly(mut op: impl FnMut() -> Result<(), String>) -> Result<Timing, String> {
     op()?; // warm-up
-    let mut times = Vec::new();
+    let mut wall = Vec::new();
+    let mut cpu = Vec::new();
     let start = Instant::now();
-    while times.len() < 20 || (start.elapsed().as_secs_f64() < 1.0 && times.len() < 10_000) {
+    while wall.len() < 20 || (start.elapsed().as_secs_f64() < 1.0 && wall.len() < 10_000) {
+        let c0 = thread_cpu_seconds();
         let t0 = Instant::now();
         op()?;
-        times.push(t0.elapsed().as_secs_f64());
+        wall.push(t0.elapsed().as_secs_f64());
+        if let (Some(c0), Some(c1)) = (c0, thread_cpu_seconds()) {
+            cpu.push(c1 - c0);
+        }
     }
-    times.sort_by(f64::total_cmp);
     Ok(Timing {
-        reps: times.len(),
-        median_s: times[times.len() / 2],
+        reps: wall.len(),
+        median_s: median(&mut wall),
+        median_cpu_s: (cpu.len() == wall.len()).then(|| median(&mut cpu)),
     })
 }
 
@@ -143,7 +197,7 @@ fn bench_dynamics_fit(config: &Value, inputs: &Value) -> Result<Timing, String> 
     })
 }
 
-fn run(path: &Path) -> Result<Option<(String, Timing)>, String> {
+fn run(path: &Path) -> Result<Option<(String, Timing, f64)>, String> {
     if path.extension().is_none_or(|e| e != "json") {
         return Ok(None);
     }
@@ -153,12 +207,18 @@ fn run(path: &Path) -> Result<Option<(String, Timing)>, String> {
         .as_str()
         .ok_or("no config.kind")?
         .to_string();
-    let timing = match kind.as_str() {
-        "lqr_dgd" => bench_lqr_dgd(&case["config"], &case["inputs"])?,
-        "dynamics_fit_gmm_prior" => bench_dynamics_fit(&case["config"], &case["inputs"])?,
+    let (timing, reference_s) = match kind.as_str() {
+        "lqr_dgd" => (
+            bench_lqr_dgd(&case["config"], &case["inputs"])?,
+            REFERENCE_S_LQR_DGD,
+        ),
+        "dynamics_fit_gmm_prior" => (
+            bench_dynamics_fit(&case["config"], &case["inputs"])?,
+            REFERENCE_S_DYNAMICS_FIT,
+        ),
         _ => return Ok(None),
     };
-    Ok(Some((kind, timing)))
+    Ok(Some((kind, timing, reference_s)))
 }
 
 fn main() {
@@ -170,13 +230,16 @@ fn main() {
     let mut failed = false;
     for file in &files {
         match run(Path::new(file)) {
-            Ok(Some((kind, timing))) => println!(
+            Ok(Some((kind, timing, reference_s))) => println!(
                 "{}",
                 serde_json::json!({
                     "file": file,
                     "kind": kind,
                     "reps": timing.reps,
                     "median_s": timing.median_s,
+                    "median_cpu_s": timing.median_cpu_s,
+                    "reference_s": reference_s,
+                    "speedup": reference_s / timing.median_s,
                 })
             ),
             Ok(None) => eprintln!("{file}: not a case of a benchmarked kind, skipped"),
