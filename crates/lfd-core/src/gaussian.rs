@@ -161,6 +161,7 @@ pub(crate) fn cholesky_lower(a: &[f64], n: usize, l: &mut [f64]) -> Option<f64> 
 }
 
 /// [`cholesky_lower`] overwriting `a` (its lower triangle) with L.
+#[inline(always)] // so that it is compiled for the caller's SIMD level
 pub(crate) fn cholesky_lower_in_place(a: &mut [f64], n: usize) -> Option<f64> {
     let mut log_det = 0.0;
     for i in 0..n {
@@ -175,7 +176,9 @@ pub(crate) fn cholesky_lower_in_place(a: &mut [f64], n: usize) -> Option<f64> {
                 a[row_i + i] = d;
                 log_det += 2.0 * d.ln();
             } else {
-                a[row_i + j] = s / a[row_j + j];
+                // Times the reciprocal: 1/L_jj does not wait for s, so the division leaves
+                // the dependency chain along the row.
+                a[row_i + j] = s * (1.0 / a[row_j + j]);
             }
         }
         a[i * n + i + 1..(i + 1) * n].fill(0.0);

@@ -15,6 +15,8 @@
 //! Prior from query points q_1..q_M: w_k = (1/M) Σ_m p(k | q_m), μ₀ = Σ_k w_k μ_k,
 //! Φ = s Σ_k w_k (Σ_k + (μ_k - μ₀) μ_kᵀ), m = s, n₀ = s (N - 2 - D) / N (s the strength).
 
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::{MatMut, MatRef, Par};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -22,6 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower;
 use crate::joint_gaussian_fit::{NiwPrior, PhiForm};
+use crate::kernels::dot;
 
 /// Points per block of the E-step's triangular solves.
 const SOLVE_BLOCK: usize = 8;
@@ -199,6 +202,7 @@ impl Gmm {
 
     /// [`Gmm::niw_prior`] on checked inputs into `prior` (whose sizes are D); with
     /// [`PhiForm::SymmetrisedLower`] only the lower triangle of ½(Φ + Φᵀ) is written.
+    #[inline(always)] // so that it is compiled for the caller's SIMD level
     pub(crate) fn niw_prior_into(
         &self,
         points: &[f64],
@@ -279,9 +283,10 @@ impl Gmm {
     }
 
     /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns).
-    /// The solves z = L_k⁻¹ (y_n - μ_k) run column by column on Lᵀ (axpys, no reductions),
-    /// for [`SOLVE_BLOCK`] points at a time so that each row of Lᵀ is read once per block;
-    /// `diff` holds `SOLVE_BLOCK * D` numbers.
+    /// The solves z = L_k⁻¹ (y_n - μ_k) run through faer's triangular solve for
+    /// [`SOLVE_BLOCK`] points at a time, so that L is read once per block; `diff` holds
+    /// `SOLVE_BLOCK * D` numbers.
+    #[inline(always)] // so that it is compiled for the caller's SIMD level
     fn log_observations(&self, points: &[f64], diff: &mut [f64], log_obs: &mut [f64]) {
         let (d, k_len) = (self.dim, self.clusters);
         for (block, pts) in points.chunks(SOLVE_BLOCK * d).enumerate() {
@@ -295,21 +300,18 @@ impl Gmm {
                         *zi = y - mi;
                     }
                 }
-                let mut norms = [0.0; SOLVE_BLOCK];
-                for i in 0..d {
-                    let (diag, row) = (u[i * d + i], &u[i * d + i + 1..(i + 1) * d]);
-                    for (zp, norm) in z.chunks_exact_mut(d).zip(norms.iter_mut()) {
-                        let zi = zp[i] / diag;
-                        zp[i] = zi;
-                        *norm += zi * zi;
-                        for (zj, &l) in zp[i + 1..].iter_mut().zip(row) {
-                            *zj -= l * zi;
-                        }
-                    }
-                }
-                for (p, norm) in norms[..m].iter().enumerate() {
+                // L z = y - μ for the block's points at once (faer's SIMD triangular solve):
+                // the rows of `z` are the columns of a column-major d x m right-hand side, and
+                // Lᵀ stored row-major is L stored column-major.
+                let lower = MatRef::from_row_major_slice(u, d, d).transpose();
+                solve_lower_triangular_in_place(
+                    lower,
+                    MatMut::from_column_major_slice_mut(z, d, m),
+                    Par::Seq,
+                );
+                for (p, zp) in z.chunks_exact(d).enumerate() {
                     log_obs[(block * SOLVE_BLOCK + p) * k_len + k] =
-                        -0.5 * norm - self.log_normaliser[k] + self.log_mass[k];
+                        -0.5 * dot(zp, zp) - self.log_normaliser[k] + self.log_mass[k];
                 }
             }
         }

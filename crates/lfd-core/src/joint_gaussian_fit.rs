@@ -168,6 +168,7 @@ impl JointFitWorkspace {
 
     /// The fit of the module doc on checked inputs, into `gain`, `bias`, `covariance`.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)] // so that it is compiled for the caller's SIMD level
     pub(crate) fn fit(
         &mut self,
         points: &[f64],

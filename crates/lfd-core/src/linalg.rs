@@ -5,6 +5,7 @@ use crate::error::{LfdError, Result};
 
 /// Upper Cholesky factor R of the symmetric matrix `a` (n x n, row-major), `a = Rᵀ R`,
 /// written into `r` (the strict lower triangle is zeroed). Reads only the upper triangle.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub fn cholesky_upper(a: &[f64], n: usize, r: &mut [f64]) -> Result<()> {
     r[..n * n].fill(0.0);
     for j in 0..n {
@@ -34,6 +35,7 @@ pub fn cholesky_upper(a: &[f64], n: usize, r: &mut [f64]) -> Result<()> {
 
 /// The inverse of `Rᵀ R` given the upper factor `r` (n x n), written into `inv`:
 /// `inv = R⁻¹ R⁻ᵀ`. `work` holds n*n numbers.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub fn inverse_from_upper_cholesky(r: &[f64], n: usize, work: &mut [f64], inv: &mut [f64]) {
     // work = R⁻¹ (upper triangular), by back substitution column by column.
     work[..n * n].fill(0.0);

@@ -16,9 +16,11 @@ mod gmm_prior;
 
 pub use gmm_prior::{DynamicsPriorGmm, GmmPriorConfig};
 
+use faer::traits::pulp::Arch;
+
 use crate::dynamics_model::LinearDynamics;
 use crate::error::{check_finite, LfdError, Result};
-use crate::gmm::GmmWorkspace;
+use crate::gmm::{Gmm, GmmWorkspace};
 use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, PhiForm, Regulariser};
 use crate::trajectory_batch::TrajectoryBatch;
 
@@ -43,33 +45,50 @@ pub fn fit_dynamics_with_prior(
     fit_per_step(
         batch,
         Regulariser::ConditioningBlockAllEntries(regularization),
-        |points, niw| {
-            gmm.niw_prior_into(
-                points,
-                strength,
-                &mut gmm_ws,
-                niw,
-                PhiForm::SymmetrisedLower,
-            )
-        },
+        Some(StepPrior {
+            gmm,
+            strength,
+            workspace: &mut gmm_ws,
+        }),
     )
 }
 
 /// The dynamics fit without a prior: ridge least squares (module doc).
 pub fn fit_dynamics_least_squares(batch: &TrajectoryBatch, ridge: f64) -> Result<LinearDynamics> {
-    fit_per_step(
-        batch,
-        Regulariser::ConditioningBlockDiagonal(ridge),
-        |_, _| {},
-    )
+    fit_per_step(batch, Regulariser::ConditioningBlockDiagonal(ridge), None)
 }
 
-/// The per-step loop shared by both fits; `set_prior` fills the NIW prior of step t from
-/// its N points (left at "no prior" if it does nothing). All buffers are allocated here.
+/// The source of the per-step NIW prior: the mixture evaluated at the step's N points, with
+/// the prior strength and the mixture's E-step buffers.
+struct StepPrior<'a> {
+    gmm: &'a Gmm,
+    strength: f64,
+    workspace: &'a mut GmmWorkspace,
+}
+
+/// The per-step loop shared by both fits; `prior` fills the NIW prior of step t from its N
+/// points (without one, the fit has no prior). All buffers are allocated here.
+///
+/// The loop runs inside a SIMD dispatch, so that its kernels (inlined into it) are compiled
+/// for the widest vector instructions the CPU has (AVX2 where present). LLVM neither fuses
+/// nor reorders the floating-point operations, so the results equal the scalar build's.
 fn fit_per_step(
     batch: &TrajectoryBatch,
     regulariser: Regulariser<'_>,
-    mut set_prior: impl FnMut(&[f64], &mut NiwPrior),
+    prior: Option<StepPrior<'_>>,
+) -> Result<LinearDynamics> {
+    Arch::new().dispatch(
+        #[inline(always)]
+        || fit_per_step_kernel(batch, regulariser, prior),
+    )
+}
+
+/// [`fit_per_step`] at the SIMD level of its caller.
+#[inline(always)]
+fn fit_per_step_kernel(
+    batch: &TrajectoryBatch,
+    regulariser: Regulariser<'_>,
+    mut prior: Option<StepPrior<'_>>,
 ) -> Result<LinearDynamics> {
     let (n, t_len, dx, du) = (
         batch.count(),
@@ -105,7 +124,15 @@ fn fit_per_step(
             row[dx..d1].copy_from_slice(batch.action(i, t));
             row[d1..].copy_from_slice(batch.state(i, t + 1));
         }
-        set_prior(&points, &mut niw);
+        if let Some(p) = prior.as_mut() {
+            p.gmm.niw_prior_into(
+                &points,
+                p.strength,
+                p.workspace,
+                &mut niw,
+                PhiForm::SymmetrisedLower,
+            );
+        }
         ws.fit(
             &points,
             &weights,

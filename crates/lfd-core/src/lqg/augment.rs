@@ -16,6 +16,8 @@
 //!   function of t+1 is rescaled by `(ν_{t+1} + η)/(ν_t + η)` (without `me`, as the
 //!   reference does).
 
+use faer::traits::pulp::Arch;
+
 use crate::badmm::BadmmDuals;
 use crate::controller::LinearGaussianController;
 use crate::error::{LfdError, Result};
@@ -135,20 +137,26 @@ impl CostAugmentation for TrajOptAugmentation<'_> {
         let inv_denom = 1.0 / (kl_multiplier + self.max_entropy_weight);
         let kl_weight = kl_multiplier * inv_denom;
         let (hs, gs) = (t * d * d..(t + 1) * d * d, t * d..(t + 1) * d);
-        for ((h, c), m) in hessian
-            .iter_mut()
-            .zip(&self.cost.hessian[hs.clone()])
-            .zip(&self.anchor.m[hs])
-        {
-            *h = c * inv_denom + kl_weight * m;
-        }
-        for ((g, c), v) in gradient
-            .iter_mut()
-            .zip(&self.cost.gradient[gs.clone()])
-            .zip(&self.anchor.v[gs])
-        {
-            *g = c * inv_denom + kl_weight * v;
-        }
+        // Vectorised at the CPU's SIMD level (elementwise, so the results do not depend on it).
+        Arch::new().dispatch(
+            #[inline(always)]
+            || {
+                for ((h, c), m) in hessian
+                    .iter_mut()
+                    .zip(&self.cost.hessian[hs.clone()])
+                    .zip(&self.anchor.m[hs])
+                {
+                    *h = c * inv_denom + kl_weight * m;
+                }
+                for ((g, c), v) in gradient
+                    .iter_mut()
+                    .zip(&self.cost.gradient[gs.clone()])
+                    .zip(&self.anchor.v[gs])
+                {
+                    *g = c * inv_denom + kl_weight * v;
+                }
+            },
+        )
     }
 
     fn value_multiplier(&self, _kl_multiplier: f64, _t: usize) -> f64 {

@@ -166,6 +166,7 @@ pub fn backward_pass_traced(
 }
 
 /// The backward pass with retries, on a preallocated workspace (inputs already validated).
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn backward_with(
     dynamics: &LinearDynamics,
     augmentation: &dyn CostAugmentation,
@@ -213,6 +214,7 @@ pub(crate) fn backward_with(
 
 /// One sweep t = T-1 … 0 at η; `Err(t)` names the first step whose Q_uu is not positive
 /// definite.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 fn sweep(
     dynamics: &LinearDynamics,
     augmentation: &dyn CostAugmentation,
@@ -311,6 +313,7 @@ fn sweep(
 }
 
 /// Solves (RᵀR) X = B in place for `cols` right-hand sides, B row-major `n x cols`.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 fn solve_upper_cholesky(r: &[f64], n: usize, b: &mut [f64], cols: usize) {
     // Rᵀ Y = B (forward substitution, Rᵀ lower triangular).
     for i in 0..n {

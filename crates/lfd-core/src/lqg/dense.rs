@@ -32,6 +32,7 @@ pub(crate) fn gemm(
 }
 
 /// y = alpha · A x (+ y when `accumulate`), A row-major `rows x cols`.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn gemv(y: &mut [f64], accumulate: bool, a: &[f64], x: &[f64], alpha: f64) {
     let cols = x.len();
     for (i, yi) in y.iter_mut().enumerate() {
@@ -46,6 +47,7 @@ pub(crate) fn gemv(y: &mut [f64], accumulate: bool, a: &[f64], x: &[f64], alpha:
 }
 
 /// y = alpha · Aᵀ x (+ y when `accumulate`), A row-major `x.len() x y.len()`.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn gemv_t(y: &mut [f64], accumulate: bool, a: &[f64], x: &[f64], alpha: f64) {
     let cols = y.len();
     if !accumulate {
@@ -61,6 +63,7 @@ pub(crate) fn gemv_t(y: &mut [f64], accumulate: bool, a: &[f64], x: &[f64], alph
 }
 
 /// A ← (A + Aᵀ)/2 for a square row-major `n x n` matrix.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn symmetrize(a: &mut [f64], n: usize) {
     for i in 0..n {
         for j in i + 1..n {
@@ -93,6 +96,7 @@ pub(crate) fn gemm_upper(
 }
 
 /// Copies the strict upper triangle of the `n x n` row-major `a` into its lower triangle.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn mirror_upper(a: &mut [f64], n: usize) {
     for i in 0..n {
         for j in i + 1..n {

@@ -14,6 +14,8 @@
 //! for at most 50 iterations. Without convergence the returned η is the next bracket value,
 //! not the one that produced the returned controller (as in the reference).
 
+use faer::traits::pulp::Arch;
+
 use crate::controller::LinearGaussianController;
 use crate::dynamics_model::LinearDynamics;
 use crate::error::{LfdError, Result};
@@ -164,18 +166,35 @@ pub fn dual_gradient_descent(
     let mut trace = Vec::with_capacity(settings.max_iterations);
     let mut last = None;
     let mut converged = false;
+    // Each pass runs inside a SIMD dispatch, so that its loops (inlined into the dispatched
+    // closure) are compiled for the widest vector instructions the CPU has (AVX2 where
+    // present). LLVM neither fuses nor reorders the floating-point operations, so the
+    // results equal the scalar build's.
+    let arch = Arch::new();
     for _ in 0..settings.max_iterations {
-        let backward = backward_with(dynamics, augmentation, eta, condition, &mut backward_work)?;
-        forward_into(
-            &backward.controller,
-            dynamics,
-            x0_mean,
-            x0_covariance,
-            &mut forward_work,
-            &mut marginals,
+        let backward = arch.dispatch(
+            #[inline(always)]
+            || backward_with(dynamics, augmentation, eta, condition, &mut backward_work),
+        )?;
+        arch.dispatch(
+            #[inline(always)]
+            || {
+                forward_into(
+                    &backward.controller,
+                    dynamics,
+                    x0_mean,
+                    x0_covariance,
+                    &mut forward_work,
+                    &mut marginals,
+                )
+            },
         );
-        new_forms.fill(&backward.controller, &mut pk);
-        let kl = kl_from_forms(&marginals, &new_forms, &anchor_forms, &mut kl_per_step);
+        arch.dispatch(
+            #[inline(always)]
+            || new_forms.fill(&backward.controller, &mut pk),
+        );
+        let kl = arch
+            .dispatch(|| kl_from_forms(&marginals, &new_forms, &anchor_forms, &mut kl_per_step));
         let con = kl - kl_step;
         trace.push(DualIteration {
             kl_multiplier_in: eta,

@@ -170,6 +170,7 @@ pub fn forward_pass(
 }
 
 /// The forward recursion into preallocated `out` (inputs already validated).
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn forward_into(
     controller: &LinearGaussianController,
     dynamics: &LinearDynamics,

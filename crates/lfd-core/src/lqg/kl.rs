@@ -20,11 +20,14 @@
 use crate::controller::LinearGaussianController;
 use crate::error::{LfdError, Result};
 
+use crate::kernels::dot;
+
 use super::dense::{gemm, view, view_mut};
 use super::forward::StateActionMarginals;
 
 /// Writes M and v (see the module doc) of step `t` of `controller` into `m` (d x d) and `v`
 /// (d), using `pk` (dU x dX) as scratch; returns c = ½ kᵀ P k.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 fn controller_quadratic_form(
     controller: &LinearGaussianController,
     t: usize,
@@ -99,6 +102,7 @@ impl ControllerForms {
 
     /// Fills the forms of `controller` (its precision is Σ⁻¹ = (RᵀR)⁻¹), reusing `pk`
     /// (dU x dX) as scratch.
+    #[inline(always)] // compiled at the SIMD level of the dispatching caller
     pub(crate) fn fill(&mut self, controller: &LinearGaussianController, pk: &mut [f64]) {
         let (dx, du) = (controller.state_dim(), controller.action_dim());
         let d = dx + du;
@@ -159,6 +163,8 @@ pub fn trajectory_kl(
 }
 
 /// The clamped per-step KLs into `per_step` from precomputed forms; returns their sum.
+/// The row sums run with independent accumulators ([`dot`]).
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn kl_from_forms(
     marginals: &StateActionMarginals,
     new: &ControllerForms,
@@ -167,6 +173,8 @@ pub(crate) fn kl_from_forms(
 ) -> f64 {
     let d = marginals.dim();
     let mut total = 0.0;
+    let mut diff_row = vec![0.0; d];
+    let diff_row = &mut diff_row[..];
     for (t, out) in per_step.iter_mut().enumerate().take(marginals.horizon) {
         let mu = marginals.mean_at(t);
         let sigma = marginals.covariance_at(t);
@@ -175,15 +183,12 @@ pub(crate) fn kl_from_forms(
         let (mut quad, mut trace) = (0.0, 0.0);
         for i in 0..d {
             let (rn, rp) = (&mn[i * d..(i + 1) * d], &mp[i * d..(i + 1) * d]);
-            let srow = &sigma[i * d..(i + 1) * d];
-            let mut row_mu = 0.0;
-            for j in 0..d {
-                let diff = rn[j] - rp[j];
-                row_mu += diff * mu[j];
-                // tr(Σ̂ ΔM) = Σ_ij Σ̂_ij ΔM_ji, and ΔM is symmetric.
-                trace += srow[j] * diff;
+            for ((x, a), b) in diff_row.iter_mut().zip(rn).zip(rp) {
+                *x = a - b;
             }
-            quad += mu[i] * row_mu;
+            // tr(Σ̂ ΔM) = Σ_ij Σ̂_ij ΔM_ji, and ΔM is symmetric.
+            trace += dot(&sigma[i * d..(i + 1) * d], diff_row);
+            quad += mu[i] * dot(diff_row, mu);
         }
         let lin: f64 = (0..d)
             .map(|i| mu[i] * (new.v[t * d + i] - prev.v[t * d + i]))
