@@ -65,11 +65,21 @@ pub fn read_demo(path: &Path) -> Result<Demo, ImportError> {
         file: path.to_path_buf(),
         source,
     })?;
-    let demo: Demo = serde_json::from_str(&text).map_err(|e| ImportError::Json {
-        file: path.to_path_buf(),
-        line: e.line(),
-        column: e.column(),
-        reason: e.to_string(),
+    // serde_path_to_error names the field that failed (e.g. `rate_hz`), not only its place.
+    let mut deserializer = serde_json::Deserializer::from_str(&text);
+    let demo: Demo = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+        let field = e.path().to_string();
+        let inner = e.into_inner();
+        ImportError::Json {
+            file: path.to_path_buf(),
+            line: inner.line(),
+            column: inner.column(),
+            reason: if field == "." {
+                inner.to_string()
+            } else {
+                format!("field `{field}`: {inner}")
+            },
+        }
     })?;
     demo.validate(None).map_err(|e| ImportError::InvalidDemo {
         file: path.to_path_buf(),

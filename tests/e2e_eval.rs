@@ -1,0 +1,140 @@
+//! `gps-cli eval --json`: the report shape scripts rely on,
+//! `{"task","method","run","placements":[{"name","split","samples":[{"seed","measures"}],"mean","std"}]}`,
+//! the same report in RUN/eval/report.json, and errors for a run that is not one.
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+const SAMPLES: usize = 3;
+
+fn trained_run() -> &'static Path {
+    static RUN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &RUN.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+        let out = dir.path().join("run");
+        train_valve(&out, &["--config", &config, "--iterations", "2"]).expect_success("training");
+        (dir, out)
+    })
+    .1
+}
+
+fn keys(v: &Value) -> Vec<&str> {
+    let mut k: Vec<&str> = v.as_object().unwrap().keys().map(|s| s.as_str()).collect();
+    k.sort();
+    k
+}
+
+fn eval_json(run: &Path, extra: &[&str]) -> Value {
+    let mut args = vec![
+        "eval".to_string(),
+        "--task".into(),
+        "valve".into(),
+        "--run".into(),
+        run.display().to_string(),
+        "--json".into(),
+        "--samples".into(),
+        SAMPLES.to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let out = gps_cli(args).expect_success("eval").stdout;
+    serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("eval --json: {e}:\n{out}"))
+}
+
+#[test]
+fn eval_json_has_the_documented_shape() {
+    let run = trained_run();
+    let report = eval_json(run, &[]);
+    assert_eq!(keys(&report), ["method", "placements", "run", "task"]);
+    assert_eq!(report["task"], "valve");
+    assert_eq!(report["method"], "ours");
+    assert_eq!(report["run"], run.display().to_string());
+    let placements = report["placements"].as_array().unwrap();
+    let names: Vec<&str> = placements.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["test_a", "test_b", "test_c", "test_d"], "the valve's test placements");
+    let mut seeds = std::collections::BTreeSet::new();
+    for p in placements {
+        assert_eq!(keys(p), ["mean", "name", "samples", "split", "std"]);
+        assert_eq!(p["split"], "test");
+        let samples = p["samples"].as_array().unwrap();
+        assert_eq!(samples.len(), SAMPLES);
+        let mut rotations = Vec::new();
+        for s in samples {
+            assert_eq!(keys(s), ["measures", "seed"]);
+            assert!(seeds.insert(s["seed"].as_u64().unwrap()), "seeds are distinct");
+            assert_eq!(keys(&s["measures"]), ["rotation_deg"]);
+            let r = s["measures"]["rotation_deg"].as_f64().unwrap();
+            assert!(r.is_finite() && r >= 0.0, "rotation from centre {r}");
+            rotations.push(r);
+        }
+        let mean = rotations.iter().sum::<f64>() / SAMPLES as f64;
+        let std = (rotations.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / SAMPLES as f64).sqrt();
+        assert!((p["mean"]["rotation_deg"].as_f64().unwrap() - mean).abs() < 1e-9);
+        assert!((p["std"]["rotation_deg"].as_f64().unwrap() - std).abs() < 1e-9);
+        eprintln!("{}: rotation {mean:.1} ± {std:.1} deg ({SAMPLES} samples, 2-iteration run)", p["name"]);
+    }
+    // The same report on disk, and a Markdown table with a row per placement.
+    let saved: Value =
+        serde_json::from_slice(&std::fs::read(run.join("eval/report.json")).unwrap()).unwrap();
+    assert_eq!(saved, report);
+    let md = std::fs::read_to_string(run.join("eval/report.md")).unwrap();
+    for name in names {
+        assert!(md.contains(&format!("| {name} | test |")), "{md}");
+    }
+    // Deterministic: the same seed gives the same report.
+    assert_eq!(eval_json(run, &[]), report);
+}
+
+#[test]
+fn eval_all_placements_includes_the_training_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("report");
+    let report = eval_json(
+        trained_run(),
+        &["--placements", "all", "--out", out.to_str().unwrap()],
+    );
+    let splits: Vec<(&str, &str)> = report["placements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["name"].as_str().unwrap(), p["split"].as_str().unwrap()))
+        .collect();
+    for c in VALVE_TRAIN {
+        assert!(splits.contains(&(c, "train")), "{splits:?}");
+    }
+    assert_eq!(splits.iter().filter(|(_, s)| *s == "test").count(), 4);
+    assert!(out.join("report.json").exists() && out.join("report.md").exists());
+}
+
+#[test]
+fn eval_of_something_that_is_not_a_run_fails_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let args = |run: &Path, task: &str| {
+        vec![
+            "eval".to_string(),
+            "--task".into(),
+            task.into(),
+            "--run".into(),
+            run.display().to_string(),
+            "--samples".into(),
+            "1".into(),
+        ]
+    };
+    gps_cli(args(&empty, "valve")).expect_error("empty folder", &["config.toml"]);
+    gps_cli(args(trained_run(), "abacus"))
+        .expect_error("another task's run", &["config.toml", "valve", "abacus"]);
+    let no_policy = dir.path().join("no_policy");
+    copy_tree(trained_run(), &no_policy);
+    std::fs::remove_file(no_policy.join("policy.json")).unwrap();
+    gps_cli(args(&no_policy, "valve")).expect_error("run without policy", &["policy.json"]);
+    let bad_policy = dir.path().join("bad_policy");
+    copy_tree(trained_run(), &bad_policy);
+    std::fs::write(bad_policy.join("policy.json"), b"{\"format_version\": 1}").unwrap();
+    gps_cli(args(&bad_policy, "valve")).expect_error("corrupted policy", &["policy.json"]);
+}
