@@ -1,0 +1,227 @@
+//! Bad input to `gps-cli train`: each case ends with a clear message naming the file or key,
+//! exit status 1, no panic, and the earlier outputs in the output folder left byte for byte as
+//! they were (the cases that could overwrite a run are run with `--force` on an existing run).
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// A short valve run stopped after its first of two iterations (made once, shared; each test
+/// works on its own copy).
+fn base_run() -> &'static Path {
+    static RUN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &RUN.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+        let out = dir.path().join("run");
+        train_valve(
+            &out,
+            &[
+                "--config",
+                &config,
+                "--iterations",
+                "2",
+                "--stop-after",
+                "1",
+            ],
+        )
+        .expect_success("base run");
+        (dir, out)
+    })
+    .1
+}
+
+/// A copy of the base run in a new temporary folder, with that folder.
+fn copy_of_base_run() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    copy_tree(base_run(), &out);
+    (dir, out)
+}
+
+/// Runs `train --force --config <text>` over a copy of the base run; asserts the failure
+/// names every one of `needles` and the run folder is unchanged.
+fn assert_config_rejected(what: &str, config_text: &str, needles: &[&str]) -> String {
+    let (dir, out) = copy_of_base_run();
+    let before = snapshot(&out);
+    let config = write_file(dir.path(), "user.toml", config_text);
+    let message = train_valve(&out, &["--config", &config, "--force"])
+        .expect_error(what, &[&["user.toml"][..], needles].concat());
+    assert!(
+        snapshot(&out) == before,
+        "{what}: the earlier run was changed"
+    );
+    message
+}
+
+/// A `[demos]` table with these files and the preset's selection settings.
+fn demos_table(files: &[&str]) -> String {
+    let quoted: Vec<String> = files.iter().map(|f| format!("{f:?}")).collect();
+    format!("[demos]\nfiles = [{}]\n", quoted.join(", "))
+}
+
+/// Runs `train --force` with `files` as the demonstrations over a copy of the base run.
+fn assert_demos_rejected(what: &str, files: &[&str], needles: &[&str]) {
+    let (dir, out) = copy_of_base_run();
+    let before = snapshot(&out);
+    let config = write_file(
+        dir.path(),
+        "user.toml",
+        &format!("{SHORT_CONFIG}\n{}", demos_table(files)),
+    );
+    train_valve(&out, &["--config", &config, "--force"]).expect_error(what, needles);
+    assert!(
+        snapshot(&out) == before,
+        "{what}: the earlier run was changed"
+    );
+}
+
+#[test]
+fn missing_demonstration_file() {
+    assert_demos_rejected(
+        "missing demonstration",
+        &[
+            "demos/valve/clockwise.json",
+            "demos/valve/no_such_demo.json",
+            "demos/valve/anticlockwise_elsewhere.json",
+        ],
+        &["no_such_demo.json"],
+    );
+}
+
+#[test]
+fn malformed_demonstration_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(project_root().join("demos/valve/clockwise.json")).unwrap();
+    let broken = write_file(dir.path(), "broken_demo.json", &text[..text.len() / 2]);
+    assert_demos_rejected(
+        "truncated demonstration JSON",
+        &[
+            "demos/valve/clockwise.json",
+            &broken,
+            "demos/valve/anticlockwise_elsewhere.json",
+        ],
+        &["broken_demo.json"],
+    );
+    // Valid JSON with a field of the wrong type.
+    let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    value["rate_hz"] = serde_json::json!("five");
+    let wrong = write_file(dir.path(), "wrong_field.json", &value.to_string());
+    assert_demos_rejected(
+        "demonstration with a wrong field type",
+        &[
+            &wrong,
+            "demos/valve/anticlockwise.json",
+            "demos/valve/anticlockwise_elsewhere.json",
+        ],
+        &["wrong_field.json", "rate_hz"],
+    );
+}
+
+#[test]
+fn demonstration_of_another_task() {
+    assert_demos_rejected(
+        "abacus demonstrations for the valve",
+        &[
+            "demos/valve/clockwise.json",
+            "demos/abacus/yellow_at_index.json",
+            "demos/valve/anticlockwise_elsewhere.json",
+        ],
+        &["yellow_at_index.json", "abacus", "valve"],
+    );
+}
+
+#[test]
+fn config_with_wrong_types() {
+    assert_config_rejected(
+        "string for an integer",
+        "[samples]\nper_condition = \"five\"\n",
+        &["samples.per_condition"],
+    );
+    assert_config_rejected(
+        "integer for a list",
+        "[policy]\nhidden = 64\n",
+        &["policy.hidden"],
+    );
+}
+
+#[test]
+fn config_with_impossible_values() {
+    assert_config_rejected(
+        "negative variance",
+        "[controller]\ninitial_variance = -1.0\n",
+        &["controller.initial_variance", "-1"],
+    );
+    assert_config_rejected("zero iterations", "iterations = 0\n", &["iterations"]);
+    assert_config_rejected(
+        "oracle index out of range",
+        "[demos]\noracle_assignment = [0, 1, 7]\n",
+        &["demos.oracle_assignment", "7"],
+    );
+}
+
+#[test]
+fn config_with_unknown_key_or_bad_syntax() {
+    assert_config_rejected("unknown key", "[policy]\nhiden = [8]\n", &["hiden"]);
+    assert_config_rejected("unknown table", "[polcy]\nhidden = [8]\n", &["polcy"]);
+    assert_config_rejected("not TOML", "[policy\nhidden = [8]\n", &[]);
+}
+
+#[test]
+fn unwritable_output_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("plain_file");
+    std::fs::write(&file, b"not a folder").unwrap();
+    let out = file.join("run");
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    train_valve(&out, &["--config", &config, "--iterations", "1"])
+        .expect_error("output under a regular file", &["plain_file"]);
+    assert_eq!(std::fs::read(&file).unwrap(), b"not a folder");
+}
+
+#[test]
+fn existing_output_folder_without_force() {
+    let (dir, out) = copy_of_base_run();
+    let before = snapshot(&out);
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    train_valve(&out, &["--config", &config, "--iterations", "2"])
+        .expect_error("existing run without --force", &["run", "--force"]);
+    assert!(snapshot(&out) == before, "the earlier run was changed");
+}
+
+#[test]
+fn corrupted_newest_checkpoint_on_resume() {
+    let corruptions: [(&str, fn(&[u8]) -> Vec<u8>); 3] = [
+        ("truncated", |b| b[..b.len() / 3].to_vec()),
+        ("empty object", |_| b"{}".to_vec()),
+        ("not JSON", |_| b"\x00\x01garbage".to_vec()),
+    ];
+    for (what, corrupt) in corruptions {
+        let (dir, out) = copy_of_base_run();
+        let newest = out.join("checkpoints/iteration-0000.json");
+        let bytes = std::fs::read(&newest).unwrap();
+        std::fs::write(&newest, corrupt(&bytes)).unwrap();
+        let before = snapshot(&out);
+        let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+        train_valve(
+            &out,
+            &["--config", &config, "--iterations", "2", "--resume"],
+        )
+        .expect_error(what, &["iteration-0000.json", "checkpoint"]);
+        assert!(
+            snapshot(&out) == before,
+            "{what}: the run folder was changed"
+        );
+    }
+    // The uncorrupted copy resumes (so the failures above are the corruption's).
+    let (dir, out) = copy_of_base_run();
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    train_valve(
+        &out,
+        &["--config", &config, "--iterations", "2", "--resume"],
+    )
+    .expect_success("resuming the intact run");
+    assert!(out.join("checkpoints/iteration-0001.json").exists());
+}

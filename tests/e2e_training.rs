@@ -1,0 +1,128 @@
+//! What training must achieve on the valve task with its shipped preset (seed 1): the LfD
+//! cost falls, and each controller's correspondence weight ends concentrated on a
+//! demonstration achievable from its placement. Both are read from the run's log.
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The valve run with the shipped preset, as a user runs it (made once, shared).
+fn preset_run() -> &'static Path {
+    static RUN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &RUN.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run");
+        train_valve(&out, &[]).expect_success("training the valve preset");
+        (dir, out)
+    })
+    .1
+}
+
+/// Mean LfD cost per condition name, per iteration, from /metrics.
+fn costs(log: &[LogMessage]) -> Vec<Vec<(String, f64)>> {
+    bodies(log, "/metrics")
+        .iter()
+        .map(|m| {
+            m["conditions"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|c| {
+                    (
+                        c["name"].as_str().unwrap().to_string(),
+                        c["mean_cost"].as_f64().unwrap(),
+                    )
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn mean_lfd_cost_falls_on_every_condition() {
+    let run = preset_run();
+    let log = read_log(&run.join("run.mcap"));
+    let per_iteration = costs(&log);
+    assert!(per_iteration.len() >= 2, "at least two iterations");
+    for (k, row) in per_iteration.iter().enumerate() {
+        eprintln!("iteration {}: {row:?}", k + 1);
+    }
+    // summary.json reports the same costs as the log.
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    let summary_costs: Vec<Vec<f64>> = summary["iterations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|it| serde_json::from_value(it["mean_cost"].clone()).unwrap())
+        .collect();
+    let log_costs: Vec<Vec<f64>> = per_iteration
+        .iter()
+        .map(|row| row.iter().map(|(_, c)| *c).collect())
+        .collect();
+    assert_eq!(summary_costs, log_costs, "summary.json and run.mcap costs");
+    let first = &per_iteration[0];
+    let last = per_iteration.last().unwrap();
+    let names: Vec<&str> = first.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, VALVE_TRAIN);
+    let rising: Vec<String> = first
+        .iter()
+        .zip(last)
+        .filter(|((_, a), (_, b))| !(b < a))
+        .map(|((n, a), (_, b))| format!("{n}: first {a:.1}, last {b:.1}"))
+        .collect();
+    assert!(
+        rising.is_empty(),
+        "the mean LfD cost did not fall over {} iterations on: {}",
+        per_iteration.len(),
+        rising.join("; ")
+    );
+}
+
+#[test]
+fn correspondence_weights_concentrate_on_an_achievable_demonstration() {
+    let run = preset_run();
+    let log = read_log(&run.join("run.mcap"));
+    // The demonstration achievable from each training placement (hand-sim's scene).
+    let achievable = [
+        ("train_cw", "clockwise"),
+        ("train_ccw", "anticlockwise"),
+        ("train_elsewhere", "anticlockwise_elsewhere"),
+    ];
+    let iterations = bodies(&log, "/metrics").len();
+    let mut failures = Vec::new();
+    for (condition, demo) in achievable {
+        let messages = bodies(&log, &format!("/correspondence/{condition}"));
+        assert_eq!(messages.len(), iterations, "one message per iteration");
+        let last = messages.last().unwrap();
+        assert_eq!(last["iteration"], iterations - 1);
+        let demos: Vec<&str> = last["demos"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|d| d.as_str().unwrap())
+            .collect();
+        let mean: Vec<f64> = serde_json::from_value(last["mean_weights"].clone()).unwrap();
+        let weights: Vec<Vec<f64>> = serde_json::from_value(last["weights"].clone()).unwrap();
+        // mean_weights is the time average of the per-step weights, which sum to one.
+        for row in &weights {
+            assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{row:?}");
+        }
+        for (j, m) in mean.iter().enumerate() {
+            let avg = weights.iter().map(|r| r[j]).sum::<f64>() / weights.len() as f64;
+            assert!((avg - m).abs() < 1e-9);
+        }
+        let j = demos.iter().position(|d| *d == demo).unwrap();
+        eprintln!("{condition}: mean weights {demos:?} = {mean:.3?}");
+        if mean[j] < 0.8 {
+            failures.push(format!("{condition} -> {demo}: {:.3}", mean[j]));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "weight below 0.8 on the achievable demonstration: {}",
+        failures.join("; ")
+    );
+}
