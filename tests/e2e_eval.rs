@@ -54,8 +54,15 @@ fn eval_json_has_the_documented_shape() {
     assert_eq!(report["method"], "ours");
     assert_eq!(report["run"], run.display().to_string());
     let placements = report["placements"].as_array().unwrap();
-    let names: Vec<&str> = placements.iter().map(|p| p["name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["test_a", "test_b", "test_c", "test_d"], "the valve's test placements");
+    let names: Vec<&str> = placements
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["test_a", "test_b", "test_c", "test_d"],
+        "the valve's test placements"
+    );
     let mut seeds = std::collections::BTreeSet::new();
     for p in placements {
         assert_eq!(keys(p), ["mean", "name", "samples", "split", "std"]);
@@ -65,17 +72,24 @@ fn eval_json_has_the_documented_shape() {
         let mut rotations = Vec::new();
         for s in samples {
             assert_eq!(keys(s), ["measures", "seed"]);
-            assert!(seeds.insert(s["seed"].as_u64().unwrap()), "seeds are distinct");
+            assert!(
+                seeds.insert(s["seed"].as_u64().unwrap()),
+                "seeds are distinct"
+            );
             assert_eq!(keys(&s["measures"]), ["rotation_deg"]);
             let r = s["measures"]["rotation_deg"].as_f64().unwrap();
             assert!(r.is_finite() && r >= 0.0, "rotation from centre {r}");
             rotations.push(r);
         }
         let mean = rotations.iter().sum::<f64>() / SAMPLES as f64;
-        let std = (rotations.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / SAMPLES as f64).sqrt();
+        let std =
+            (rotations.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / SAMPLES as f64).sqrt();
         assert!((p["mean"]["rotation_deg"].as_f64().unwrap() - mean).abs() < 1e-9);
         assert!((p["std"]["rotation_deg"].as_f64().unwrap() - std).abs() < 1e-9);
-        eprintln!("{}: rotation {mean:.1} ± {std:.1} deg ({SAMPLES} samples, 2-iteration run)", p["name"]);
+        eprintln!(
+            "{}: rotation {mean:.1} ± {std:.1} deg ({SAMPLES} samples, 2-iteration run)",
+            p["name"]
+        );
     }
     // The same report on disk, and a Markdown table with a row per placement.
     let saved: Value =

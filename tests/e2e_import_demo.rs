@@ -36,14 +36,23 @@ fn list_reports_markers_rate_frames_and_units_of_each_fixture() {
         ("wheelchair_racing_static_nan.c3d", 41, "69.9", 700, "m"),
     ];
     for (name, markers, rate, frames, units) in cases {
-        let out = import(&fixture(name), &["--list"]).expect_success(name).stdout;
+        let out = import(&fixture(name), &["--list"])
+            .expect_success(name)
+            .stdout;
         let header = out.lines().next().unwrap();
         assert!(header.contains(&format!("{markers} markers")), "{header}");
-        assert!(header.contains(&format!(", {rate}")) && header.contains(" Hz"), "{header}");
+        assert!(
+            header.contains(&format!(", {rate}")) && header.contains(" Hz"),
+            "{header}"
+        );
         assert!(header.contains(&format!("{frames} frames")), "{header}");
         assert!(header.ends_with(&format!("units {units}")), "{header}");
         // One line per marker after the header.
-        assert_eq!(out.lines().count(), 1 + markers, "{name}: one line per marker");
+        assert_eq!(
+            out.lines().count(),
+            1 + markers,
+            "{name}: one line per marker"
+        );
     }
     // The OptiTrack file's invalid samples (4th word 0x8000) are reported as missing.
     let out = import(&fixture("optitrack_walking_int_dec.c3d"), &["--list"]).stdout;
@@ -51,7 +60,14 @@ fn list_reports_markers_rate_frames_and_units_of_each_fixture() {
         .lines()
         .skip(1)
         .map(|l| {
-            l.split(": ").nth(1).unwrap().split_whitespace().next().unwrap().parse::<usize>().unwrap()
+            l.split(": ")
+                .nth(1)
+                .unwrap()
+                .split_whitespace()
+                .next()
+                .unwrap()
+                .parse::<usize>()
+                .unwrap()
         })
         .sum();
     assert_eq!(missing, 2996, "the README's count of invalid samples");
@@ -70,7 +86,10 @@ fn dry_run_describes_the_import_and_writes_nothing() {
     .stdout;
     assert!(out.contains("124 markers, 100 Hz, 1206 frames"), "{out}");
     assert!(out.contains("25 steps at 5 Hz"), "{out}");
-    assert!(out.contains("lever_a <- LASIS") && out.contains("lever_b <- RASIS"), "{out}");
+    assert!(
+        out.contains("lever_a <- LASIS") && out.contains("lever_b <- RASIS"),
+        "{out}"
+    );
     assert!(out.contains("range of motion"), "{out}");
     let files: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(files.len(), 1, "--dry-run wrote a file");
@@ -100,7 +119,10 @@ fn import_writes_a_demonstration_that_training_accepts() {
         serde_json::from_slice(&std::fs::read(&demo_path).unwrap()).unwrap();
     assert_eq!(demo["task"], "valve");
     assert_eq!(demo["name"], "gait");
-    assert_eq!(demo["marker_names"], serde_json::json!(["lever_a", "lever_b"]));
+    assert_eq!(
+        demo["marker_names"],
+        serde_json::json!(["lever_a", "lever_b"])
+    );
     assert_eq!(demo["rate_hz"], 5.0);
     let positions = demo["positions"].as_array().unwrap();
     assert_eq!(positions.len(), 25, "the valve's horizon");
@@ -141,7 +163,10 @@ fn assert_import_rejected(what: &str, file: &Path, args: &[&str], needles: &[&st
     all.extend(["--out", out.to_str().unwrap()]);
     import(file, &all).expect_error(what, needles);
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
-    assert!(left.is_empty(), "{what}: files were left in the output folder");
+    assert!(
+        left.is_empty(),
+        "{what}: files were left in the output folder"
+    );
 }
 
 #[test]
@@ -170,19 +195,34 @@ fn bad_mappings_fail_naming_the_problem_and_write_nothing() {
     assert_import_rejected(
         "missing marker",
         &vicon,
-        &["--task", "valve", "--markers", "lever_a=LASIS,lever_b=NO_SUCH_MARKER"],
+        &[
+            "--task",
+            "valve",
+            "--markers",
+            "lever_a=LASIS,lever_b=NO_SUCH_MARKER",
+        ],
         &["vicon_nexus_treadmill_gait.c3d", "NO_SUCH_MARKER"],
     );
     assert_import_rejected(
         "recording shorter than the horizon",
         &fixture("qualisys_qtm_gait.c3d"),
-        &["--task", "valve", "--markers", "lever_a=L_IAS,lever_b=L_IPS"],
+        &[
+            "--task",
+            "valve",
+            "--markers",
+            "lever_a=L_IAS,lever_b=L_IPS",
+        ],
         &["qualisys_qtm_gait.c3d", "too short"],
     );
     assert_import_rejected(
         "a marker that is never seen (all NaN)",
         &fixture("wheelchair_racing_static_nan.c3d"),
-        &["--task", "valve", "--markers", "lever_a=Probe1,lever_b=Probe2"],
+        &[
+            "--task",
+            "valve",
+            "--markers",
+            "lever_a=Probe1,lever_b=Probe2",
+        ],
         &["wheelchair_racing_static_nan.c3d", "Probe1"],
     );
 }

@@ -81,8 +81,16 @@ fn independent_reader_rejects_a_truncated_log() {
     let path = dir.path().join("truncated.mcap");
     std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
     let result = check_mcap(&path);
-    assert!(!result.status.success(), "a truncated file passes: {}", result.stdout);
-    assert!(result.stderr.contains("truncated.mcap"), "{}", result.stderr);
+    assert!(
+        !result.status.success(),
+        "a truncated file passes: {}",
+        result.stdout
+    );
+    assert!(
+        result.stderr.contains("truncated.mcap"),
+        "{}",
+        result.stderr
+    );
 }
 
 /// The checker itself fails on a message that does not match its schema, on a wrong schema
@@ -103,13 +111,17 @@ fn independent_reader_rejects_schema_violations() {
         for m in log.iter().filter_map(edit) {
             let channel = *channels.entry(m.topic.clone()).or_insert_with(|| {
                 let schema = writer
-                    .add_schema(&m.schema_name, "jsonschema", &schema_text(match m.topic.as_str() {
-                        "/metrics" => "gps.IterationMetrics",
-                        "/log" => "foxglove.Log",
-                        t if t.starts_with("/correspondence/") => "gps.CorrespondenceWeights",
-                        t if t.starts_with("/samples/") => "gps.SampleTrajectory",
-                        _ => "foxglove.SceneUpdate",
-                    }))
+                    .add_schema(
+                        &m.schema_name,
+                        "jsonschema",
+                        &schema_text(match m.topic.as_str() {
+                            "/metrics" => "gps.IterationMetrics",
+                            "/log" => "foxglove.Log",
+                            t if t.starts_with("/correspondence/") => "gps.CorrespondenceWeights",
+                            t if t.starts_with("/samples/") => "gps.SampleTrajectory",
+                            _ => "foxglove.SceneUpdate",
+                        }),
+                    )
                     .unwrap();
                 writer
                     .add_channel(schema, &m.topic, "json", &Default::default())
@@ -143,7 +155,11 @@ fn independent_reader_rejects_schema_violations() {
     });
     let r = check_mcap(&bad_type);
     assert!(!r.status.success());
-    assert!(r.stderr.contains("/metrics message 1") && r.stderr.contains("schema"), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("/metrics message 1") && r.stderr.contains("schema"),
+        "{}",
+        r.stderr
+    );
 
     let renamed = rewrite("renamed.mcap", &|m| {
         let mut m = m.clone();

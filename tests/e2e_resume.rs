@@ -40,7 +40,10 @@ fn assert_same_as_reference(run: &Path) {
     let reference = reference_run();
     let policy = std::fs::read(run.join("policy.json")).unwrap();
     let want = std::fs::read(reference.join("policy.json")).unwrap();
-    assert!(policy == want, "policy.json differs from the uninterrupted run's");
+    assert!(
+        policy == want,
+        "policy.json differs from the uninterrupted run's"
+    );
     let checkpoints = snapshot(&run.join("checkpoints"));
     let want = snapshot(&reference.join("checkpoints"));
     assert_eq!(
@@ -49,7 +52,11 @@ fn assert_same_as_reference(run: &Path) {
         "checkpoint files"
     );
     for (name, bytes) in &checkpoints {
-        assert!(bytes == &want[name], "checkpoint {} differs", name.display());
+        assert!(
+            bytes == &want[name],
+            "checkpoint {} differs",
+            name.display()
+        );
     }
     assert_eq!(
         std::fs::read(run.join("config.toml")).unwrap(),
@@ -77,11 +84,13 @@ fn stopped_then_resumed_run_equals_uninterrupted_run() {
     let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
     let out = dir.path().join("run");
     let args = ["--config", &config, "--iterations", ITERATIONS];
-    train_valve(&out, &[&args[..], &["--stop-after", "2"]].concat())
-        .expect_success("first half");
+    train_valve(&out, &[&args[..], &["--stop-after", "2"]].concat()).expect_success("first half");
     let checkpoints = snapshot(&out.join("checkpoints"));
     assert_eq!(
-        checkpoints.keys().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        checkpoints
+            .keys()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>(),
         ["iteration-0000.json", "iteration-0001.json"],
         "--stop-after 2 stops after two iterations"
     );
@@ -143,7 +152,15 @@ fn resume_with_a_different_config_is_refused() {
     let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
     train_valve(
         &out,
-        &["--config", &config, "--iterations", ITERATIONS, "--seed", "2", "--resume"],
+        &[
+            "--config",
+            &config,
+            "--iterations",
+            ITERATIONS,
+            "--seed",
+            "2",
+            "--resume",
+        ],
     )
     .expect_error("resume with another seed", &["config.toml", "differs"]);
     assert!(snapshot(&out) == before, "the run folder is left as it was");

@@ -73,7 +73,12 @@ impl Run {
             self.stdout,
             self.stderr
         );
-        assert_eq!(self.status.code(), Some(1), "{what}: exit status {}", self.status);
+        assert_eq!(
+            self.status.code(),
+            Some(1),
+            "{what}: exit status {}",
+            self.status
+        );
         assert!(
             !self.stderr.contains("panicked"),
             "{what}: the binary panicked:\n{}",
@@ -167,8 +172,7 @@ pub struct LogMessage {
 
 /// Every message of `run.mcap` in file order.
 pub fn read_log(mcap_path: &Path) -> Vec<LogMessage> {
-    let bytes = std::fs::read(mcap_path)
-        .unwrap_or_else(|e| panic!("{}: {e}", mcap_path.display()));
+    let bytes = std::fs::read(mcap_path).unwrap_or_else(|e| panic!("{}: {e}", mcap_path.display()));
     mcap::MessageStream::new(&bytes)
         .expect("an MCAP file")
         .map(|m| {
