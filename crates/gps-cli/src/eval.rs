@@ -5,7 +5,7 @@ use lfd_core::{Environment, Split};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::atomic::write_atomic;
 use crate::config::Selection;
@@ -21,6 +21,7 @@ pub enum PlacementSet {
     All,
 }
 
+/// The parsed `eval --run DIR` arguments.
 pub struct EvalArgs {
     pub task: String,
     pub run: PathBuf,
@@ -65,14 +66,19 @@ fn reported_measures(task: hand_sim::Task, raw: &hand_sim::Measures) -> BTreeMap
     keys.iter()
         .filter_map(|k| {
             raw.get(*k).map(|v| {
-                let v = if matches!(task, hand_sim::Task::Bottle) { *v } else { v.abs() };
+                let v = if matches!(task, hand_sim::Task::Bottle) {
+                    *v
+                } else {
+                    v.abs()
+                };
                 (k.to_string(), v)
             })
         })
         .collect()
 }
 
-fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
+/// Per measure, the mean and the population standard deviation (divisor n) over the samples.
+pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
     let mut mean = BTreeMap::new();
     let mut std = BTreeMap::new();
     let Some(first) = samples.first() else {
@@ -81,7 +87,11 @@ fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<String
     let n = samples.len() as f64;
     for key in first.measures.keys() {
         let m = samples.iter().map(|s| s.measures[key]).sum::<f64>() / n;
-        let v = samples.iter().map(|s| (s.measures[key] - m).powi(2)).sum::<f64>() / n;
+        let v = samples
+            .iter()
+            .map(|s| (s.measures[key] - m).powi(2))
+            .sum::<f64>()
+            / n;
         mean.insert(key.clone(), m);
         std.insert(key.clone(), v.sqrt());
     }
@@ -89,7 +99,7 @@ fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<String
 }
 
 /// The method name of a training run, from its config.
-fn method_name(config: &crate::config::TrainConfig) -> String {
+pub fn method_name(config: &crate::config::TrainConfig) -> String {
     match config.demos.selection {
         Selection::MixtureKl => "ours".into(),
         Selection::Oracle => "oracle".into(),
@@ -97,33 +107,77 @@ fn method_name(config: &crate::config::TrainConfig) -> String {
     }
 }
 
-/// Runs `gps-cli eval` and writes `report.json` and `report.md` into the report folder.
+/// Runs `gps-cli eval --run DIR`: evaluates a trained run's `policy.json`, and writes
+/// `report.json` and `report.md` into the report folder (default `RUN/eval`).
 pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
-    if args.samples == 0 {
-        return Err(CliError::Usage("--samples: expected at least 1".into()));
-    }
+    let report = evaluate_run(args)?;
+    let out = args.out.clone().unwrap_or_else(|| args.run.join("eval"));
+    write_report(&report, &out)?;
+    Ok(report)
+}
+
+/// The report of a trained run's `policy.json` (method name from its saved config).
+pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     let config = crate::train::saved_config(&args.run)?;
     if config.task != args.task {
         return Err(CliError::file(
             args.run.join("config.toml"),
-            format!("the run was trained on task `{}`, not `{}`", config.task, args.task),
+            format!(
+                "the run was trained on task `{}`, not `{}`",
+                config.task, args.task
+            ),
         ));
     }
     let policy_path = args.run.join("policy.json");
-    let bytes = std::fs::read(&policy_path).map_err(|e| CliError::file(&policy_path, format!("no trained policy: {e}")))?;
-    let policy: PolicySnapshot = serde_json::from_slice(&bytes).map_err(|e| CliError::file(&policy_path, e))?;
-    policy.validate().map_err(|e| CliError::file(&policy_path, e))?;
+    let bytes = std::fs::read(&policy_path)
+        .map_err(|e| CliError::file(&policy_path, format!("no trained policy: {e}")))?;
+    let policy: PolicySnapshot =
+        serde_json::from_slice(&bytes).map_err(|e| CliError::file(&policy_path, e))?;
+    policy
+        .validate()
+        .map_err(|e| CliError::file(&policy_path, e))?;
     let task = hand_sim::Task::from_name(&args.task).map_err(|e| CliError::Usage(e.to_string()))?;
     let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
         .map_err(|e| CliError::Simulator(e.to_string()))?;
-    if policy.state_dim != scene.layout().state_dim() || policy.action_dim != scene.layout().action_dim() {
-        return Err(CliError::file(&policy_path, "the policy's state or action size does not match the task"));
+    if policy.state_dim != scene.layout().state_dim()
+        || policy.action_dim != scene.layout().action_dim()
+    {
+        return Err(CliError::file(
+            &policy_path,
+            "the policy's state or action size does not match the task",
+        ));
     }
+    evaluate(
+        &scene,
+        &MeanPolicy(&policy),
+        &method_name(&config),
+        &args.run.display().to_string(),
+        &EvalSettings {
+            samples: args.samples,
+            placements: args.placements,
+            seed: args.seed,
+        },
+    )
+}
+
+/// How an evaluation samples: per placement `samples` rollouts with seeds derived from `seed`.
+#[derive(Debug, Clone, Copy)]
+pub struct EvalSettings {
+    pub samples: usize,
+    pub placements: PlacementSet,
+    pub seed: u64,
+}
+
+/// The condition indices of `scene` in `set`, or an error naming the task when there are none.
+pub fn chosen_conditions(
+    scene: &hand_sim::Scene,
+    set: PlacementSet,
+) -> Result<Vec<usize>, CliError> {
     let chosen: Vec<usize> = scene
         .conditions()
         .iter()
         .enumerate()
-        .filter(|(_, c)| match args.placements {
+        .filter(|(_, c)| match set {
             PlacementSet::All => true,
             PlacementSet::Test => c.split == Split::Test,
             PlacementSet::Train => c.split == Split::Train,
@@ -132,21 +186,39 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
         .collect();
     if chosen.is_empty() {
         return Err(CliError::Usage(format!(
-            "task `{}` has no {:?} placements (try --placements all)",
-            args.task, args.placements
+            "task `{}` has no {set:?} placements (try --placements all)",
+            scene.task().name()
         )));
     }
+    Ok(chosen)
+}
+
+/// Runs `policy` from every chosen placement of `scene`, `settings.samples` times each; sample
+/// n at condition c uses the seed derived from (seed, evaluation stream, c, n), so a method's
+/// samples at a placement share seeds with every other method's (paired comparisons), and
+/// the parallel run equals a serial one.
+pub fn evaluate(
+    scene: &hand_sim::Scene,
+    policy: &dyn lfd_core::Policy,
+    method: &str,
+    run: &str,
+    settings: &EvalSettings,
+) -> Result<EvalReport, CliError> {
+    if settings.samples == 0 {
+        return Err(CliError::Usage("--samples: expected at least 1".into()));
+    }
+    let task = scene.task();
+    let chosen = chosen_conditions(scene, settings.placements)?;
     let jobs: Vec<(usize, usize)> = chosen
         .iter()
-        .flat_map(|&c| (0..args.samples).map(move |n| (c, n)))
+        .flat_map(|&c| (0..settings.samples).map(move |n| (c, n)))
         .collect();
-    let mean_policy = MeanPolicy(&policy);
     let results: Vec<Result<SampleReport, CliError>> = jobs
         .par_iter()
         .map(|&(c, n)| {
-            let seed = derive(args.seed, Stream::Evaluation, c as u64, n as u64, 0);
+            let seed = derive(settings.seed, Stream::Evaluation, c as u64, n as u64, 0);
             let (_, raw) = scene
-                .rollout_measured(c, &mean_policy, seed)
+                .rollout_measured(c, policy, seed)
                 .map_err(|e| CliError::Simulator(e.to_string()))?;
             Ok(SampleReport {
                 seed,
@@ -172,18 +244,20 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
             }
         })
         .collect();
-    let report = EvalReport {
-        task: args.task.clone(),
-        method: method_name(&config),
-        run: args.run.display().to_string(),
+    Ok(EvalReport {
+        task: task.name().to_string(),
+        method: method.to_string(),
+        run: run.to_string(),
         placements,
-    };
-    let out = args.out.clone().unwrap_or_else(|| args.run.join("eval"));
-    std::fs::create_dir_all(&out).map_err(|e| CliError::file(&out, format!("cannot create: {e}")))?;
-    let json = serde_json::to_vec_pretty(&report).map_err(|e| CliError::Usage(e.to_string()))?;
+    })
+}
+
+/// Writes `report.json` and `report.md` of `report` into the folder `out` (created if needed).
+pub fn write_report(report: &EvalReport, out: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+    let json = serde_json::to_vec_pretty(report).map_err(|e| CliError::Usage(e.to_string()))?;
     write_atomic(&out.join("report.json"), &json)?;
-    write_atomic(&out.join("report.md"), markdown(&report).as_bytes())?;
-    Ok(report)
+    write_atomic(&out.join("report.md"), markdown(report).as_bytes())
 }
 
 /// The report as a Markdown table: one row per placement, mean ± std of each measure.
@@ -209,7 +283,11 @@ pub fn markdown(report: &EvalReport) -> String {
         s.push_str(&format!(
             "| {} | {} | {} |\n",
             p.name,
-            if p.split == Split::Train { "train" } else { "test" },
+            if p.split == Split::Train {
+                "train"
+            } else {
+                "test"
+            },
             cells.join(" | ")
         ));
     }

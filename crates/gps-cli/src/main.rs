@@ -5,12 +5,16 @@
 //! subcommand's module does the work on top of lfd-core, hand-sim and mocap.
 
 mod atomic;
+mod baselines;
+mod claims;
 mod config;
 mod demos;
 mod error;
 mod eval;
 mod import_demo;
+mod plots;
 mod policy;
+mod reproduce;
 mod runlog;
 mod train;
 
@@ -21,7 +25,11 @@ use std::process::ExitCode;
 use error::CliError;
 
 #[derive(Parser)]
-#[command(name = "gps-cli", version, about = "Guided policy search for a soft robot hand from object-centric demonstrations")]
+#[command(
+    name = "gps-cli",
+    version,
+    about = "Guided policy search for a soft robot hand from object-centric demonstrations"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -64,13 +72,22 @@ enum Command {
         #[arg(long)]
         stop_after: Option<usize>,
     },
-    /// Evaluate a trained policy from the task's placements and write a report.
+    /// Evaluate a trained policy (--run) or a hand-designed baseline (--method) from the
+    /// task's placements and write a report.
     Eval {
         #[arg(long)]
         task: String,
         /// The training run's output folder.
+        #[arg(long, required_unless_present = "method", conflicts_with = "method")]
+        run: Option<PathBuf>,
+        /// A hand-designed open-loop baseline instead of a trained run: hand_designed (valve,
+        /// bottle), hand_designed_1 or hand_designed_2 (abacus: index or middle finger).
         #[arg(long)]
-        run: PathBuf,
+        method: Option<String>,
+        /// With --method: play this open-loop sequence of the task instead (valve ring_little,
+        /// index_middle; abacus index, middle; bottle grasp).
+        #[arg(long, requires = "method")]
+        sequence: Option<String>,
         /// Samples per placement, each with its own seed.
         #[arg(long, default_value_t = 10)]
         samples: usize,
@@ -85,6 +102,28 @@ enum Command {
         json: bool,
         #[arg(long, default_value_t = 1000)]
         seed: u64,
+    },
+    /// Train and evaluate every method on every task and write the paper's tables, figure
+    /// and claim checks (Markdown, CSV, JSON, SVG).
+    Reproduce {
+        /// Output folder.
+        #[arg(long, default_value = "runs/reproduce")]
+        out: PathBuf,
+        /// Samples per placement (default 10; 2 with --quick).
+        #[arg(long)]
+        samples: Option<usize>,
+        /// One training iteration per run and few samples: checks the pipeline in minutes.
+        #[arg(long)]
+        quick: bool,
+        /// Replace the contents of an existing output folder.
+        #[arg(long)]
+        force: bool,
+        /// Base seed of the evaluation samples.
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+        /// No progress lines.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Turn a motion-capture recording (C3D or CSV) into a demonstration for a task.
     ImportDemo(import_demo::ImportArgs),
@@ -139,20 +178,40 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Command::Eval {
             task,
             run,
+            method,
+            sequence,
             samples,
             placements,
             out,
             json,
             seed,
         } => {
-            let report = eval::run(&eval::EvalArgs {
-                task,
-                run,
-                samples,
-                placements,
-                out,
-                seed,
-            })?;
+            let report = match (run, method) {
+                (Some(run), _) => eval::run(&eval::EvalArgs {
+                    task,
+                    run,
+                    samples,
+                    placements,
+                    out,
+                    seed,
+                })?,
+                (None, Some(method)) => baselines::run_hand_designed(&baselines::HandDesignedArgs {
+                    task,
+                    method,
+                    sequence,
+                    settings: eval::EvalSettings {
+                        samples,
+                        placements,
+                        seed,
+                    },
+                    out,
+                })?,
+                (None, None) => {
+                    return Err(CliError::Usage(
+                        "eval: give --run DIR (a trained run) or --method NAME (a hand-designed baseline)".into(),
+                    ))
+                }
+            };
             if json {
                 println!(
                     "{}",
@@ -161,6 +220,31 @@ fn run(cli: Cli) -> Result<(), CliError> {
             } else {
                 print!("{}", eval::markdown(&report));
             }
+            Ok(())
+        }
+        Command::Reproduce {
+            out,
+            samples,
+            quick,
+            force,
+            seed,
+            quiet,
+        } => {
+            let summary = reproduce::run(&reproduce::ReproduceArgs {
+                out: out.clone(),
+                samples,
+                quick,
+                force,
+                seed,
+                quiet,
+            })?;
+            let held = summary.claims.iter().filter(|c| c.holds).count();
+            println!(
+                "reproduced in {:.1} min: {held} of {} claims hold; report at {}",
+                summary.wall_seconds / 60.0,
+                summary.claims.len(),
+                out.join("report.md").display()
+            );
             Ok(())
         }
         Command::ImportDemo(args) => import_demo::run(&args),
