@@ -108,9 +108,21 @@ pub struct DynamicsConfig {
     pub strength: f64,
 }
 
+/// What the policy network sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observation {
+    /// The full state.
+    State,
+    /// The state with marker positions relative to the hand mount.
+    HandRelative,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PolicyConfig {
+    /// What the network sees: "state" or "hand_relative".
+    pub observation: Observation,
     /// Widths of the hidden layers of the MLP.
     pub hidden: Vec<usize>,
     pub learning_rate: f64,

@@ -25,6 +25,18 @@ pub struct DenseLayer {
     pub bias: Vec<f32>,
 }
 
+/// Where the marker positions and the hand mount sit in the state, for the hand-relative
+/// observation: the network sees each marker's position minus the mount position (the object
+/// as the hand sees it), which makes the policy invariant to moving hand and object together.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HandRelative {
+    /// Index of the first marker coordinate (x of marker 0) in the state.
+    pub marker_positions_start: usize,
+    pub markers: usize,
+    /// Index of the mount's x; y and z follow.
+    pub mount_start: usize,
+}
+
 /// A trained policy as plain data (the `policy.json` of a run): ReLU MLP weights, state and
 /// action normalisation, and the diagonal action variance σ².
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,12 +52,29 @@ pub struct PolicySnapshot {
     pub layers: Vec<DenseLayer>,
     /// σ², the policy's diagonal action variance.
     pub action_variance: Vec<f64>,
+    /// If set, the network's input is the hand-relative observation of the state.
+    pub hand_relative: Option<HandRelative>,
 }
 
 impl PolicySnapshot {
+    /// The network's input before normalisation: the state, with marker positions taken
+    /// relative to the mount when `hand_relative` is set.
+    pub fn observe(&self, state: &[f64]) -> Vec<f64> {
+        let mut obs = state.to_vec();
+        if let Some(h) = self.hand_relative {
+            for m in 0..h.markers {
+                for axis in 0..3 {
+                    obs[h.marker_positions_start + 3 * m + axis] -= state[h.mount_start + axis];
+                }
+            }
+        }
+        obs
+    }
+
     /// μ_θ(x), computed in f64 from the f32 weights.
     pub fn mean_action(&self, state: &[f64], action: &mut [f64]) {
-        let mut h: Vec<f64> = state
+        let mut h: Vec<f64> = self
+            .observe(state)
             .iter()
             .zip(self.state_mean.iter().zip(&self.state_std))
             .map(|(x, (m, s))| (x - m) / s)
@@ -103,6 +132,11 @@ impl PolicySnapshot {
         }
         if self.layers.is_empty() || inputs != du {
             return Err("field `layers`: the last layer must output the action".into());
+        }
+        if let Some(h) = self.hand_relative {
+            if h.marker_positions_start + 3 * h.markers > dx || h.mount_start + 3 > dx {
+                return Err("field `hand_relative`: indices outside the state".into());
+            }
         }
         Ok(())
     }
@@ -228,6 +262,7 @@ impl PolicyNetwork {
         hidden: &[usize],
         seed: u64,
         device: &str,
+        hand_relative: Option<HandRelative>,
     ) -> Result<PolicyNetwork, CliError> {
         let device = device_from_name(device)?;
         let vars = nn::VarStore::new(device);
@@ -246,6 +281,7 @@ impl PolicyNetwork {
                 action_scale: vec![1.0; action_dim],
                 layers: Vec::new(),
                 action_variance: vec![1.0; action_dim],
+                hand_relative,
             },
         };
         let layers = initial_layers(state_dim, action_dim, hidden, seed);
@@ -262,7 +298,14 @@ impl PolicyNetwork {
             .map(|l| l.outputs)
             .collect();
         let mut net =
-            PolicyNetwork::new(snapshot.state_dim, snapshot.action_dim, &hidden, 0, device)?;
+            PolicyNetwork::new(
+                snapshot.state_dim,
+                snapshot.action_dim,
+                &hidden,
+                0,
+                device,
+                snapshot.hand_relative,
+            )?;
         net.write_layers(&snapshot.layers)?;
         net.snapshot = snapshot.clone();
         Ok(net)
@@ -342,7 +385,12 @@ impl PolicyNetwork {
             }
             (mean, std.into_iter().map(|v| v.sqrt().max(1e-3)).collect())
         };
-        let (sm, ss) = stats(&batch.states, dx);
+        let observations: Vec<f64> = batch
+            .states
+            .chunks(dx)
+            .flat_map(|x| self.snapshot.observe(x))
+            .collect();
+        let (sm, ss) = stats(&observations, dx);
         let (am, asd) = stats(&batch.targets, du);
         self.snapshot.state_mean = sm;
         self.snapshot.state_std = ss;
@@ -381,7 +429,9 @@ impl PolicyNetwork {
             .states
             .chunks(dx)
             .flat_map(|x| {
-                x.iter()
+                self.snapshot
+                    .observe(x)
+                    .into_iter()
                     .zip(
                         self.snapshot
                             .state_mean
@@ -488,7 +538,7 @@ mod tests {
             precisions,
             weights: vec![1.0; n],
         };
-        let mut net = PolicyNetwork::new(dx, du, &[32, 32], 7, "cpu").unwrap();
+        let mut net = PolicyNetwork::new(dx, du, &[32, 32], 7, "cpu", None).unwrap();
         net.fit_normalisation(&batch);
         let settings = TrainSettings {
             epochs: 200,
@@ -527,7 +577,7 @@ mod tests {
             shuffle_seed: 3,
         };
         let run = || {
-            let mut net = PolicyNetwork::new(2, 1, &[8], 11, "cpu").unwrap();
+            let mut net = PolicyNetwork::new(2, 1, &[8], 11, "cpu", None).unwrap();
             net.fit_normalisation(&batch);
             net.train(&batch, &settings).unwrap();
             net.snapshot().clone()

@@ -13,14 +13,14 @@ use lfd_core::badmm::BadmmDuals;
 use lfd_core::demo_targets::DemoTargets;
 use lfd_core::dynamics_fit::{DynamicsPriorGmm, GmmPriorConfig};
 use lfd_core::policy_linearisation::PolicyPriorGmm;
-use lfd_core::{Environment, LinearGaussianController, Split};
+use lfd_core::{BlockKind, Environment, LinearGaussianController, Split};
 use serde::Serialize;
 
 use crate::atomic::write_atomic;
-use crate::config::{Selection, TrainConfig};
+use crate::config::{Observation, Selection, TrainConfig};
 use crate::demos::load_demos;
 use crate::error::CliError;
-use crate::policy::PolicyNetwork;
+use crate::policy::{HandRelative, PolicyNetwork};
 use crate::runlog;
 use iteration::{run_iteration, Problem, Timings};
 use seeds::{derive, Stream};
@@ -126,12 +126,33 @@ fn initial_state(
             })
         })
         .collect::<Result<Vec<_>, CliError>>()?;
+    let hand_relative = match config.policy.observation {
+        Observation::State => None,
+        Observation::HandRelative => {
+            let markers = layout.block(BlockKind::MarkerPositions);
+            let mount = layout.block(BlockKind::Mount);
+            match (markers, mount) {
+                (Some(m), Some(h)) if h.len() >= 3 => Some(HandRelative {
+                    marker_positions_start: m.start,
+                    markers: m.len() / 3,
+                    mount_start: h.start,
+                }),
+                _ => {
+                    return Err(CliError::Config {
+                        file: "config".into(),
+                        message: "key `policy.observation`: \"hand_relative\" needs marker positions and a 3-D mount in the state".into(),
+                    })
+                }
+            }
+        }
+    };
     let network = PolicyNetwork::new(
         dx,
         du,
         &config.policy.hidden,
         derive(config.seed, Stream::PolicyInit, 0, 0, 0),
         &config.policy.device,
+        hand_relative,
     )?;
     Ok(TrainState {
         format_version: CHECKPOINT_FORMAT_VERSION,
