@@ -176,7 +176,8 @@ fn quick_reproduce_writes_the_complete_report() {
     assert_eq!(rows.len(), total_values);
     assert!(rows
         .iter()
-        .all(|r| r.split(',').count() == 8 && r.split(',').last().unwrap().parse::<f64>().is_ok()));
+        .all(|r| r.split(',').count() == 8
+            && r.split(',').next_back().unwrap().parse::<f64>().is_ok()));
 
     // The valve figure: a box per method and placement, a legend swatch per method.
     let svg_path = out.join("valve_rotation.svg");

@@ -46,7 +46,7 @@ impl BoxStats {
                 .filter(|v| (fence_low..=fence_high).contains(v))
         };
         let whisker_low = inside().next().unwrap_or(q1);
-        let whisker_high = inside().last().unwrap_or(q3);
+        let whisker_high = inside().next_back().unwrap_or(q3);
         let outliers = x
             .iter()
             .copied()

@@ -30,6 +30,15 @@ pub const QUICK_ITERATIONS: usize = 1;
 /// Samples per placement in `--quick` mode unless `--samples` is given.
 pub const QUICK_SAMPLES: usize = 2;
 
+/// The files `reproduce` writes at the top of its output folder (besides `configs/`, `runs/`
+/// and `eval/`).
+const OUTPUT_FILES: [&str; 4] = [
+    "measurements.csv",
+    "valve_rotation.svg",
+    "results.json",
+    "report.md",
+];
+
 /// The parsed `reproduce` arguments.
 pub struct ReproduceArgs {
     pub out: PathBuf,
@@ -131,6 +140,22 @@ pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
         args.out.join("runs"),
         args.out.join("eval"),
     );
+    if non_empty {
+        // --force: drop what an earlier reproduce wrote here, so no stale report survives.
+        for dir in [&configs, &runs, &evals] {
+            if dir.exists() {
+                std::fs::remove_dir_all(dir)
+                    .map_err(|e| CliError::file(dir, format!("cannot remove: {e}")))?;
+            }
+        }
+        for file in OUTPUT_FILES {
+            let path = args.out.join(file);
+            if path.exists() {
+                std::fs::remove_file(&path)
+                    .map_err(|e| CliError::file(&path, format!("cannot remove: {e}")))?;
+            }
+        }
+    }
     for dir in [&configs, &runs, &evals] {
         create_dir(dir)?;
     }
