@@ -193,7 +193,8 @@ fn existing_output_folder_without_force() {
 
 #[test]
 fn corrupted_newest_checkpoint_on_resume() {
-    let corruptions: [(&str, fn(&[u8]) -> Vec<u8>); 3] = [
+    type Corruption = fn(&[u8]) -> Vec<u8>;
+    let corruptions: [(&str, Corruption); 3] = [
         ("truncated", |b| b[..b.len() / 3].to_vec()),
         ("empty object", |_| b"{}".to_vec()),
         ("not JSON", |_| b"\x00\x01garbage".to_vec()),

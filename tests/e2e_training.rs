@@ -70,7 +70,8 @@ fn mean_lfd_cost_falls_on_every_condition() {
     let rising: Vec<String> = first
         .iter()
         .zip(last)
-        .filter(|((_, a), (_, b))| !(b < a))
+        // Not below the first (a NaN cost counts as not below).
+        .filter(|((_, a), (_, b))| b.partial_cmp(a) != Some(std::cmp::Ordering::Less))
         .map(|((n, a), (_, b))| format!("{n}: first {a:.1}, last {b:.1}"))
         .collect();
     assert!(
