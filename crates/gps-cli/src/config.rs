@@ -324,7 +324,7 @@ impl TrainConfig {
             self.badmm.initial_policy_weight,
         )?;
         non_negative("badmm.lagrange_step", self.badmm.lagrange_step)?;
-        if !(self.badmm.policy_weight_step >= 0.0) {
+        if self.badmm.policy_weight_step.is_nan() || self.badmm.policy_weight_step < 0.0 {
             return Err("key `badmm.policy_weight_step`: must be non-negative".into());
         }
         Ok(())

@@ -63,7 +63,10 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
     config.units = args.units;
     config.frame = args.frame.clone();
     if !(args.max_gap_s >= 0.0 && args.max_gap_s.is_finite()) {
-        return Err(CliError::Usage(format!("--max-gap-s: expected a non-negative number, got {}", args.max_gap_s)));
+        return Err(CliError::Usage(format!(
+            "--max-gap-s: expected a non-negative number, got {}",
+            args.max_gap_s
+        )));
     }
     config.max_gap = mocap::GapLimit::Seconds(args.max_gap_s);
     config.trim = if args.trim_threshold_m > 0.0 {
@@ -78,7 +81,10 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
         None
     };
     if !(args.tracking_std_m > 0.0 && args.tracking_std_m.is_finite()) {
-        return Err(CliError::Usage(format!("--tracking-std-m: expected a positive number, got {}", args.tracking_std_m)));
+        return Err(CliError::Usage(format!(
+            "--tracking-std-m: expected a positive number, got {}",
+            args.tracking_std_m
+        )));
     }
     config.tracking.position_m = args.tracking_std_m;
     if let Some(map) = &args.markers {
@@ -90,8 +96,17 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
         print!("{summary}");
         return Ok(());
     }
-    let out = args.out.clone().unwrap_or_else(|| args.file.with_extension("demo.json"));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.file.with_extension("demo.json"));
     mocap::write_demo_atomic(&out, &demo)?;
-    println!("wrote {} ({} steps at {} Hz, markers {:?})", out.display(), demo.horizon(), demo.rate_hz, demo.marker_names);
+    println!(
+        "wrote {} ({} steps at {} Hz, markers {:?})",
+        out.display(),
+        demo.horizon(),
+        demo.rate_hz,
+        demo.marker_names
+    );
     Ok(())
 }

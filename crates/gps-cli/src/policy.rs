@@ -297,15 +297,14 @@ impl PolicyNetwork {
             .iter()
             .map(|l| l.outputs)
             .collect();
-        let mut net =
-            PolicyNetwork::new(
-                snapshot.state_dim,
-                snapshot.action_dim,
-                &hidden,
-                0,
-                device,
-                snapshot.hand_relative,
-            )?;
+        let mut net = PolicyNetwork::new(
+            snapshot.state_dim,
+            snapshot.action_dim,
+            &hidden,
+            0,
+            device,
+            snapshot.hand_relative,
+        )?;
         net.write_layers(&snapshot.layers)?;
         net.snapshot = snapshot.clone();
         Ok(net)
@@ -421,7 +420,7 @@ impl PolicyNetwork {
         }
         let device = self.vars.device();
         let total_weight: f64 = batch.weights.iter().sum();
-        if !(total_weight > 0.0) {
+        if total_weight.is_nan() || total_weight <= 0.0 {
             return Err(CliError::Policy("regression weights sum to zero".into()));
         }
         // Normalised inputs, and weights scaled so that they average to one.

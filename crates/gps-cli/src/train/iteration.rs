@@ -84,13 +84,20 @@ pub struct Problem<'a> {
     pub config: &'a TrainConfig,
 }
 
+/// Samples [c][n], their measures [c][n], and the recording of sample 0 of each condition.
+type CollectedSamples = (
+    Vec<Vec<Sample>>,
+    Vec<Vec<hand_sim::Measures>>,
+    Vec<hand_sim::RolloutRecording>,
+);
+
 /// Runs N samples of every controller, in parallel; sample n of condition c uses a seed
 /// derived from (run seed, iteration, c, n), so the order of execution does not matter.
 fn collect_samples(
     problem: &Problem,
     state: &TrainState,
     iteration: usize,
-) -> Result<(Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>, Vec<hand_sim::RolloutRecording>), CliError> {
+) -> Result<CollectedSamples, CliError> {
     let n = problem.config.samples.per_condition;
     let jobs: Vec<(usize, usize)> = (0..state.conditions.len())
         .flat_map(|c| (0..n).map(move |i| (c, i)))
@@ -209,7 +216,8 @@ fn policy_regression(
         precisions: Vec::new(),
         weights: Vec::new(),
     };
-    for ((cond, controller), cond_samples) in state.conditions.iter().zip(controllers).zip(samples) {
+    for ((cond, controller), cond_samples) in state.conditions.iter().zip(controllers).zip(samples)
+    {
         let (dx, du) = (controller.state_dim(), controller.action_dim());
         let mut u = vec![0.0; du];
         let zero = vec![0.0; du];
@@ -323,7 +331,7 @@ pub fn run_iteration(
     let mut costs = Vec::with_capacity(conditions);
     let mut weights_per_condition = Vec::with_capacity(conditions);
     let mut mean_cost = Vec::with_capacity(conditions);
-    for c in 0..conditions {
+    for (c, cond_samples) in samples.iter().enumerate() {
         let weights: Vec<f64> = (0..horizon)
             .flat_map(|t| correspondence.normalised_at(t, c).to_vec())
             .collect();
@@ -333,15 +341,18 @@ pub fn run_iteration(
             &weights,
             config.trajectory.action_penalty,
         )
-        .map_err(numerics(format!("LfD cost of condition {}", state.conditions[c].name)))?;
-        let total: f64 = samples[c]
+        .map_err(numerics(format!(
+            "LfD cost of condition {}",
+            state.conditions[c].name
+        )))?;
+        let total: f64 = cond_samples
             .iter()
             .map(|s| sample_cost(&cost, s))
             .collect::<Result<Vec<_>, _>>()
             .map_err(numerics("sample cost"))?
             .iter()
             .sum();
-        mean_cost.push(total / samples[c].len() as f64);
+        mean_cost.push(total / cond_samples.len() as f64);
         debug_assert_eq!(weights.len(), horizon * demos);
         weights_per_condition.push(weights);
         costs.push(cost);
@@ -362,8 +373,15 @@ pub fn run_iteration(
     for (c, cond_samples) in samples.iter().enumerate() {
         let batch = TrajectoryBatch::from_samples(cond_samples).map_err(numerics("samples"))?;
         dynamics.push(
-            fit_dynamics_with_prior(&batch, &state.dynamics_prior, config.dynamics.regularization)
-                .map_err(numerics(format!("dynamics fit of condition {}", state.conditions[c].name)))?,
+            fit_dynamics_with_prior(
+                &batch,
+                &state.dynamics_prior,
+                config.dynamics.regularization,
+            )
+            .map_err(numerics(format!(
+                "dynamics fit of condition {}",
+                state.conditions[c].name
+            )))?,
         );
         initial.push(initial_state(cond_samples));
         batches.push(batch);
@@ -383,8 +401,11 @@ pub fn run_iteration(
     let weight_rule = PolicyWeightRule::DualGradient {
         step: config.badmm.policy_weight_step,
     };
-    let sampling_controllers: Vec<LinearGaussianController> =
-        state.conditions.iter().map(|c| c.controller.clone()).collect();
+    let sampling_controllers: Vec<LinearGaussianController> = state
+        .conditions
+        .iter()
+        .map(|c| c.controller.clone())
+        .collect();
     let mut new_controllers = sampling_controllers.clone();
     let mut update_kl = vec![0.0; conditions];
     let mut policy_kl_mean = vec![0.0; conditions];
@@ -454,8 +475,9 @@ pub fn run_iteration(
             )
             .map_err(numerics("policy batch"))?;
             policy_linearisations.push(
-                fit_policy_linearisation(&policy_batch, &pol_cov, &cond.policy_prior)
-                    .map_err(numerics(format!("policy linearisation of condition {}", cond.name)))?,
+                fit_policy_linearisation(&policy_batch, &pol_cov, &cond.policy_prior).map_err(
+                    numerics(format!("policy linearisation of condition {}", cond.name)),
+                )?,
             );
             all_policy_means.push(pm);
         }

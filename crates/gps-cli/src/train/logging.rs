@@ -19,17 +19,17 @@ fn iteration_start_ns(problem: &Problem, k: usize) -> u64 {
     ((episode + 1.0) * NS) as u64 * k as u64
 }
 
-/// A Foxglove SceneUpdate of one recorded frame: a cube or sphere per body.
+/// A Foxglove SceneUpdate of one recorded frame: a box per body (a capsule or cylinder is drawn
+/// as its bounding box).
 fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Value {
     let f = &recording.frames[frame];
     let mut cubes = Vec::new();
-    let mut spheres = Vec::new();
     for (body, pose) in recording.bodies.iter().zip(&f.poses) {
-        let (size, offset, is_cube) = match &body.shape {
+        let (size, offset) = match &body.shape {
             BodyShape::Cuboid {
                 half_extents_m,
                 offset_m,
-            } => (half_extents_m.map(|h| 2.0 * h), *offset_m, true),
+            } => (half_extents_m.map(|h| 2.0 * h), *offset_m),
             BodyShape::CapsuleZ {
                 half_height_m,
                 radius_m,
@@ -40,9 +40,12 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
                 radius_m,
                 offset_m,
             } => (
-                [2.0 * radius_m, 2.0 * radius_m, 2.0 * (half_height_m + radius_m)],
+                [
+                    2.0 * radius_m,
+                    2.0 * radius_m,
+                    2.0 * (half_height_m + radius_m),
+                ],
                 *offset_m,
-                true,
             ),
         };
         let [x, y, z, w] = pose.rotation_xyzw;
@@ -74,11 +77,7 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
                 json!({"r": 0.3, "g": 0.5, "b": 0.9, "a": 0.9})
             },
         });
-        if is_cube {
-            cubes.push(primitive);
-        } else {
-            spheres.push(primitive);
-        }
+        cubes.push(primitive);
     }
     json!({
         "deletions": [],
@@ -89,7 +88,7 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
             "lifetime": {"sec": 0, "nsec": 0},
             "frame_locked": false,
             "metadata": [{"key": "seed", "value": recording.seed.to_string()}],
-            "arrows": [], "cubes": cubes, "spheres": spheres, "cylinders": [],
+            "arrows": [], "cubes": cubes, "spheres": [], "cylinders": [],
             "lines": [], "triangles": [], "texts": [], "models": [],
         }],
     })
@@ -155,7 +154,9 @@ pub fn iteration_records(
     for (c, cond) in state.conditions.iter().enumerate() {
         let w = &outcome.correspondence[c];
         let d = demo_names.len();
-        let rows: Vec<Vec<f64>> = (0..horizon).map(|t| w[t * d..(t + 1) * d].to_vec()).collect();
+        let rows: Vec<Vec<f64>> = (0..horizon)
+            .map(|t| w[t * d..(t + 1) * d].to_vec())
+            .collect();
         let mean: Vec<f64> = (0..d)
             .map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / horizon as f64)
             .collect();
@@ -229,7 +230,12 @@ fn summary_text(state: &TrainState, outcome: &IterationOutcome, k: usize) -> Str
 }
 
 /// The one-line summary printed after each iteration.
-pub fn summary_line(state: &TrainState, outcome: &IterationOutcome, k: usize, total: usize) -> String {
+pub fn summary_line(
+    state: &TrainState,
+    outcome: &IterationOutcome,
+    k: usize,
+    total: usize,
+) -> String {
     let t = &outcome.seconds;
     format!(
         "{}/{total} | {:.1}s sampling, {:.1}s dynamics, {:.1}s trajopt, {:.1}s policy",

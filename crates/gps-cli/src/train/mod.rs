@@ -172,7 +172,10 @@ fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
     let config_path = out.join("config.toml");
     if args.resume {
         let saved = std::fs::read_to_string(&config_path).map_err(|e| {
-            CliError::file(&config_path, format!("cannot resume: no saved config ({e})"))
+            CliError::file(
+                &config_path,
+                format!("cannot resume: no saved config ({e})"),
+            )
         })?;
         if saved != config_text {
             return Err(CliError::file(
@@ -182,7 +185,9 @@ fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
         }
         return Ok(());
     }
-    let non_empty = std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false);
+    let non_empty = std::fs::read_dir(out)
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false);
     if non_empty {
         if !args.force {
             return Err(CliError::file(
@@ -227,7 +232,8 @@ fn progress_bar(quiet: bool, iterations: usize, done: usize) -> ProgressBar {
 pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     let started = Instant::now();
     let config = effective_config(args)?;
-    let task = hand_sim::Task::from_name(&config.task).map_err(|e| CliError::Usage(e.to_string()))?;
+    let task =
+        hand_sim::Task::from_name(&config.task).map_err(|e| CliError::Usage(e.to_string()))?;
     let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
         .map_err(|e| CliError::Simulator(e.to_string()))?;
     let train_conditions: Vec<usize> = scene
@@ -311,7 +317,8 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         state.save(&args.out)?;
         let all = runlog::read_segments(&args.out, state.completed_iterations)?;
         runlog::write_mcap(&args.out.join("run.mcap"), &all)?;
-        let policy_text = serde_json::to_vec_pretty(&state.policy).map_err(|e| CliError::Policy(e.to_string()))?;
+        let policy_text = serde_json::to_vec_pretty(&state.policy)
+            .map_err(|e| CliError::Policy(e.to_string()))?;
         write_atomic(&args.out.join("policy.json"), &policy_text)?;
         let line = logging::summary_line(&state, &outcome, k, config.iterations);
         bar.inc(1);
@@ -346,7 +353,8 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
 /// Reads a run folder's saved config (for eval).
 pub fn saved_config(run: &Path) -> Result<TrainConfig, CliError> {
     let path = run.join("config.toml");
-    let text = std::fs::read_to_string(&path).map_err(|e| CliError::file(&path, format!("not a training run: {e}")))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| CliError::file(&path, format!("not a training run: {e}")))?;
     let config: TrainConfig = toml::from_str(&text).map_err(|e| CliError::file(&path, e))?;
     Ok(config)
 }

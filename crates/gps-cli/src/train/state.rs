@@ -68,7 +68,9 @@ pub struct TrainState {
 
 /// The checkpoint file after iteration `k` (0-based) has completed.
 pub fn checkpoint_path(run_dir: &Path, k: usize) -> PathBuf {
-    run_dir.join("checkpoints").join(format!("iteration-{k:04}.json"))
+    run_dir
+        .join("checkpoints")
+        .join(format!("iteration-{k:04}.json"))
 }
 
 impl TrainState {
@@ -76,7 +78,8 @@ impl TrainState {
     pub fn save(&self, run_dir: &Path) -> Result<(), CliError> {
         let k = self.completed_iterations - 1;
         let path = checkpoint_path(run_dir, k);
-        std::fs::create_dir_all(run_dir.join("checkpoints")).map_err(|e| CliError::file(&path, e))?;
+        std::fs::create_dir_all(run_dir.join("checkpoints"))
+            .map_err(|e| CliError::file(&path, e))?;
         let bytes = serde_json::to_vec(self).map_err(|e| CliError::file(&path, e))?;
         write_atomic(&path, &bytes)
     }
@@ -128,7 +131,10 @@ impl TrainState {
                 ),
             ));
         }
-        state.policy.validate().map_err(|e| CliError::file(&path, format!("corrupted checkpoint: policy {e}")))?;
+        state
+            .policy
+            .validate()
+            .map_err(|e| CliError::file(&path, format!("corrupted checkpoint: policy {e}")))?;
         Ok(Some(state))
     }
 }
