@@ -100,6 +100,25 @@ impl Gmm {
         Ok(gmm)
     }
 
+    /// Fits `model` to the points: [`Gmm::update`] when it holds a mixture of dimension
+    /// `dim`, else a new [`Gmm::fit`]. The GMM priors of dynamics and policy both refit so.
+    pub fn fit_or_update(
+        model: &mut Option<Gmm>,
+        points: &[f64],
+        dim: usize,
+        clusters: usize,
+        init: GmmInit<'_>,
+        max_iterations: usize,
+    ) -> Result<()> {
+        match model {
+            Some(g) if g.dim() == dim => g.update(points, clusters, init, max_iterations),
+            _ => {
+                *model = Some(Gmm::fit(points, dim, clusters, init, max_iterations)?);
+                Ok(())
+            }
+        }
+    }
+
     /// Refits on new points: warm start from the current clusters if K is unchanged (N is
     /// then kept), otherwise a new initialisation from `init`.
     pub fn update(

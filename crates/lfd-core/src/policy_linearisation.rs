@@ -75,20 +75,14 @@ impl PolicyPriorGmm {
         }
         let history = TrajectoryBatch::new(n, t_len, dx, du, history.states().to_vec(), actions)?;
         let clusters = self.config.cluster_count(n * t_len);
-        match &mut self.gmm {
-            Some(g) if g.dim() == dim => {
-                g.update(&points, clusters, init, self.config.max_iterations)?
-            }
-            _ => {
-                self.gmm = Some(Gmm::fit(
-                    &points,
-                    dim,
-                    clusters,
-                    init,
-                    self.config.max_iterations,
-                )?)
-            }
-        }
+        Gmm::fit_or_update(
+            &mut self.gmm,
+            &points,
+            dim,
+            clusters,
+            init,
+            self.config.max_iterations,
+        )?;
         self.history = Some(history);
         Ok(())
     }

@@ -97,20 +97,14 @@ impl DynamicsPriorGmm {
         let dim = 2 * history.state_dim() + history.action_dim();
         let count = points.len() / dim;
         let clusters = self.config.cluster_count(count);
-        match &mut self.gmm {
-            Some(g) if g.dim() == dim => {
-                g.update(&points, clusters, init, self.config.max_iterations)?
-            }
-            _ => {
-                self.gmm = Some(Gmm::fit(
-                    &points,
-                    dim,
-                    clusters,
-                    init,
-                    self.config.max_iterations,
-                )?)
-            }
-        }
+        Gmm::fit_or_update(
+            &mut self.gmm,
+            &points,
+            dim,
+            clusters,
+            init,
+            self.config.max_iterations,
+        )?;
         self.history = Some(history);
         Ok(())
     }
