@@ -55,6 +55,14 @@ pub const BOTTLE_HALF_HEIGHT_M: f64 = 0.09;
 pub const BOTTLE_MASS_KG: f64 = 0.1;
 /// Friction coefficient of the objects' surfaces (plastic).
 pub const OBJECT_FRICTION: f64 = 0.8;
+/// Half extents (m) of the table as recorded for drawing: a 2 m square top, 10 cm thick,
+/// its top at the bottle's base. The table's collider is the half-space z <= 0 (task frame,
+/// through the bottle's base) under every placement: a bottle knocked onto its side rolls
+/// without rolling resistance (rapier has none), and off a finite 1 m table it fell without
+/// end, to several metres below the table by the end of the episode (see
+/// tests/bottle_table.rs); a half-space also pushes back out whatever sinks into it, however
+/// deep, where a box pushes out through its nearest face.
+pub const TABLE_DRAWN_HALF_EXTENTS_M: [f64; 3] = [1.0, 1.0, 0.05];
 /// Height (m) above the table the bottle's base must reach for success (the arm lifts 0.1 m).
 pub const BOTTLE_SUCCESS_HEIGHT_M: f64 = 0.05;
 
@@ -255,20 +263,14 @@ pub fn build(world: &mut PhysicsWorld, task: Task, origin: [f64; 3]) -> ObjectBo
             ObjectBodies { bodies, markers }
         }
         Task::Bottle => {
-            let table_half = [0.5, 0.5, 0.1];
             world.insert_collider(
-                ColliderBuilder::cuboid(
-                    table_half[0] as f32,
-                    table_half[1] as f32,
-                    table_half[2] as f32,
-                )
-                .translation(Vector::new(0.0, 0.0, -table_half[2] as f32))
-                .friction(OBJECT_FRICTION as f32)
-                .collision_groups(InteractionGroups::new(
-                    ENVIRONMENT_GROUP,
-                    OBJECT_GROUP,
-                    Default::default(),
-                )),
+                ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
+                    .friction(OBJECT_FRICTION as f32)
+                    .collision_groups(InteractionGroups::new(
+                        ENVIRONMENT_GROUP,
+                        OBJECT_GROUP,
+                        Default::default(),
+                    )),
                 Some(ground),
             );
             let h = BOTTLE_HALF_HEIGHT_M;
@@ -292,8 +294,8 @@ pub fn build(world: &mut PhysicsWorld, task: Task, origin: [f64; 3]) -> ObjectBo
                         RecordedBody {
                             name: "table".into(),
                             shape: BodyShape::Cuboid {
-                                half_extents_m: table_half,
-                                offset_m: [0.0, 0.0, -table_half[2]],
+                                half_extents_m: TABLE_DRAWN_HALF_EXTENTS_M,
+                                offset_m: [0.0, 0.0, -TABLE_DRAWN_HALF_EXTENTS_M[2]],
                             },
                         },
                     ),
