@@ -93,16 +93,16 @@ fn valve_placement(
     }
 }
 
+/// An abacus placement: the mount stays at x = 0 and the abacus stands with its yellow rod
+/// under `finger` (0 index, 1 middle, 2 ring), whose base is at mount x + (finger - 1.5) 0.03.
+/// The object, not the hand, moves between placements, so the object-centric demonstrations
+/// recorded at different placements differ (by where the beads are).
 fn abacus_placement(name: &'static str, finger: usize, purpose: &'static str) -> Placement {
     Placement {
         name,
         split: Split::Train,
-        object_origin: [0.0; 3],
-        mount: [
-            -(finger as f64 - 1.5) * 0.03,
-            ABACUS_FINGER_Y_M,
-            ABACUS_MOUNT_Z_M,
-        ],
+        object_origin: [(finger as f64 - 1.5) * 0.03, 0.0, 0.0],
+        mount: [0.0, ABACUS_FINGER_Y_M, ABACUS_MOUNT_Z_M],
         purpose,
     }
 }
@@ -188,17 +188,17 @@ pub fn placements(task: Task) -> Vec<Placement> {
             abacus_placement(
                 "yellow_at_index",
                 0,
-                "index faces the yellow bead, middle the red one",
+                "abacus at x = -0.045: index faces the yellow bead, middle the red one",
             ),
             abacus_placement(
                 "yellow_at_middle",
                 1,
-                "middle faces yellow, index orange, ring red",
+                "abacus at x = -0.015: middle faces yellow, index orange, ring red",
             ),
             abacus_placement(
                 "yellow_at_ring",
                 2,
-                "ring faces yellow, middle orange, little red",
+                "abacus at x = 0.015: ring faces yellow, middle orange, little red",
             ),
         ],
         Task::Bottle => vec![

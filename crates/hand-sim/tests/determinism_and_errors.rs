@@ -118,4 +118,28 @@ fn markers_at_follows_the_object_configuration() {
     assert_eq!(abacus.object_dofs(), vec!["yellow_m", "orange_m", "red_m"]);
     let beads = abacus.markers_at(0, &[0.05, 0.0, 0.0]).unwrap();
     assert!((beads[0][1] - 0.05).abs() < 1e-12);
+    // The abacus, not the hand, moves between placements: one mount, and the yellow rod
+    // under the index (mount x - 0.045), the middle (-0.015) or the ring finger (+0.015).
+    let placements = abacus.placements();
+    assert!(placements.iter().all(|p| p.mount == placements[0].mount));
+    assert_eq!(placements[0].mount[0], 0.0);
+    for (name, yellow_x) in [
+        ("yellow_at_index", -0.045),
+        ("yellow_at_middle", -0.015),
+        ("yellow_at_ring", 0.015),
+    ] {
+        let c = abacus.condition_index(name).unwrap();
+        let beads = abacus.markers_at(c, &[0.0; 3]).unwrap();
+        assert!((beads[0][0] - yellow_x).abs() < 1e-12, "{name}: {beads:?}");
+        // Orange 3 cm in -x of yellow, red 3 cm in +x; all start at y = 0.
+        assert!(
+            (beads[1][0] - (yellow_x - 0.03)).abs() < 1e-12,
+            "{name}: {beads:?}"
+        );
+        assert!(
+            (beads[2][0] - (yellow_x + 0.03)).abs() < 1e-12,
+            "{name}: {beads:?}"
+        );
+        assert!(beads.iter().all(|b| b[1] == 0.0), "{name}: {beads:?}");
+    }
 }
