@@ -61,6 +61,13 @@ pub struct DemoConfig {
 pub struct SampleConfig {
     /// N, rollouts of each controller per iteration.
     pub per_condition: usize,
+    /// Noise-free rollouts of the current policy per condition and iteration (from the
+    /// second iteration on). Their states join the policy's regression data, labelled with
+    /// the controller's action there (DAgger-style, beyond the paper's BADMM, which regresses
+    /// on controller samples only): the policy then learns to act like the controller on the
+    /// states it visits itself, not only on the controller's noisy samples. 0 turns it off.
+    #[serde(default)]
+    pub policy_rollouts: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

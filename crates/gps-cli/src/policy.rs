@@ -27,7 +27,8 @@ pub struct DenseLayer {
 
 /// Where the marker positions and the hand mount sit in the state, for the hand-relative
 /// observation: the network sees each marker's position minus the mount position (the object
-/// as the hand sees it), which makes the policy invariant to moving hand and object together.
+/// as the hand sees it) and not the mount's own position, which makes the policy invariant to
+/// moving hand and object together.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HandRelative {
     /// Index of the first marker coordinate (x of marker 0) in the state.
@@ -57,8 +58,9 @@ pub struct PolicySnapshot {
 }
 
 impl PolicySnapshot {
-    /// The network's input before normalisation: the state, with marker positions taken
-    /// relative to the mount when `hand_relative` is set.
+    /// The network's input before normalisation: the state, or, when `hand_relative` is set,
+    /// the state with marker positions p_m - p_mount and the mount block zeroed (a constant
+    /// input, so the network cannot tell where in the task frame hand and object stand).
     pub fn observe(&self, state: &[f64]) -> Vec<f64> {
         let mut obs = state.to_vec();
         if let Some(h) = self.hand_relative {
@@ -67,6 +69,7 @@ impl PolicySnapshot {
                     obs[h.marker_positions_start + 3 * m + axis] -= state[h.mount_start + axis];
                 }
             }
+            obs[h.mount_start..h.mount_start + 3].fill(0.0);
         }
         obs
     }
@@ -558,6 +561,42 @@ mod tests {
         let restored = PolicyNetwork::from_snapshot(&snap, "cpu").unwrap();
         assert_eq!(restored.snapshot(), &snap);
         assert_eq!(restored.read_layers().unwrap(), snap.layers);
+    }
+
+    #[test]
+    fn hand_relative_observation_ignores_moving_hand_and_object_together() {
+        // State: two markers (x, y, z each) at 0..6, then a pressure, then the mount at 7..10.
+        let net = PolicyNetwork::new(
+            10,
+            1,
+            &[4],
+            5,
+            "cpu",
+            Some(HandRelative {
+                marker_positions_start: 0,
+                markers: 2,
+                mount_start: 7,
+            }),
+        )
+        .unwrap();
+        let state = [0.1, 0.0, 0.02, -0.05, 0.0, 0.02, 30.0, 0.03, 0.1, 0.2];
+        let mut moved = state;
+        for i in [0, 3, 7] {
+            moved[i] += 0.04;
+        }
+        let obs = net.snapshot().observe(&state);
+        let moved_obs = net.snapshot().observe(&moved);
+        assert!(obs
+            .iter()
+            .zip(&moved_obs)
+            .all(|(a, b)| (a - b).abs() < 1e-12));
+        assert!((obs[0] - 0.07).abs() < 1e-12 && (obs[5] + 0.18).abs() < 1e-12);
+        assert_eq!(&obs[7..], &[0.0; 3]);
+        assert_eq!(obs[6], 30.0);
+        // Moving the object alone changes what the network sees.
+        let mut object_moved = state;
+        object_moved[0] += 0.04;
+        assert_ne!(obs, net.snapshot().observe(&object_moved));
     }
 
     #[test]

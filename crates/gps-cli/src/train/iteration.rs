@@ -32,7 +32,7 @@ use super::seeds::{derive, Stream};
 use super::state::{PreviousIteration, TrainState};
 use crate::config::{Selection, TrainConfig};
 use crate::error::CliError;
-use crate::policy::{PolicyNetwork, RegressionBatch, TrainSettings};
+use crate::policy::{MeanPolicy, PolicyNetwork, RegressionBatch, TrainSettings};
 
 /// Regulariser added to the diagonal of the samples' object-centric covariance (m², (m/s)²)
 /// before the KL to the demonstrations: the covariance of 5 samples in 12 dimensions is
@@ -49,6 +49,9 @@ pub struct IterationOutcome {
     pub measures: Vec<Vec<hand_sim::Measures>>,
     /// The recording of sample 0 of each condition.
     pub recordings: Vec<hand_sim::RolloutRecording>,
+    /// The success measures of the noise-free policy rollouts, [c][r] (none in iteration 0
+    /// or with `samples.policy_rollouts = 0`).
+    pub policy_measures: Vec<Vec<hand_sim::Measures>>,
     /// Per condition: normalised correspondence weights [T, D].
     pub correspondence: Vec<Vec<f64>>,
     /// Per condition: the mean LfD cost of its samples.
@@ -133,6 +136,51 @@ fn collect_samples(
     Ok((samples, measures, recordings))
 }
 
+/// The current policy's noise-free rollouts, [c][r]: `samples.policy_rollouts` per condition,
+/// from the second iteration on (before that the policy is untrained). Seeds derive from (run
+/// seed, iteration, c, r) as for the controller samples, so they are parallel-safe.
+fn collect_policy_rollouts(
+    problem: &Problem,
+    state: &TrainState,
+    iteration: usize,
+) -> Result<(Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>), CliError> {
+    let conditions = state.conditions.len();
+    let n = if iteration == 0 {
+        0
+    } else {
+        problem.config.samples.policy_rollouts
+    };
+    let jobs: Vec<(usize, usize)> = (0..conditions)
+        .flat_map(|c| (0..n).map(move |r| (c, r)))
+        .collect();
+    let policy = MeanPolicy(&state.policy);
+    let results: Vec<_> = jobs
+        .par_iter()
+        .map(|&(c, r)| {
+            let cond = &state.conditions[c];
+            let seed = derive(
+                problem.config.seed,
+                Stream::PolicyRollout,
+                iteration as u64,
+                c as u64,
+                r as u64,
+            );
+            problem
+                .scene
+                .rollout_measured(cond.condition, &policy, seed)
+                .map_err(|e| CliError::Simulator(format!("policy at {}: {e}", cond.name)))
+        })
+        .collect();
+    let mut samples = vec![Vec::new(); conditions];
+    let mut measures = vec![Vec::new(); conditions];
+    for (&(c, _), result) in jobs.iter().zip(results) {
+        let (sample, m) = result?;
+        samples[c].push(sample);
+        measures[c].push(m);
+    }
+    Ok((samples, measures))
+}
+
 /// The Gaussian of x̄_t over a condition's samples: mean [T, k] and covariance [T, k, k]
 /// (with [`OBJECT_COVARIANCE_FLOOR`] on the diagonal).
 fn object_gaussians(layout: &StateLayout, samples: &[Sample]) -> (Vec<f64>, Vec<f64>) {
@@ -202,13 +250,14 @@ fn laplace_estimate(
     laplace_objective(&cost_t, &kl_t, policy_weight)
 }
 
-/// The regression data of BADMM's policy step from every condition's samples: targets
-/// u = K x + k - Σ λ(x) / ν_t (the controller's mean shifted by the multipliers,
-/// λ(x) = λ_K x + λ_k), precision Σ⁻¹ of the controller, weight ν_t.
+/// The regression data of BADMM's policy step from every condition's controller samples and
+/// policy rollouts: targets u = K x + k - Σ λ(x) / ν_t (the controller's mean shifted by the
+/// multipliers, λ(x) = λ_K x + λ_k), precision Σ⁻¹ of the controller, weight ν_t.
 fn policy_regression(
     state: &TrainState,
     controllers: &[LinearGaussianController],
     samples: &[Vec<Sample>],
+    policy_rollouts: &[Vec<Sample>],
 ) -> RegressionBatch {
     let mut batch = RegressionBatch {
         states: Vec::new(),
@@ -216,12 +265,11 @@ fn policy_regression(
         precisions: Vec::new(),
         weights: Vec::new(),
     };
-    for ((cond, controller), cond_samples) in state.conditions.iter().zip(controllers).zip(samples)
-    {
+    for (c, (cond, controller)) in state.conditions.iter().zip(controllers).enumerate() {
         let (dx, du) = (controller.state_dim(), controller.action_dim());
         let mut u = vec![0.0; du];
         let zero = vec![0.0; du];
-        for s in cond_samples {
+        for s in samples[c].iter().chain(&policy_rollouts[c]) {
             for t in 0..s.horizon() {
                 let x = s.state(t);
                 controller.act(t, x, &zero, &mut u);
@@ -289,6 +337,7 @@ pub fn run_iteration(
     progress("sampling");
     let clock = Instant::now();
     let (samples, measures, recordings) = collect_samples(problem, &state, k)?;
+    let (policy_rollouts, policy_measures) = collect_policy_rollouts(problem, &state, k)?;
     seconds.sampling = clock.elapsed().as_secs_f64();
 
     // 2. Correspondence weights and costs.
@@ -417,7 +466,7 @@ pub fn run_iteration(
         if k > 0 || inner_iteration > 0 {
             progress("policy");
             let clock = Instant::now();
-            let batch = policy_regression(&state, &new_controllers, &samples);
+            let batch = policy_regression(&state, &new_controllers, &samples, &policy_rollouts);
             if !state.policy_normalised {
                 network.fit_normalisation(&batch);
                 state.policy_normalised = true;
@@ -617,6 +666,7 @@ pub fn run_iteration(
             samples,
             measures,
             recordings,
+            policy_measures,
             correspondence: weights_per_condition,
             mean_cost,
             update_kl,

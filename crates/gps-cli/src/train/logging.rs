@@ -94,6 +94,18 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
     })
 }
 
+/// The mean of each success measure over some rollouts (an empty map for none).
+fn mean_measures(rollouts: &[hand_sim::Measures]) -> serde_json::Map<String, Value> {
+    let mut means = serde_json::Map::new();
+    if let Some(first) = rollouts.first() {
+        for name in first.keys() {
+            let mean = rollouts.iter().map(|m| m[name]).sum::<f64>() / rollouts.len() as f64;
+            means.insert(name.clone(), json!(mean));
+        }
+    }
+    means
+}
+
 /// Every record of iteration `k`.
 pub fn iteration_records(
     problem: &Problem,
@@ -114,14 +126,6 @@ pub fn iteration_records(
         .iter()
         .enumerate()
         .map(|(c, cond)| {
-            let mut measures = serde_json::Map::new();
-            if let Some(first) = outcome.measures[c].first() {
-                for name in first.keys() {
-                    let mean = outcome.measures[c].iter().map(|m| m[name]).sum::<f64>()
-                        / outcome.measures[c].len() as f64;
-                    measures.insert(name.clone(), json!(mean));
-                }
-            }
             json!({
                 "name": cond.name,
                 "mean_cost": outcome.mean_cost[c],
@@ -129,7 +133,8 @@ pub fn iteration_records(
                 "eta": outcome.kl_multiplier[c],
                 "step_multiplier": cond.step_multiplier,
                 "policy_kl": outcome.policy_kl[c],
-                "measures": measures,
+                "measures": mean_measures(&outcome.measures[c]),
+                "policy_measures": mean_measures(&outcome.policy_measures[c]),
             })
         })
         .collect();

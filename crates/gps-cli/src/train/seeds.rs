@@ -18,6 +18,7 @@ pub enum Stream {
     PolicyInit,
     PolicyShuffle,
     Evaluation,
+    PolicyRollout,
 }
 
 /// The seed of one draw: a mix of the run seed, the stream and up to three indices.
