@@ -23,11 +23,13 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
 use crate::gaussian::cholesky_lower;
-use crate::joint_gaussian_fit::{NiwPrior, PhiForm};
-use crate::kernels::dot;
+use crate::joint_gaussian_fit::{packed_len, packed_rank_update, packed_row_start, NiwPrior};
+use crate::kernels::{axpy, axpy_sum, dot};
 
-/// Points per block of the E-step's triangular solves.
-const SOLVE_BLOCK: usize = 8;
+/// Points per block of the E-step's triangular solves: every cluster's L is applied to this
+/// many points at once (faer's blocked solve runs near matrix-product speed from a few
+/// dozen right-hand sides on).
+const SOLVE_BLOCK: usize = 128;
 
 /// How EM starts when the model is new or the number of clusters changed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,20 +70,68 @@ pub struct Gmm {
     stop: EmStop,
 }
 
-/// Buffers of the E-step, allocated once per call of a fit over many steps.
-pub(crate) struct GmmWorkspace {
-    diff: Vec<f64>,
-    log_obs: Vec<f64>,
+/// What evaluating the prior of the module doc at many subsets of one set of query points
+/// q_1..q_N needs, computed once for the set (the per-step priors of the dynamics fit and
+/// the policy linearisation): every point's cluster posterior
+/// p(k | q_n) = exp(ℓ_nk - lse_k ℓ_nk) and every cluster's second moment
+/// A_k = sym(Σ_k) + μ_k μ_kᵀ. For a subset of M points, w_k = (1/M) Σ_m p(k | q_m) and, as
+/// Σ_k w_k μ_k = μ₀,
+///
+/// ```text
+/// ½(Φ + Φᵀ) = s (Σ_k w_k A_k - μ₀ μ₀ᵀ)
+/// ```
+///
+/// so that one subset's Φ costs K scaled additions of packed triangles and one rank-one
+/// update, and its E-step is a look-up.
+pub(crate) struct MixturePriorPlan<'a> {
+    gmm: &'a Gmm,
+    strength: f64,
+    /// p(k | q_n), [N, K].
+    posterior: Vec<f64>,
+    /// A_k as packed upper triangles ([`packed_row_start`]), [K, D(D+1)/2].
+    second_moments: Vec<f64>,
+    /// w_k of the subset being evaluated.
     weights: Vec<f64>,
 }
 
-impl GmmWorkspace {
-    pub(crate) fn new(gmm: &Gmm, max_points: usize) -> Self {
-        GmmWorkspace {
-            diff: vec![0.0; SOLVE_BLOCK * gmm.dim],
-            log_obs: vec![0.0; max_points * gmm.clusters],
-            weights: vec![0.0; gmm.clusters],
+impl MixturePriorPlan<'_> {
+    /// The prior of the subset `rows` (indices of the plan's query points, at least one):
+    /// μ₀ into `mu0`, ½(Φ + Φᵀ) into `scatter` (packed upper triangle, D(D+1)/2 numbers);
+    /// returns (m, n₀).
+    #[inline(always)] // so that it is compiled for the caller's SIMD level
+    pub(crate) fn eval_into(
+        &mut self,
+        rows: impl IntoIterator<Item = usize>,
+        mu0: &mut [f64],
+        scatter: &mut [f64],
+    ) -> (f64, f64) {
+        let gmm = self.gmm;
+        let (d, k_len, s) = (gmm.dim, gmm.clusters, self.strength);
+        self.weights.fill(0.0);
+        let mut count = 0usize;
+        for r in rows {
+            axpy(
+                &mut self.weights,
+                1.0,
+                &self.posterior[r * k_len..(r + 1) * k_len],
+            );
+            count += 1;
         }
+        let inv_count = 1.0 / count as f64;
+        self.weights.iter_mut().for_each(|w| *w *= inv_count);
+        mu0.fill(0.0);
+        for (k, &w) in self.weights.iter().enumerate() {
+            axpy(mu0, w, &gmm.means[k * d..(k + 1) * d]);
+        }
+        let p = packed_len(d);
+        scatter.fill(0.0);
+        let (weights, second_moments) = (&self.weights, &self.second_moments);
+        axpy_sum(scatter, k_len, |k| {
+            (s * weights[k], &second_moments[k * p..(k + 1) * p])
+        });
+        packed_rank_update(scatter, &[-s], mu0, d);
+        let n = gmm.point_count as f64;
+        (s, (n - 2.0 - d as f64) / n * s)
     }
 }
 
@@ -213,92 +263,56 @@ impl Gmm {
     pub fn niw_prior(&self, points: &[f64], strength: f64) -> Result<NiwPrior> {
         let m = check_points(points, self.dim)?;
         check_finite("prior strength", &[strength])?;
-        let mut ws = GmmWorkspace::new(self, m);
-        let mut prior = NiwPrior::none(self.dim);
-        self.niw_prior_into(points, strength, &mut ws, &mut prior, PhiForm::Full);
-        Ok(prior)
+        let d = self.dim;
+        let mut mu0 = vec![0.0; d];
+        let mut scatter = vec![0.0; packed_len(d)];
+        let (m_prior, n0) =
+            self.prior_plan(points, strength)
+                .eval_into(0..m, &mut mu0, &mut scatter);
+        let mut phi = vec![0.0; d * d];
+        for a in 0..d {
+            let row = &scatter[packed_row_start(a, d)..][..d - a];
+            for (b, &v) in (a..d).zip(row) {
+                phi[a * d + b] = v;
+                phi[b * d + a] = v;
+            }
+        }
+        Ok(NiwPrior {
+            mu0,
+            phi,
+            m: m_prior,
+            n0,
+        })
     }
 
-    /// [`Gmm::niw_prior`] on checked inputs into `prior` (whose sizes are D); with
-    /// [`PhiForm::SymmetrisedLower`] only the lower triangle of ½(Φ + Φᵀ) is written.
-    #[inline(always)] // so that it is compiled for the caller's SIMD level
-    pub(crate) fn niw_prior_into(
-        &self,
-        points: &[f64],
-        strength: f64,
-        ws: &mut GmmWorkspace,
-        prior: &mut NiwPrior,
-        form: PhiForm,
-    ) {
+    /// The [`MixturePriorPlan`] of checked query points [N, D] with strength s.
+    pub(crate) fn prior_plan(&self, points: &[f64], strength: f64) -> MixturePriorPlan<'_> {
         let (d, k_len) = (self.dim, self.clusters);
-        let m = points.len() / d;
-        self.log_observations(points, &mut ws.diff, &mut ws.log_obs[..m * k_len]);
-        // ln w_k = lse_m (ℓ_mk - lse_k ℓ_mk) - ln M.
-        let log_obs = &mut ws.log_obs[..m * k_len];
-        for row in log_obs.chunks_exact_mut(k_len) {
+        let mut posterior = vec![0.0; points.len() / d * k_len];
+        self.log_observations(points, &mut vec![0.0; SOLVE_BLOCK * d], &mut posterior);
+        for row in posterior.chunks_exact_mut(k_len) {
             let total = log_sum_exp(row);
-            row.iter_mut().for_each(|v| *v -= total);
+            row.iter_mut().for_each(|v| *v = (*v - total).exp());
         }
-        let log_m = (m as f64).ln();
-        for k in 0..k_len {
-            let col_max = (0..m)
-                .map(|i| log_obs[i * k_len + k])
-                .fold(f64::NEG_INFINITY, f64::max);
-            let total = if col_max == f64::NEG_INFINITY {
-                f64::NEG_INFINITY
-            } else {
-                col_max
-                    + (0..m)
-                        .map(|i| (log_obs[i * k_len + k] - col_max).exp())
-                        .sum::<f64>()
-                        .ln()
-            };
-            ws.weights[k] = (total - log_m).exp();
-        }
-        let mu0 = &mut prior.mu0;
-        mu0.fill(0.0);
-        for k in 0..k_len {
-            let w = ws.weights[k];
-            for (m0, &mu) in mu0.iter_mut().zip(&self.means[k * d..(k + 1) * d]) {
-                *m0 += w * mu;
-            }
-        }
-        let phi = &mut prior.phi;
-        phi.fill(0.0);
-        for k in 0..k_len {
-            let w = ws.weights[k];
+        let p = packed_len(d);
+        let mut second_moments = vec![0.0; k_len * p];
+        for (k, a_k) in second_moments.chunks_exact_mut(p).enumerate() {
             let mu = &self.means[k * d..(k + 1) * d];
             let sigma = &self.covariances[k * d * d..(k + 1) * d * d];
-            for ((dk, &m), &m0) in ws.diff.iter_mut().zip(mu).zip(mu0.iter()) {
-                *dk = m - m0;
-            }
             for a in 0..d {
-                let wdiff = w * ws.diff[a];
-                match form {
-                    PhiForm::Full => {
-                        let row = &mut phi[a * d..(a + 1) * d];
-                        let s_row = &sigma[a * d..(a + 1) * d];
-                        for ((p, &s), &mb) in row.iter_mut().zip(s_row).zip(mu) {
-                            *p += w * s + wdiff * mb;
-                        }
-                    }
-                    PhiForm::SymmetrisedLower => {
-                        let (hw_diff, hw_mu) = (0.5 * wdiff, 0.5 * w * mu[a]);
-                        let row = &mut phi[a * d..a * d + a + 1];
-                        let s_row = &sigma[a * d..a * d + a + 1];
-                        for (((p, &s), &mb), &db) in
-                            row.iter_mut().zip(s_row).zip(mu).zip(ws.diff.iter())
-                        {
-                            *p += w * s + hw_diff * mb + hw_mu * db;
-                        }
-                    }
+                let row = &mut a_k[packed_row_start(a, d)..][..d - a];
+                for (b, v) in (a..d).zip(row.iter_mut()) {
+                    *v = 0.5 * (sigma[a * d + b] + sigma[b * d + a]) + mu[a] * mu[b];
                 }
             }
         }
-        phi.iter_mut().for_each(|p| *p *= strength);
-        let n = self.point_count as f64;
-        prior.m = strength;
-        prior.n0 = (n - 2.0 - d as f64) / n * strength;
+        MixturePriorPlan {
+            gmm: self,
+            strength,
+            posterior,
+            second_moments,
+            weights: vec![0.0; k_len],
+        }
     }
 
     /// ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k) for every point (rows) and cluster (columns).

@@ -8,11 +8,14 @@
 //! F = (Σ₁₁⁻¹ Σ₁₂)ᵀ,   f = μ̂₂ - F μ̂₁,   Σ₂|₁ = Σ₂₂ - F Σ₁₁ Fᵀ
 //! ```
 //!
-//! The mean is the data mean, not pulled toward μ₀. Σ₁₁ = L Lᵀ is factored once; with
-//! Z = L⁻¹ Σ₁₂, F = (L⁻ᵀ Z)ᵀ and Σ₂|₁ = Σ₂₂ - Zᵀ Z (symmetric by construction).
+//! The mean is the data mean, not pulled toward μ₀. Σ₁₁ = Uᵀ U is factored once; with
+//! Z = U⁻ᵀ Σ₁₂, F = (U⁻¹ Z)ᵀ and Σ₂|₁ = Σ₂₂ - Zᵀ Z (symmetric by construction).
 
 use crate::error::{check_finite, check_finite_len, LfdError, Result};
-use crate::gaussian::cholesky_lower_in_place;
+use crate::kernels::{axpy, axpy_sum};
+
+/// Pivots eliminated together: each later row takes the block's updates in one pass.
+const PIVOT_BLOCK: usize = 8;
 
 /// A Normal-inverse-Wishart prior (μ₀, Φ, m, n₀) over points of dimension D; Φ is already
 /// multiplied by m, as the reference's priors return it.
@@ -54,18 +57,6 @@ pub enum Regulariser<'a> {
     ConditioningBlockDiagonal(f64),
 }
 
-impl Regulariser<'_> {
-    /// Σ_reg[a][b] for a point of dimension `dim` whose leading block has size `cond_dim`.
-    fn entry(&self, a: usize, b: usize, dim: usize, cond_dim: usize) -> f64 {
-        match *self {
-            Regulariser::Matrix(m) => m[a * dim + b],
-            Regulariser::ConditioningBlockAllEntries(c) if a < cond_dim && b < cond_dim => c,
-            Regulariser::ConditioningBlockDiagonal(c) if a == b && a < cond_dim => c,
-            _ => 0.0,
-        }
-    }
-}
-
 /// The linear-Gaussian conditional y₂ | y₁ ~ N(F y₁ + f, Σ₂|₁): F [d₂, d₁], f (d₂),
 /// Σ₂|₁ [d₂, d₂], row-major.
 #[derive(Debug, Clone, PartialEq)]
@@ -103,7 +94,14 @@ pub fn gauss_fit_joint_prior(
         check_finite_len("regulariser", m, dim * dim)?;
     }
     let out_dim = dim - cond_dim;
-    let mut ws = JointFitWorkspace::new(dim, cond_dim);
+    let mut ws = JointFitWorkspace::new(dim, cond_dim, n);
+    let scatter = ws.prior_scatter_mut();
+    for a in 0..dim {
+        let row = &mut scatter[packed_row_start(a, dim)..][..dim - a];
+        for (b, s) in (a..dim).zip(row.iter_mut()) {
+            *s = 0.5 * (prior.phi[a * dim + b] + prior.phi[b * dim + a]);
+        }
+    }
     let mut fit = ConditionalGaussian {
         gain: vec![0.0; out_dim * cond_dim],
         bias: vec![0.0; out_dim],
@@ -112,8 +110,9 @@ pub fn gauss_fit_joint_prior(
     ws.fit(
         points,
         weights,
-        prior,
-        PhiForm::Full,
+        &prior.mu0,
+        prior.m,
+        prior.n0,
         regulariser,
         &mut fit.gain,
         &mut fit.bias,
@@ -126,13 +125,53 @@ pub fn gauss_fit_joint_prior(
     Ok(fit)
 }
 
-/// How a prior's Φ is stored for [`JointFitWorkspace::fit`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum PhiForm {
-    /// The full matrix (symmetrised by the fit).
-    Full,
-    /// Only the lower triangle, already holding ½(Φ + Φᵀ).
-    SymmetrisedLower,
+/// Entries in the upper triangle of a D x D matrix, D(D+1)/2.
+pub(crate) fn packed_len(dim: usize) -> usize {
+    dim * (dim + 1) / 2
+}
+
+/// Where row a of a packed upper triangle starts: the rows before it hold D, D-1, ...,
+/// D-a+1 entries (row a holds columns a..D).
+#[inline(always)]
+pub(crate) fn packed_row_start(a: usize, dim: usize) -> usize {
+    a * (2 * dim + 1 - a) / 2
+}
+
+/// P += Σ_r α_r x_r x_rᵀ on the packed upper triangle P (D x D) for the rows x_r of `xs`
+/// [R, D] (R = `alphas.len()`).
+#[inline(always)] // so that it is compiled for the caller's SIMD level
+pub(crate) fn packed_rank_update(packed: &mut [f64], alphas: &[f64], xs: &[f64], dim: usize) {
+    for a in 0..dim {
+        let start = packed_row_start(a, dim);
+        axpy_sum(&mut packed[start..start + dim - a], alphas.len(), |r| {
+            let x = &xs[r * dim..(r + 1) * dim];
+            (alphas[r] * x[a], &x[a..])
+        });
+    }
+}
+
+impl Regulariser<'_> {
+    /// P += Σ_reg on the packed upper triangle P of a D x D matrix whose leading block has
+    /// size `cond_dim` (a full matrix is read in its lower triangle, as it is added to the
+    /// lower triangle of the symmetrised covariance).
+    #[inline(always)]
+    fn add_to_packed(&self, packed: &mut [f64], dim: usize, cond_dim: usize) {
+        for a in 0..dim {
+            let row = &mut packed[packed_row_start(a, dim)..][..dim - a];
+            match *self {
+                Regulariser::Matrix(m) => {
+                    for (b, p) in (a..dim).zip(row.iter_mut()) {
+                        *p += m[b * dim + a];
+                    }
+                }
+                Regulariser::ConditioningBlockAllEntries(c) if a < cond_dim => {
+                    row[..cond_dim - a].iter_mut().for_each(|p| *p += c);
+                }
+                Regulariser::ConditioningBlockDiagonal(c) if a < cond_dim => row[0] += c,
+                _ => {}
+            }
+        }
+    }
 }
 
 /// Buffers of one joint fit, allocated once per call of a fit over many steps.
@@ -140,41 +179,59 @@ pub(crate) struct JointFitWorkspace {
     dim: usize,
     cond_dim: usize,
     mean: Vec<f64>,
-    diff: Vec<f64>,
-    /// Lower triangle of the symmetrised posterior covariance Σ (D x D).
-    sigma: Vec<f64>,
-    /// L with Σ₁₁ = L Lᵀ, d₁ x d₁.
-    lower: Vec<f64>,
-    /// Z = L⁻¹ Σ₁₂, then X = L⁻ᵀ Z = Fᵀ, d₁ x d₂.
-    z: Vec<f64>,
+    /// The rows y_n - μ̂ (n < N), then δ = μ̂ - μ₀, [N + 1, D].
+    diffs: Vec<f64>,
+    /// Their coefficients N w_n and c in Σ.
+    coefficients: Vec<f64>,
+    /// The upper triangle of Σ packed by rows ([`packed_row_start`]); holds sym(Φ) on entry
+    /// to [`JointFitWorkspace::fit`], then Σ, then its partial factor.
+    packed: Vec<f64>,
+    /// 1 / U_kk for the pivots k < d₁.
+    inv_diag: Vec<f64>,
 }
 
 /// Σ₁₁ was not positive definite.
 pub(crate) struct NotPositiveDefinite;
 
 impl JointFitWorkspace {
-    pub(crate) fn new(dim: usize, cond_dim: usize) -> Self {
-        let out = dim - cond_dim;
+    /// Buffers for fits of `points` points of dimension `dim` conditioned on the leading
+    /// `cond_dim` entries.
+    pub(crate) fn new(dim: usize, cond_dim: usize, points: usize) -> Self {
         JointFitWorkspace {
             dim,
             cond_dim,
             mean: vec![0.0; dim],
-            diff: vec![0.0; dim],
-            sigma: vec![0.0; dim * dim],
-            lower: vec![0.0; cond_dim * cond_dim],
-            z: vec![0.0; cond_dim * out],
+            diffs: vec![0.0; (points + 1) * dim],
+            coefficients: vec![0.0; points + 1],
+            packed: vec![0.0; packed_len(dim)],
+            inv_diag: vec![0.0; cond_dim],
         }
     }
 
-    /// The fit of the module doc on checked inputs, into `gain`, `bias`, `covariance`.
+    /// The packed upper triangle ([`packed_row_start`]) into which the caller writes the
+    /// prior's symmetrised scatter sym(Φ) before each [`JointFitWorkspace::fit`].
+    pub(crate) fn prior_scatter_mut(&mut self) -> &mut [f64] {
+        &mut self.packed
+    }
+
+    /// The fit of the module doc on checked inputs, with the prior's sym(Φ) already in
+    /// [`JointFitWorkspace::prior_scatter_mut`] and its μ₀, m, n₀ given, into `gain`,
+    /// `bias`, `covariance`.
+    ///
+    /// Σ is assembled on its packed upper triangle, then the first d₁ pivots of Σ = Uᵀ U are
+    /// eliminated in place (right-looking, each update an axpy on a contiguous row): the
+    /// rows k < d₁ become U₁₁ and U₁₂ = U₁₁⁻ᵀ Σ₁₂ (= Z of the module doc) and the trailing
+    /// block becomes Σ₂₂ - U₁₂ᵀ U₁₂ = Σ₂|₁. Then Fᵀ = U₁₁⁻¹ U₁₂ by back substitution on the
+    /// rows of U₁₂.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)] // so that it is compiled for the caller's SIMD level
     pub(crate) fn fit(
         &mut self,
         points: &[f64],
         weights: &[f64],
-        prior: &NiwPrior,
-        phi_form: PhiForm,
+        mu0: &[f64],
+        m: f64,
+        n0: f64,
         regulariser: Regulariser<'_>,
         gain: &mut [f64],
         bias: &mut [f64],
@@ -182,107 +239,102 @@ impl JointFitWorkspace {
     ) -> std::result::Result<(), NotPositiveDefinite> {
         let (dim, d1) = (self.dim, self.cond_dim);
         let d2 = dim - d1;
-        let n = weights.len();
-        let nf = n as f64;
-        // μ̂ and the lower triangle of N Ŝ.
+        let nf = weights.len() as f64;
+        let packed = &mut self.packed;
+        // Σ = (sym(Φ) + Σ_n N w_n (y_n - μ̂)(y_n - μ̂)ᵀ + c δδᵀ) / (N + n₀) + Σ_reg,
+        // c = N m / (N + m), δ = μ̂ - μ₀.
         self.mean.fill(0.0);
         for (p, &w) in points.chunks_exact(dim).zip(weights) {
-            for (m, &y) in self.mean.iter_mut().zip(p) {
-                *m += w * y;
-            }
+            axpy(&mut self.mean, w, p);
         }
-        let sigma = &mut self.sigma;
-        sigma.fill(0.0);
-        for (p, &w) in points.chunks_exact(dim).zip(weights) {
-            for ((d, &y), &m) in self.diff.iter_mut().zip(p).zip(&self.mean) {
-                *d = y - m;
+        let (point_diffs, delta) = self.diffs.split_at_mut(weights.len() * dim);
+        for ((d, p), (coefficient, &w)) in point_diffs
+            .chunks_exact_mut(dim)
+            .zip(points.chunks_exact(dim))
+            .zip(self.coefficients.iter_mut().zip(weights))
+        {
+            for ((d, &y), &mean) in d.iter_mut().zip(p).zip(&self.mean) {
+                *d = y - mean;
             }
-            let scale = nf * w;
-            for a in 0..dim {
-                let da = scale * self.diff[a];
-                let row = &mut sigma[a * dim..a * dim + a + 1];
-                for (s, &db) in row.iter_mut().zip(&self.diff[..=a]) {
-                    *s += da * db;
+            *coefficient = nf * w;
+        }
+        for (d, (&mean, &m0)) in delta.iter_mut().zip(self.mean.iter().zip(mu0)) {
+            *d = mean - m0;
+        }
+        self.coefficients[weights.len()] = nf * m / (nf + m);
+        packed_rank_update(packed, &self.coefficients, &self.diffs, dim);
+        let inv = 1.0 / (nf + n0);
+        packed.iter_mut().for_each(|p| *p *= inv);
+        regulariser.add_to_packed(packed, dim, d1);
+        // Eliminate pivots k < d₁: U_kk = √Σ_kk, U_k,k+1.. = Σ_k,k+1.. / U_kk, and every later
+        // row i loses U_ki U_k,i.. ; a block of pivots is finished first (each pivot
+        // updating the block's later rows), then every row after the block takes the
+        // block's terms in one pass (in pivot order, so the rounding is that of one
+        // pivot at a time).
+        for k0 in (0..d1).step_by(PIVOT_BLOCK) {
+            let k1 = (k0 + PIVOT_BLOCK).min(d1);
+            let block_end = packed_row_start(k1, dim);
+            for k in k0..k1 {
+                let (head, tail) = packed[..block_end].split_at_mut(packed_row_start(k + 1, dim));
+                let row_k = &mut head[packed_row_start(k, dim)..];
+                let pivot = row_k[0];
+                // NaN and ±∞ fail `is_finite`, so they are rejected as well as a pivot <= 0.
+                if !(pivot.is_finite() && pivot > 0.0) {
+                    return Err(NotPositiveDefinite);
+                }
+                let u_kk = pivot.sqrt();
+                let inv_kk = 1.0 / u_kk;
+                self.inv_diag[k] = inv_kk;
+                row_k[0] = u_kk;
+                row_k[1..].iter_mut().for_each(|u| *u *= inv_kk);
+                let mut rest = tail;
+                for i in k + 1..k1 {
+                    let (row_i, after) = rest.split_at_mut(dim - i);
+                    axpy(row_i, -row_k[i - k], &row_k[i - k..]);
+                    rest = after;
                 }
             }
-        }
-        // Σ = sym(N Ŝ + Φ + c δδᵀ) / (N + n₀) + Σ_reg, δ = μ̂ - μ₀ (lower triangle).
-        let c = nf * prior.m / (nf + prior.m);
-        let inv = 1.0 / (nf + prior.n0);
-        for (d, (&m, &m0)) in self.diff.iter_mut().zip(self.mean.iter().zip(&prior.mu0)) {
-            *d = m - m0;
-        }
-        let phi = &prior.phi;
-        for a in 0..dim {
-            let cda = c * self.diff[a];
-            for b in 0..=a {
-                let sym_phi = match phi_form {
-                    PhiForm::Full => 0.5 * (phi[a * dim + b] + phi[b * dim + a]),
-                    PhiForm::SymmetrisedLower => phi[a * dim + b],
-                };
-                sigma[a * dim + b] = (sigma[a * dim + b] + sym_phi + cda * self.diff[b]) * inv
-                    + regulariser.entry(a, b, dim, d1);
+            let block_start = packed_row_start(k0, dim);
+            let (head, tail) = packed.split_at_mut(block_end);
+            let block = &head[block_start..];
+            let mut rest = tail;
+            for i in k1..dim {
+                let (row_i, after) = rest.split_at_mut(dim - i);
+                axpy_sum(row_i, k1 - k0, |r| {
+                    let k = k0 + r;
+                    let row_k = &block[packed_row_start(k, dim) - block_start..];
+                    (-row_k[i - k], &row_k[i - k..])
+                });
+                rest = after;
             }
         }
-        // Σ₁₁ = L Lᵀ.
-        for a in 0..d1 {
-            self.lower[a * d1..a * d1 + a + 1].copy_from_slice(&sigma[a * dim..a * dim + a + 1]);
-        }
-        cholesky_lower_in_place(&mut self.lower, d1).ok_or(NotPositiveDefinite)?;
-        // Z = L⁻¹ Σ₁₂ (d₁ x d₂), forward substitution on whole rows: Σ₁₂[j][o] = Σ₂₁[o][j].
-        let z = &mut self.z;
-        for j in 0..d1 {
-            for o in 0..d2 {
-                z[j * d2 + o] = sigma[(d1 + o) * dim + j];
-            }
-            let (done, rest) = z.split_at_mut(j * d2);
-            let row = &mut rest[..d2];
-            for (k, zk) in done.chunks_exact(d2).enumerate() {
-                let l = self.lower[j * d1 + k];
-                for (r, &v) in row.iter_mut().zip(zk) {
-                    *r -= l * v;
-                }
-            }
-            let inv_diag = 1.0 / self.lower[j * d1 + j];
-            row.iter_mut().for_each(|r| *r *= inv_diag);
-        }
-        // Σ₂|₁ = Σ₂₂ - Zᵀ Z, by rank-one updates on the lower triangle, then mirrored.
-        for o in 0..d2 {
-            covariance[o * d2..o * d2 + o + 1]
-                .copy_from_slice(&sigma[(d1 + o) * dim + d1..(d1 + o) * dim + d1 + o + 1]);
-        }
-        for zj in z.chunks_exact(d2) {
-            for o in 0..d2 {
-                let c = zj[o];
-                for (v, &zp) in covariance[o * d2..o * d2 + o + 1].iter_mut().zip(zj) {
-                    *v -= c * zp;
-                }
-            }
-        }
-        for o in 0..d2 {
-            for p in 0..o {
-                covariance[p * d2 + o] = covariance[o * d2 + p];
-            }
-        }
-        // X = L⁻ᵀ Z by back substitution on whole rows (in place), F = Xᵀ, f = μ̂₂ - F μ̂₁.
+        // Fᵀ = U₁₁⁻¹ U₁₂ in place on the rows of U₁₂ (columns d₁.. of rows k < d₁), last row
+        // first: X_j = (U₁₂,j - Σ_{k>j} U_jk X_k) / U_jj.
         for j in (0..d1).rev() {
-            let (head, done) = z.split_at_mut((j + 1) * d2);
-            let row = &mut head[j * d2..];
-            for (k, xk) in done.chunks_exact(d2).enumerate() {
-                let l = self.lower[(j + 1 + k) * d1 + j];
-                for (r, &v) in row.iter_mut().zip(xk) {
-                    *r -= l * v;
-                }
-            }
-            let inv_diag = 1.0 / self.lower[j * d1 + j];
-            row.iter_mut().for_each(|r| *r *= inv_diag);
+            let done_start = packed_row_start(j + 1, dim);
+            let (head, done) = packed.split_at_mut(done_start);
+            let (u_j, x_j) = head[packed_row_start(j, dim)..].split_at_mut(d1 - j);
+            axpy_sum(x_j, d1 - j - 1, |r| {
+                let k = j + 1 + r;
+                let x_k = &done[packed_row_start(k, dim) - done_start + d1 - k..][..d2];
+                (-u_j[k - j], x_k)
+            });
+            x_j.iter_mut().for_each(|x| *x *= self.inv_diag[j]);
         }
+        // F = Xᵀ, f = μ̂₂ - F μ̂₁, Σ₂|₁ from the trailing block (mirrored).
         bias.copy_from_slice(&self.mean[d1..]);
-        for (j, xj) in z.chunks_exact(d2).enumerate() {
-            let m = self.mean[j];
-            for (o, (b, &x)) in bias.iter_mut().zip(xj).enumerate() {
-                *b -= x * m;
+        for j in 0..d1 {
+            let x_j = &packed[packed_row_start(j, dim) + d1 - j..][..d2];
+            axpy(bias, -self.mean[j], x_j);
+            for (o, &x) in x_j.iter().enumerate() {
                 gain[o * d1 + j] = x;
+            }
+        }
+        for o in 0..d2 {
+            let row = &packed[packed_row_start(d1 + o, dim)..][..d2 - o];
+            for (p, &v) in (o..d2).zip(row) {
+                covariance[o * d2 + p] = v;
+                covariance[p * d2 + o] = v;
             }
         }
         Ok(())

@@ -1,6 +1,8 @@
 //! Inner-loop kernels on slices: the dot product Σ_i a_i b_i summed with four independent
 //! accumulators, so that the additions pipeline instead of waiting on one another (the
-//! per-time-step solves of the dynamics fit and the mixture's E-step are made of these).
+//! mixture's E-step and the Gaussians' Cholesky factors are made of these), and the sums
+//! v += Σ_r α_r x_r of the joint Gaussian fit's eliminations, applied up to eight terms per
+//! pass over v so that v is loaded and stored once per eight terms instead of once per term.
 
 /// Σ_i a_i b_i over the common length of `a` and `b`.
 #[inline]
@@ -23,9 +25,97 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
+/// v += α x over the common length, each element by one fused multiply-add (one rounding;
+/// the FMA instruction inside a SIMD dispatch that has it, else the exact software `fma`,
+/// so the result does not depend on the SIMD level).
+#[inline(always)] // so that it is compiled for the caller's SIMD level
+pub(crate) fn axpy(v: &mut [f64], alpha: f64, x: &[f64]) {
+    for (v, &x) in v.iter_mut().zip(x) {
+        *v = alpha.mul_add(x, *v);
+    }
+}
+
+/// v_c = fma(α_R, x_R,c, ... fma(α_2, x_2,c, fma(α_1, x_1,c, v_c))) for every c < v.len():
+/// the terms in the order given, each rounded as by its own [`axpy`], in one pass over v.
+/// Every x_r holds at least v.len() numbers.
+#[inline(always)] // so that it is compiled for the caller's SIMD level
+fn axpy_terms<const R: usize>(v: &mut [f64], alpha: [f64; R], x: [&[f64]; R]) {
+    let n = v.len();
+    for x in x {
+        assert!(x.len() >= n, "axpy term shorter than its target");
+    }
+    for (c, v) in v.iter_mut().enumerate() {
+        let mut acc = *v;
+        for r in 0..R {
+            acc = alpha[r].mul_add(x[r][c], acc);
+        }
+        *v = acc;
+    }
+}
+
+/// v += Σ_r α_r x_r over the terms (α_r, x_r) = `term(r)`, r < `count`, in their order,
+/// rounded as the [`axpy`] of each term in turn, eight terms per pass over v. Every x_r
+/// holds at least v.len() numbers. (The terms of a pass are gathered at constant indices,
+/// so that they stay in registers.)
+#[inline(always)] // so that it is compiled for the caller's SIMD level
+pub(crate) fn axpy_sum<'a>(v: &mut [f64], count: usize, term: impl Fn(usize) -> (f64, &'a [f64])) {
+    let mut r = 0;
+    while r + 8 <= count {
+        let t: [(f64, &[f64]); 8] = std::array::from_fn(|i| term(r + i));
+        axpy_terms(
+            v,
+            [
+                t[0].0, t[1].0, t[2].0, t[3].0, t[4].0, t[5].0, t[6].0, t[7].0,
+            ],
+            [
+                t[0].1, t[1].1, t[2].1, t[3].1, t[4].1, t[5].1, t[6].1, t[7].1,
+            ],
+        );
+        r += 8;
+    }
+    if r + 4 <= count {
+        let (t0, t1, t2, t3) = (term(r), term(r + 1), term(r + 2), term(r + 3));
+        axpy_terms(v, [t0.0, t1.0, t2.0, t3.0], [t0.1, t1.1, t2.1, t3.1]);
+        r += 4;
+    }
+    match count - r {
+        1 => {
+            let t0 = term(r);
+            axpy_terms(v, [t0.0], [t0.1]);
+        }
+        2 => {
+            let (t0, t1) = (term(r), term(r + 1));
+            axpy_terms(v, [t0.0, t1.0], [t0.1, t1.1]);
+        }
+        3 => {
+            let (t0, t1, t2) = (term(r), term(r + 1), term(r + 2));
+            axpy_terms(v, [t0.0, t1.0, t2.0], [t0.1, t1.1, t2.1]);
+        }
+        _ => {}
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::dot;
+    use super::{axpy, axpy_sum, dot};
+
+    #[test]
+    fn axpy_sum_equals_one_axpy_per_term_bit_for_bit() {
+        let v0: Vec<f64> = (0..13).map(|i| (i as f64 * 0.37).sin()).collect();
+        let xs: Vec<Vec<f64>> = (0..20)
+            .map(|r| (0..15).map(|i| ((r * 15 + i) as f64 * 1.3).cos()).collect())
+            .collect();
+        let alphas: Vec<f64> = (0..20).map(|r| 0.1 + r as f64 / 3.0).collect();
+        for terms in 0..=20 {
+            let mut one_by_one = v0.clone();
+            for r in 0..terms {
+                axpy(&mut one_by_one, alphas[r], &xs[r]);
+            }
+            let mut summed = v0.clone();
+            axpy_sum(&mut summed, terms, |r| (alphas[r], xs[r].as_slice()));
+            assert_eq!(summed, one_by_one, "{terms} terms");
+        }
+    }
 
     #[test]
     fn dot_matches_the_plain_sum_for_every_remainder() {

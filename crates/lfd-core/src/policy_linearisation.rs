@@ -15,8 +15,8 @@
 use crate::controller::LinearGaussianController;
 use crate::dynamics_fit::GmmPriorConfig;
 use crate::error::{check_finite_len, LfdError, Result};
-use crate::gmm::{Gmm, GmmInit, GmmWorkspace};
-use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, PhiForm, Regulariser};
+use crate::gmm::{Gmm, GmmInit};
+use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, Regulariser};
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// The regulariser on the x block of the posterior at t = 0.
@@ -139,23 +139,18 @@ pub fn fit_policy_linearisation(
     let mut bias = vec![0.0; t_len * du];
     let mut covariance = vec![0.0; t_len * du * du];
     let weights = vec![1.0 / n as f64; n];
-    let mut points = vec![0.0; n * dim];
-    let mut niw = NiwPrior::none(dim);
-    let mut gmm_ws = GmmWorkspace::new(gmm, n);
-    let mut ws = JointFitWorkspace::new(dim, dx);
+    // The points [x_t, u_t] of every step, row tN + i, for one E-step over all of them.
+    let mut all_points = vec![0.0; t_len * n * dim];
+    for (r, row) in all_points.chunks_exact_mut(dim).enumerate() {
+        let (t, i) = (r / n, r % n);
+        row[..dx].copy_from_slice(batch.state(i, t));
+        row[dx..].copy_from_slice(batch.action(i, t));
+    }
+    let mut plan = gmm.prior_plan(&all_points, prior.config.strength);
+    let mut mu0 = vec![0.0; dim];
+    let mut ws = JointFitWorkspace::new(dim, dx, n);
     for t in 0..t_len {
-        for i in 0..n {
-            let row = &mut points[i * dim..(i + 1) * dim];
-            row[..dx].copy_from_slice(batch.state(i, t));
-            row[dx..].copy_from_slice(batch.action(i, t));
-        }
-        gmm.niw_prior_into(
-            &points,
-            prior.config.strength,
-            &mut gmm_ws,
-            &mut niw,
-            PhiForm::SymmetrisedLower,
-        );
+        let (m, n0) = plan.eval_into(t * n..(t + 1) * n, &mut mu0, ws.prior_scatter_mut());
         let regulariser = if t == 0 {
             Regulariser::ConditioningBlockDiagonal(FIRST_STEP_STATE_REGULARISER)
         } else {
@@ -163,10 +158,11 @@ pub fn fit_policy_linearisation(
         };
         let cov = &mut covariance[t * du * du..(t + 1) * du * du];
         ws.fit(
-            &points,
+            &all_points[t * n * dim..(t + 1) * n * dim],
             &weights,
-            &niw,
-            PhiForm::SymmetrisedLower,
+            &mu0,
+            m,
+            n0,
             regulariser,
             &mut gain[t * du * dx..(t + 1) * du * dx],
             &mut bias[t * du..(t + 1) * du],

@@ -16,12 +16,14 @@ mod gmm_prior;
 
 pub use gmm_prior::{DynamicsPriorGmm, GmmPriorConfig};
 
-use faer::traits::pulp::Arch;
+use gmm_prior::transition_points;
+
+use faer::traits::pulp::{Arch, Simd, WithSimd};
 
 use crate::dynamics_model::LinearDynamics;
 use crate::error::{check_finite, LfdError, Result};
-use crate::gmm::{Gmm, GmmWorkspace};
-use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, PhiForm, Regulariser};
+use crate::gmm::{Gmm, MixturePriorPlan};
+use crate::joint_gaussian_fit::{JointFitWorkspace, Regulariser};
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// The dynamics fit with the GMM prior (module doc). Needs N >= 2 trajectories and a fitted
@@ -40,16 +42,10 @@ pub fn fit_dynamics_with_prior(
             gmm.dim(),
         ));
     }
-    let strength = prior.config().strength;
-    let mut gmm_ws = GmmWorkspace::new(gmm, batch.count());
     fit_per_step(
         batch,
         Regulariser::ConditioningBlockAllEntries(regularization),
-        Some(StepPrior {
-            gmm,
-            strength,
-            workspace: &mut gmm_ws,
-        }),
+        Some((gmm, prior.config().strength)),
     )
 }
 
@@ -58,29 +54,44 @@ pub fn fit_dynamics_least_squares(batch: &TrajectoryBatch, ridge: f64) -> Result
     fit_per_step(batch, Regulariser::ConditioningBlockDiagonal(ridge), None)
 }
 
-/// The source of the per-step NIW prior: the mixture evaluated at the step's N points, with
-/// the prior strength and the mixture's E-step buffers.
-struct StepPrior<'a> {
-    gmm: &'a Gmm,
-    strength: f64,
-    workspace: &'a mut GmmWorkspace,
-}
-
-/// The per-step loop shared by both fits; `prior` fills the NIW prior of step t from its N
-/// points (without one, the fit has no prior). All buffers are allocated here.
+/// The per-step loop shared by both fits; `prior` (the mixture and the strength s) gives
+/// the NIW prior of step t, evaluated at its N points (without one, the fit has no prior).
+/// The mixture's E-step runs once, on the tuples of all steps ([`MixturePriorPlan`]). All
+/// buffers are allocated here.
 ///
 /// The loop runs inside a SIMD dispatch, so that its kernels (inlined into it) are compiled
-/// for the widest vector instructions the CPU has (AVX2 where present). LLVM neither fuses
-/// nor reorders the floating-point operations, so the results equal the scalar build's.
+/// for the widest vector instructions the CPU has (AVX2 and FMA where present). LLVM neither
+/// fuses nor reorders the floating-point operations (the kernels' explicit fused
+/// multiply-adds are exact `fma` at every level), so the results equal the scalar build's.
 fn fit_per_step(
     batch: &TrajectoryBatch,
     regulariser: Regulariser<'_>,
-    prior: Option<StepPrior<'_>>,
+    prior: Option<(&Gmm, f64)>,
 ) -> Result<LinearDynamics> {
-    Arch::new().dispatch(
-        #[inline(always)]
-        || fit_per_step_kernel(batch, regulariser, prior),
-    )
+    Arch::new().dispatch(FitPerStep {
+        batch,
+        regulariser,
+        prior,
+    })
+}
+
+/// The arguments of [`fit_per_step_kernel`], as the operation of a SIMD dispatch. (A closure
+/// would do as well only if it were `FnOnce` alone: the `FnOnce` shim of a `Fn` closure is
+/// not `#[inline(always)]`, and LLVM then compiles the kernel outside the dispatch, at the
+/// baseline SIMD level.)
+struct FitPerStep<'a> {
+    batch: &'a TrajectoryBatch,
+    regulariser: Regulariser<'a>,
+    prior: Option<(&'a Gmm, f64)>,
+}
+
+impl WithSimd for FitPerStep<'_> {
+    type Output = Result<LinearDynamics>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) -> Self::Output {
+        fit_per_step_kernel(self.batch, self.regulariser, self.prior)
+    }
 }
 
 /// [`fit_per_step`] at the SIMD level of its caller.
@@ -88,7 +99,7 @@ fn fit_per_step(
 fn fit_per_step_kernel(
     batch: &TrajectoryBatch,
     regulariser: Regulariser<'_>,
-    mut prior: Option<StepPrior<'_>>,
+    prior: Option<(&Gmm, f64)>,
 ) -> Result<LinearDynamics> {
     let (n, t_len, dx, du) = (
         batch.count(),
@@ -114,30 +125,28 @@ fn fit_per_step_kernel(
     let mut offset = vec![0.0; t_len * dx];
     let mut covariance = vec![0.0; t_len * dx * dx];
     let weights = vec![1.0 / n as f64; n];
+    let all_points = transition_points(batch);
+    let mut plan: Option<MixturePriorPlan<'_>> =
+        prior.map(|(gmm, strength)| gmm.prior_plan(&all_points, strength));
     let mut points = vec![0.0; n * dim];
-    let mut niw = NiwPrior::none(dim);
-    let mut ws = JointFitWorkspace::new(dim, d1);
+    let mut mu0 = vec![0.0; dim];
+    let (mut m, mut n0) = (0.0, 0.0);
+    let mut ws = JointFitWorkspace::new(dim, d1, n);
     for t in 0..t_len - 1 {
-        for i in 0..n {
-            let row = &mut points[i * dim..(i + 1) * dim];
-            row[..dx].copy_from_slice(batch.state(i, t));
-            row[dx..d1].copy_from_slice(batch.action(i, t));
-            row[d1..].copy_from_slice(batch.state(i, t + 1));
+        let rows = (0..n).map(|i| i * (t_len - 1) + t);
+        for (i, r) in rows.clone().enumerate() {
+            points[i * dim..(i + 1) * dim].copy_from_slice(&all_points[r * dim..(r + 1) * dim]);
         }
-        if let Some(p) = prior.as_mut() {
-            p.gmm.niw_prior_into(
-                &points,
-                p.strength,
-                p.workspace,
-                &mut niw,
-                PhiForm::SymmetrisedLower,
-            );
+        match plan.as_mut() {
+            Some(plan) => (m, n0) = plan.eval_into(rows, &mut mu0, ws.prior_scatter_mut()),
+            None => ws.prior_scatter_mut().fill(0.0),
         }
         ws.fit(
             &points,
             &weights,
-            &niw,
-            PhiForm::SymmetrisedLower,
+            &mu0,
+            m,
+            n0,
             regulariser,
             &mut matrix[t * dx * d1..(t + 1) * dx * d1],
             &mut offset[t * dx..(t + 1) * dx],
