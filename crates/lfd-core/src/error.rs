@@ -58,8 +58,15 @@ pub fn check_finite_len(what: &str, values: &[f64], expected: usize) -> Result<(
     check_finite(what, values)
 }
 
-/// Checks that every element of `values` is finite.
+/// Checks that every element of `values` is finite. The test runs branch-free over chunks
+/// (so that it vectorises); the first bad index is searched for only when one fails.
 pub fn check_finite(what: &str, values: &[f64]) -> Result<()> {
+    let all_finite = values
+        .chunks(64)
+        .all(|chunk| chunk.iter().fold(true, |ok, v| ok & v.is_finite()));
+    if all_finite {
+        return Ok(());
+    }
     match values.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(LfdError::NonFinite {
             what: what.to_string(),

@@ -188,6 +188,8 @@ pub(crate) struct JointFitWorkspace {
     packed: Vec<f64>,
     /// 1 / U_kk for the pivots k < d₁.
     inv_diag: Vec<f64>,
+    /// Where row k < d₁ of U₁₂ starts in `packed`.
+    u12_start: Vec<usize>,
 }
 
 /// Σ₁₁ was not positive definite.
@@ -205,6 +207,9 @@ impl JointFitWorkspace {
             coefficients: vec![0.0; points + 1],
             packed: vec![0.0; packed_len(dim)],
             inv_diag: vec![0.0; cond_dim],
+            u12_start: (0..cond_dim)
+                .map(|k| packed_row_start(k, dim) + cond_dim - k)
+                .collect(),
         }
     }
 
@@ -294,16 +299,19 @@ impl JointFitWorkspace {
                     rest = after;
                 }
             }
-            let block_start = packed_row_start(k0, dim);
+            // The block's rows from column k1 on, U_k,k1.. ; row i takes U_ki U_k,i.. from
+            // offset i - k1 of each.
             let (head, tail) = packed.split_at_mut(block_end);
-            let block = &head[block_start..];
+            let mut from_k1: [&[f64]; PIVOT_BLOCK] = [&[]; PIVOT_BLOCK];
+            for (k, row) in (k0..k1).zip(from_k1.iter_mut()) {
+                *row = &head[packed_row_start(k, dim) + (k1 - k)..packed_row_start(k + 1, dim)];
+            }
             let mut rest = tail;
             for i in k1..dim {
                 let (row_i, after) = rest.split_at_mut(dim - i);
+                let offset = i - k1;
                 axpy_sum(row_i, k1 - k0, |r| {
-                    let k = k0 + r;
-                    let row_k = &block[packed_row_start(k, dim) - block_start..];
-                    (-row_k[i - k], &row_k[i - k..])
+                    (-from_k1[r][offset], &from_k1[r][offset..])
                 });
                 rest = after;
             }
@@ -314,10 +322,10 @@ impl JointFitWorkspace {
             let done_start = packed_row_start(j + 1, dim);
             let (head, done) = packed.split_at_mut(done_start);
             let (u_j, x_j) = head[packed_row_start(j, dim)..].split_at_mut(d1 - j);
+            let u12_start = &self.u12_start[j + 1..];
             axpy_sum(x_j, d1 - j - 1, |r| {
-                let k = j + 1 + r;
-                let x_k = &done[packed_row_start(k, dim) - done_start + d1 - k..][..d2];
-                (-u_j[k - j], x_k)
+                let x_k = &done[u12_start[r] - done_start..][..d2];
+                (-u_j[r + 1], x_k)
             });
             x_j.iter_mut().for_each(|x| *x *= self.inv_diag[j]);
         }

@@ -25,19 +25,17 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
-/// v += α x over the common length, each element by one fused multiply-add (one rounding;
-/// the FMA instruction inside a SIMD dispatch that has it, else the exact software `fma`,
-/// so the result does not depend on the SIMD level).
+/// v += α x over the common length.
 #[inline(always)] // so that it is compiled for the caller's SIMD level
 pub(crate) fn axpy(v: &mut [f64], alpha: f64, x: &[f64]) {
     for (v, &x) in v.iter_mut().zip(x) {
-        *v = alpha.mul_add(x, *v);
+        *v += alpha * x;
     }
 }
 
-/// v_c = fma(α_R, x_R,c, ... fma(α_2, x_2,c, fma(α_1, x_1,c, v_c))) for every c < v.len():
-/// the terms in the order given, each rounded as by its own [`axpy`], in one pass over v.
-/// Every x_r holds at least v.len() numbers.
+/// v_c = (((v_c + α_1 x_1,c) + α_2 x_2,c) + ...) + α_R x_R,c for every c < v.len(): the
+/// terms in the order given, each rounded as by its own [`axpy`], in one pass over v. Every
+/// x_r holds at least v.len() numbers.
 #[inline(always)] // so that it is compiled for the caller's SIMD level
 fn axpy_terms<const R: usize>(v: &mut [f64], alpha: [f64; R], x: [&[f64]; R]) {
     let n = v.len();
@@ -47,7 +45,7 @@ fn axpy_terms<const R: usize>(v: &mut [f64], alpha: [f64; R], x: [&[f64]; R]) {
     for (c, v) in v.iter_mut().enumerate() {
         let mut acc = *v;
         for r in 0..R {
-            acc = alpha[r].mul_add(x[r][c], acc);
+            acc += alpha[r] * x[r][c];
         }
         *v = acc;
     }

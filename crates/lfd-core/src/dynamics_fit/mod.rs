@@ -60,9 +60,8 @@ pub fn fit_dynamics_least_squares(batch: &TrajectoryBatch, ridge: f64) -> Result
 /// buffers are allocated here.
 ///
 /// The loop runs inside a SIMD dispatch, so that its kernels (inlined into it) are compiled
-/// for the widest vector instructions the CPU has (AVX2 and FMA where present). LLVM neither
-/// fuses nor reorders the floating-point operations (the kernels' explicit fused
-/// multiply-adds are exact `fma` at every level), so the results equal the scalar build's.
+/// for the widest vector instructions the CPU has (AVX2 where present). LLVM neither fuses
+/// nor reorders the floating-point operations, so the results equal the scalar build's.
 fn fit_per_step(
     batch: &TrajectoryBatch,
     regulariser: Regulariser<'_>,
