@@ -51,44 +51,34 @@ fn axpy_terms<const R: usize>(v: &mut [f64], alpha: [f64; R], x: [&[f64]; R]) {
     }
 }
 
+/// One [`axpy_terms`] pass over `$v` with the terms `$term($r + i)` for the listed offsets
+/// i, gathered at constant indices so that they stay in registers (`std::array::from_fn`
+/// would call its closure out of line, once per term).
+macro_rules! axpy_pass {
+    ($v:expr, $term:expr, $r:expr; $($i:literal)+) => {{
+        let t = [$($term($r + $i)),+];
+        axpy_terms($v, [$(t[$i].0),+], [$(t[$i].1),+]);
+    }};
+}
+
 /// v += Σ_r α_r x_r over the terms (α_r, x_r) = `term(r)`, r < `count`, in their order,
-/// rounded as the [`axpy`] of each term in turn, eight terms per pass over v. Every x_r
-/// holds at least v.len() numbers. (The terms of a pass are gathered at constant indices,
-/// so that they stay in registers.)
+/// rounded as the [`axpy`] of each term in turn, eight terms per pass over v (the last pass
+/// takes the one to seven left). Every x_r holds at least v.len() numbers.
 #[inline(always)] // so that it is compiled for the caller's SIMD level
 pub(crate) fn axpy_sum<'a>(v: &mut [f64], count: usize, term: impl Fn(usize) -> (f64, &'a [f64])) {
     let mut r = 0;
     while r + 8 <= count {
-        let t: [(f64, &[f64]); 8] = std::array::from_fn(|i| term(r + i));
-        axpy_terms(
-            v,
-            [
-                t[0].0, t[1].0, t[2].0, t[3].0, t[4].0, t[5].0, t[6].0, t[7].0,
-            ],
-            [
-                t[0].1, t[1].1, t[2].1, t[3].1, t[4].1, t[5].1, t[6].1, t[7].1,
-            ],
-        );
+        axpy_pass!(v, term, r; 0 1 2 3 4 5 6 7);
         r += 8;
     }
-    if r + 4 <= count {
-        let (t0, t1, t2, t3) = (term(r), term(r + 1), term(r + 2), term(r + 3));
-        axpy_terms(v, [t0.0, t1.0, t2.0, t3.0], [t0.1, t1.1, t2.1, t3.1]);
-        r += 4;
-    }
     match count - r {
-        1 => {
-            let t0 = term(r);
-            axpy_terms(v, [t0.0], [t0.1]);
-        }
-        2 => {
-            let (t0, t1) = (term(r), term(r + 1));
-            axpy_terms(v, [t0.0, t1.0], [t0.1, t1.1]);
-        }
-        3 => {
-            let (t0, t1, t2) = (term(r), term(r + 1), term(r + 2));
-            axpy_terms(v, [t0.0, t1.0, t2.0], [t0.1, t1.1, t2.1]);
-        }
+        1 => axpy_pass!(v, term, r; 0),
+        2 => axpy_pass!(v, term, r; 0 1),
+        3 => axpy_pass!(v, term, r; 0 1 2),
+        4 => axpy_pass!(v, term, r; 0 1 2 3),
+        5 => axpy_pass!(v, term, r; 0 1 2 3 4),
+        6 => axpy_pass!(v, term, r; 0 1 2 3 4 5),
+        7 => axpy_pass!(v, term, r; 0 1 2 3 4 5 6),
         _ => {}
     }
 }
