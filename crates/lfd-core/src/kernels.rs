@@ -2,7 +2,33 @@
 //! accumulators, so that the additions pipeline instead of waiting on one another (the
 //! mixture's E-step and the Gaussians' Cholesky factors are made of these), and the sums
 //! v += Σ_r α_r x_r of the joint Gaussian fit's eliminations, applied up to eight terms per
-//! pass over v so that v is loaded and stored once per eight terms instead of once per term.
+//! pass over v so that v is loaded and stored once per eight terms instead of once per term;
+//! and the SIMD dispatch that these are compiled in.
+
+use faer::traits::pulp::{Arch, Simd, WithSimd};
+
+/// Runs `op` inside a SIMD dispatch of `arch`: compiled for the widest vector instructions
+/// the CPU has, with `op` (an `#[inline(always)]` closure) inlined into the dispatched
+/// function. `Arch::dispatch(closure)` itself calls a `Fn`/`FnMut` closure through its
+/// `FnOnce::call_once` shim, which is not `#[inline(always)]`, and LLVM then compiles the
+/// closure outside the dispatch, at the baseline SIMD level; here it is called through
+/// `FnMut::call_mut`, the closure's own body.
+#[inline(always)]
+pub(crate) fn dispatch<R>(arch: Arch, op: impl FnMut() -> R) -> R {
+    arch.dispatch(CallMut(op))
+}
+
+/// A closure as a [`WithSimd`] operation, called through `FnMut::call_mut`.
+struct CallMut<F>(F);
+
+impl<R, F: FnMut() -> R> WithSimd for CallMut<F> {
+    type Output = R;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(mut self, _simd: S) -> R {
+        (self.0)()
+    }
+}
 
 /// Σ_i a_i b_i over the common length of `a` and `b`.
 #[inline]

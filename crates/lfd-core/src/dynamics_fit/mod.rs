@@ -18,12 +18,13 @@ pub use gmm_prior::{DynamicsPriorGmm, GmmPriorConfig};
 
 use gmm_prior::transition_points;
 
-use faer::traits::pulp::{Arch, Simd, WithSimd};
+use faer::traits::pulp::Arch;
 
 use crate::dynamics_model::LinearDynamics;
 use crate::error::{check_finite, LfdError, Result};
 use crate::gmm::{Gmm, MixturePriorPlan};
 use crate::joint_gaussian_fit::{JointFitWorkspace, Regulariser};
+use crate::kernels::dispatch;
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// The dynamics fit with the GMM prior (module doc). Needs N >= 2 trajectories and a fitted
@@ -67,30 +68,11 @@ fn fit_per_step(
     regulariser: Regulariser<'_>,
     prior: Option<(&Gmm, f64)>,
 ) -> Result<LinearDynamics> {
-    Arch::new().dispatch(FitPerStep {
-        batch,
-        regulariser,
-        prior,
-    })
-}
-
-/// The arguments of [`fit_per_step_kernel`], as the operation of a SIMD dispatch. (A closure
-/// would do as well only if it were `FnOnce` alone: the `FnOnce` shim of a `Fn` closure is
-/// not `#[inline(always)]`, and LLVM then compiles the kernel outside the dispatch, at the
-/// baseline SIMD level.)
-struct FitPerStep<'a> {
-    batch: &'a TrajectoryBatch,
-    regulariser: Regulariser<'a>,
-    prior: Option<(&'a Gmm, f64)>,
-}
-
-impl WithSimd for FitPerStep<'_> {
-    type Output = Result<LinearDynamics>;
-
-    #[inline(always)]
-    fn with_simd<S: Simd>(self, _simd: S) -> Self::Output {
-        fit_per_step_kernel(self.batch, self.regulariser, self.prior)
-    }
+    dispatch(
+        Arch::new(),
+        #[inline(always)]
+        || fit_per_step_kernel(batch, regulariser, prior),
+    )
 }
 
 /// [`fit_per_step`] at the SIMD level of its caller.

@@ -21,6 +21,7 @@ use faer::traits::pulp::Arch;
 use crate::badmm::BadmmDuals;
 use crate::controller::LinearGaussianController;
 use crate::error::{LfdError, Result};
+use crate::kernels::dispatch;
 use crate::quadratic_cost::QuadraticCost;
 
 use super::kl::ControllerForms;
@@ -138,20 +139,21 @@ impl CostAugmentation for TrajOptAugmentation<'_> {
         let kl_weight = kl_multiplier * inv_denom;
         let (hs, gs) = (t * d * d..(t + 1) * d * d, t * d..(t + 1) * d);
         // Vectorised at the CPU's SIMD level (elementwise, so the results do not depend on it).
-        Arch::new().dispatch(
+        dispatch(
+            Arch::new(),
             #[inline(always)]
             || {
                 for ((h, c), m) in hessian
                     .iter_mut()
                     .zip(&self.cost.hessian[hs.clone()])
-                    .zip(&self.anchor.m[hs])
+                    .zip(&self.anchor.m[hs.clone()])
                 {
                     *h = c * inv_denom + kl_weight * m;
                 }
                 for ((g, c), v) in gradient
                     .iter_mut()
                     .zip(&self.cost.gradient[gs.clone()])
-                    .zip(&self.anchor.v[gs])
+                    .zip(&self.anchor.v[gs.clone()])
                 {
                     *g = c * inv_denom + kl_weight * v;
                 }

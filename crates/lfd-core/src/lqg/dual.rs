@@ -19,6 +19,7 @@ use faer::traits::pulp::Arch;
 use crate::controller::LinearGaussianController;
 use crate::dynamics_model::LinearDynamics;
 use crate::error::{LfdError, Result};
+use crate::kernels::dispatch;
 
 use super::augment::CostAugmentation;
 use super::backward::{backward_with, check_backward_inputs, BackwardWorkspace};
@@ -172,11 +173,13 @@ pub fn dual_gradient_descent(
     // results equal the scalar build's.
     let arch = Arch::new();
     for _ in 0..settings.max_iterations {
-        let backward = arch.dispatch(
+        let backward = dispatch(
+            arch,
             #[inline(always)]
             || backward_with(dynamics, augmentation, eta, condition, &mut backward_work),
         )?;
-        arch.dispatch(
+        dispatch(
+            arch,
             #[inline(always)]
             || {
                 forward_into(
@@ -189,12 +192,16 @@ pub fn dual_gradient_descent(
                 )
             },
         );
-        arch.dispatch(
+        dispatch(
+            arch,
             #[inline(always)]
             || new_forms.fill(&backward.controller, &mut pk),
         );
-        let kl = arch
-            .dispatch(|| kl_from_forms(&marginals, &new_forms, &anchor_forms, &mut kl_per_step));
+        let kl = dispatch(
+            arch,
+            #[inline(always)]
+            || kl_from_forms(&marginals, &new_forms, &anchor_forms, &mut kl_per_step),
+        );
         let con = kl - kl_step;
         trace.push(DualIteration {
             kl_multiplier_in: eta,
