@@ -272,16 +272,22 @@ impl JointFitWorkspace {
         packed.iter_mut().for_each(|p| *p *= inv);
         regulariser.add_to_packed(packed, dim, d1);
         // Eliminate pivots k < d₁: U_kk = √Σ_kk, U_k,k+1.. = Σ_k,k+1.. / U_kk, and every later
-        // row i loses U_ki U_k,i.. ; a block of pivots is finished first (each pivot
-        // updating the block's later rows), then every row after the block takes the
-        // block's terms in one pass (in pivot order, so the rounding is that of one
-        // pivot at a time).
+        // row i loses U_ki U_k,i.. . By blocks of pivots: each row of the block first takes
+        // the terms of the block's earlier pivots in one pass and becomes a pivot row, then
+        // every row after the block takes the block's terms in one pass. The terms are
+        // applied in pivot order, so the rounding is that of one pivot at a time.
         for k0 in (0..d1).step_by(PIVOT_BLOCK) {
             let k1 = (k0 + PIVOT_BLOCK).min(d1);
-            let block_end = packed_row_start(k1, dim);
+            let (block_start, block_end) = (packed_row_start(k0, dim), packed_row_start(k1, dim));
             for k in k0..k1 {
-                let (head, tail) = packed[..block_end].split_at_mut(packed_row_start(k + 1, dim));
-                let row_k = &mut head[packed_row_start(k, dim)..];
+                let (done, row_k) = packed[block_start..block_end]
+                    .split_at_mut(packed_row_start(k, dim) - block_start);
+                let row_k = &mut row_k[..dim - k];
+                axpy_sum(row_k, k - k0, |r| {
+                    let j = k0 + r;
+                    let row_j = &done[packed_row_start(j, dim) - block_start..];
+                    (-row_j[k - j], &row_j[k - j..])
+                });
                 let pivot = row_k[0];
                 // NaN and ±∞ fail `is_finite`, so they are rejected as well as a pivot <= 0.
                 if !(pivot.is_finite() && pivot > 0.0) {
@@ -292,12 +298,6 @@ impl JointFitWorkspace {
                 self.inv_diag[k] = inv_kk;
                 row_k[0] = u_kk;
                 row_k[1..].iter_mut().for_each(|u| *u *= inv_kk);
-                let mut rest = tail;
-                for i in k + 1..k1 {
-                    let (row_i, after) = rest.split_at_mut(dim - i);
-                    axpy(row_i, -row_k[i - k], &row_k[i - k..]);
-                    rest = after;
-                }
             }
             // The block's rows from column k1 on, U_k,k1.. ; row i takes U_ki U_k,i.. from
             // offset i - k1 of each.
