@@ -12,11 +12,14 @@
 //! all T steps of the last `max_samples` trajectories, re-evaluating the current policy at
 //! their states; K = max(2, min(max_clusters, ⌊N T / min_samples_per_cluster⌋)).
 
+use faer::traits::pulp::Arch;
+
 use crate::controller::LinearGaussianController;
 use crate::dynamics_fit::GmmPriorConfig;
 use crate::error::{check_finite_len, LfdError, Result};
 use crate::gmm::{Gmm, GmmInit};
 use crate::joint_gaussian_fit::{JointFitWorkspace, NiwPrior, Regulariser};
+use crate::kernels::dispatch;
 use crate::trajectory_batch::TrajectoryBatch;
 
 /// The regulariser on the x block of the posterior at t = 0.
@@ -138,6 +141,45 @@ pub fn fit_policy_linearisation(
     let mut gain = vec![0.0; t_len * du * dx];
     let mut bias = vec![0.0; t_len * du];
     let mut covariance = vec![0.0; t_len * du * du];
+    // The per-step fits run inside a SIMD dispatch (AVX2 where present), as the dynamics
+    // fit's do.
+    dispatch(
+        Arch::new(),
+        #[inline(always)]
+        || {
+            per_step_fits(
+                batch,
+                policy_covariance,
+                gmm,
+                prior.config.strength,
+                &mut gain,
+                &mut bias,
+                &mut covariance,
+            )
+        },
+    )?;
+    LinearGaussianController::new(t_len, dx, du, gain, bias, covariance)
+}
+
+/// The per-step fits of [`fit_policy_linearisation`] on checked inputs, with the prior's
+/// mixture and strength s, into K_π, k_π and S_π.
+#[inline(always)] // so that it is compiled for the caller's SIMD level
+fn per_step_fits(
+    batch: &TrajectoryBatch,
+    policy_covariance: &[f64],
+    gmm: &Gmm,
+    strength: f64,
+    gain: &mut [f64],
+    bias: &mut [f64],
+    covariance: &mut [f64],
+) -> Result<()> {
+    let (n, t_len, dx, du) = (
+        batch.count(),
+        batch.horizon(),
+        batch.state_dim(),
+        batch.action_dim(),
+    );
+    let dim = dx + du;
     let weights = vec![1.0 / n as f64; n];
     // The points [x_t, u_t] of every step, row tN + i, for one E-step over all of them.
     let mut all_points = vec![0.0; t_len * n * dim];
@@ -146,7 +188,7 @@ pub fn fit_policy_linearisation(
         row[..dx].copy_from_slice(batch.state(i, t));
         row[dx..].copy_from_slice(batch.action(i, t));
     }
-    let mut plan = gmm.prior_plan(&all_points, prior.config.strength);
+    let mut plan = gmm.prior_plan(&all_points, strength);
     let mut mu0 = vec![0.0; dim];
     let mut ws = JointFitWorkspace::new(dim, dx, n);
     for t in 0..t_len {
@@ -176,5 +218,89 @@ pub fn fit_policy_linearisation(
             *c += p;
         }
     }
-    LinearGaussianController::new(t_len, dx, du, gain, bias, covariance)
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::joint_gaussian_fit::gauss_fit_joint_prior;
+
+    /// The mean action of a smooth nonlinear stand-in policy.
+    fn policy(x: &[f64], u: &mut [f64]) {
+        u[0] = 0.5 * x[0] - x[1] + (2.0 * x[2]).sin();
+        u[1] = x[0] * x[1] - 0.3 * x[2];
+    }
+
+    #[test]
+    fn linearisation_equals_the_joint_fit_of_each_step_under_its_prior() {
+        let (n, t_len, dx, du) = (6, 4, 3, 2);
+        let states: Vec<f64> = (0..n * t_len * dx)
+            .map(|i| (i as f64 * 0.731).sin() + 0.1 * (i % 5) as f64)
+            .collect();
+        let mut actions = vec![0.0; n * t_len * du];
+        for (x, u) in states.chunks_exact(dx).zip(actions.chunks_exact_mut(du)) {
+            policy(x, u);
+        }
+        let batch = TrajectoryBatch::new(n, t_len, dx, du, states, actions).unwrap();
+        let config = GmmPriorConfig {
+            min_samples_per_cluster: 4,
+            max_clusters: 3,
+            ..GmmPriorConfig::default()
+        };
+        let mut prior = PolicyPriorGmm::new(config).unwrap();
+        prior
+            .update(
+                &batch,
+                |x, u| {
+                    policy(x, u);
+                    Ok(())
+                },
+                GmmInit::Seeded(7),
+            )
+            .unwrap();
+        let policy_covariance: Vec<f64> = (0..t_len)
+            .flat_map(|t| [0.1 + 0.01 * t as f64, 0.02, 0.02, 0.2])
+            .collect();
+        let fitted = fit_policy_linearisation(&batch, &policy_covariance, &prior).unwrap();
+        let dim = dx + du;
+        for t in 0..t_len {
+            let mut points = Vec::new();
+            for i in 0..n {
+                points.extend_from_slice(batch.state(i, t));
+                points.extend_from_slice(batch.action(i, t));
+            }
+            let niw = prior.eval(&points).unwrap();
+            let regulariser = if t == 0 {
+                FIRST_STEP_STATE_REGULARISER
+            } else {
+                0.0
+            };
+            let step = gauss_fit_joint_prior(
+                &points,
+                &vec![1.0 / n as f64; n],
+                &niw,
+                dx,
+                Regulariser::ConditioningBlockDiagonal(regulariser),
+            )
+            .unwrap();
+            let close = |a: &[f64], b: &[f64]| {
+                let scale = b.iter().fold(1e-12_f64, |m, v| m.max(v.abs()));
+                a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)
+            };
+            assert!(close(fitted.gain(t), &step.gain), "gain at t = {t}");
+            assert!(close(fitted.bias(t), &step.bias), "bias at t = {t}");
+            let expected: Vec<f64> = step
+                .covariance
+                .iter()
+                .zip(&policy_covariance[t * du * du..(t + 1) * du * du])
+                .map(|(c, p)| c + p)
+                .collect();
+            assert!(
+                close(fitted.covariance(t), &expected),
+                "covariance at t = {t}"
+            );
+            assert_eq!(dim, niw.dim());
+        }
+    }
 }
