@@ -196,8 +196,8 @@ pub(crate) struct JointFitWorkspace {
 pub(crate) struct NotPositiveDefinite;
 
 impl JointFitWorkspace {
-    /// Buffers for fits of `points` points of dimension `dim` conditioned on the leading
-    /// `cond_dim` entries.
+    /// Buffers for fits of up to `points` points of dimension `dim` conditioned on the
+    /// leading `cond_dim` entries.
     pub(crate) fn new(dim: usize, cond_dim: usize, points: usize) -> Self {
         JointFitWorkspace {
             dim,
@@ -252,7 +252,8 @@ impl JointFitWorkspace {
         for (p, &w) in points.chunks_exact(dim).zip(weights) {
             axpy(&mut self.mean, w, p);
         }
-        let (point_diffs, delta) = self.diffs.split_at_mut(weights.len() * dim);
+        let n = weights.len();
+        let (point_diffs, delta) = self.diffs[..(n + 1) * dim].split_at_mut(n * dim);
         for ((d, p), (coefficient, &w)) in point_diffs
             .chunks_exact_mut(dim)
             .zip(points.chunks_exact(dim))
@@ -266,8 +267,13 @@ impl JointFitWorkspace {
         for (d, (&mean, &m0)) in delta.iter_mut().zip(self.mean.iter().zip(mu0)) {
             *d = mean - m0;
         }
-        self.coefficients[weights.len()] = nf * m / (nf + m);
-        packed_rank_update(packed, &self.coefficients, &self.diffs, dim);
+        self.coefficients[n] = nf * m / (nf + m);
+        packed_rank_update(
+            packed,
+            &self.coefficients[..=n],
+            &self.diffs[..(n + 1) * dim],
+            dim,
+        );
         let inv = 1.0 / (nf + n0);
         packed.iter_mut().for_each(|p| *p *= inv);
         regulariser.add_to_packed(packed, dim, d1);
