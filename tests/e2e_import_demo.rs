@@ -226,3 +226,23 @@ fn bad_mappings_fail_naming_the_problem_and_write_nothing() {
         &["wheelchair_racing_static_nan.c3d", "Probe1"],
     );
 }
+
+#[test]
+fn list_into_a_closed_pipe_ends_without_a_panic() {
+    use std::process::{Command, Stdio};
+    // As `gps-cli import-demo --list FILE | head -0`: the reader is gone before the first write.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let output = Command::new(BIN)
+        .args(["import-demo", "--list"])
+        .arg(fixture("vicon_nexus_treadmill_gait.c3d"))
+        .stdout(Stdio::from(writer))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+        .wait_with_output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(output.status.success(), "{:?}: {stderr}", output.status);
+}

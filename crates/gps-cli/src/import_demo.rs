@@ -49,7 +49,7 @@ pub struct ImportArgs {
 /// Runs `gps-cli import-demo`.
 pub fn run(args: &ImportArgs) -> Result<(), CliError> {
     if args.list {
-        print!("{}", mocap::list(&args.file)?);
+        crate::stdout::write(&mocap::list(&args.file)?.to_string())?;
         return Ok(());
     }
     let task_name = args.task.as_deref().unwrap_or_default();
@@ -93,7 +93,7 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
     }
     let (demo, summary) = mocap::import(&args.file, &config)?;
     if args.dry_run {
-        print!("{summary}");
+        crate::stdout::write(&summary.to_string())?;
         return Ok(());
     }
     let out = args
@@ -101,12 +101,12 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
         .clone()
         .unwrap_or_else(|| args.file.with_extension("demo.json"));
     mocap::write_demo_atomic(&out, &demo)?;
-    println!(
-        "wrote {} ({} steps at {} Hz, markers {:?})",
+    crate::stdout::write(&format!(
+        "wrote {} ({} steps at {} Hz, markers {:?})\n",
         out.display(),
         demo.horizon(),
         demo.rate_hz,
         demo.marker_names
-    );
+    ))?;
     Ok(())
 }

@@ -16,6 +16,7 @@ mod plots;
 mod policy;
 mod reproduce;
 mod runlog;
+mod stdout;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -156,22 +157,22 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 stop_after,
             };
             if print_config {
-                print!("{}", train::effective_config(&args)?.to_toml());
+                stdout::write(&train::effective_config(&args)?.to_toml())?;
                 return Ok(());
             }
             let summary = train::run(&args)?;
             if json {
-                println!(
-                    "{}",
+                stdout::write(&format!(
+                    "{}\n",
                     serde_json::to_string(&summary).map_err(|e| CliError::Usage(e.to_string()))?
-                );
+                ))?;
             } else if !quiet {
-                println!(
-                    "trained {} iterations in {:.1} s; policy at {}",
+                stdout::write(&format!(
+                    "trained {} iterations in {:.1} s; policy at {}\n",
                     summary.completed_iterations,
                     summary.wall_seconds,
                     args.out.join("policy.json").display()
-                );
+                ))?;
             }
             Ok(())
         }
@@ -213,12 +214,12 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 }
             };
             if json {
-                println!(
-                    "{}",
+                stdout::write(&format!(
+                    "{}\n",
                     serde_json::to_string(&report).map_err(|e| CliError::Usage(e.to_string()))?
-                );
+                ))?;
             } else {
-                print!("{}", eval::markdown(&report));
+                stdout::write(&eval::markdown(&report))?;
             }
             Ok(())
         }
@@ -239,12 +240,12 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 quiet,
             })?;
             let held = summary.claims.iter().filter(|c| c.holds).count();
-            println!(
-                "reproduced in {:.1} min: {held} of {} claims hold; report at {}",
+            stdout::write(&format!(
+                "reproduced in {:.1} min: {held} of {} claims hold; report at {}\n",
                 summary.wall_seconds / 60.0,
                 summary.claims.len(),
                 out.join("report.md").display()
-            );
+            ))?;
             Ok(())
         }
         Command::ImportDemo(args) => import_demo::run(&args),
