@@ -136,6 +136,9 @@ fn collect_samples(
     Ok((samples, measures, recordings))
 }
 
+/// Policy rollouts [c][r] and their measures [c][r].
+type PolicyRollouts = (Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>);
+
 /// The current policy's noise-free rollouts, [c][r]: `samples.policy_rollouts` per condition,
 /// from the second iteration on (before that the policy is untrained). Seeds derive from (run
 /// seed, iteration, c, r) as for the controller samples, so they are parallel-safe.
@@ -143,7 +146,7 @@ fn collect_policy_rollouts(
     problem: &Problem,
     state: &TrainState,
     iteration: usize,
-) -> Result<(Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>), CliError> {
+) -> Result<PolicyRollouts, CliError> {
     let conditions = state.conditions.len();
     let n = if iteration == 0 {
         0
