@@ -35,8 +35,10 @@ fn without_wall_clock(m: &LogMessage) -> LogMessage {
     m
 }
 
-/// Asserts that `run` ended exactly like the reference run.
-fn assert_same_as_reference(run: &Path) {
+/// Asserts that `run` ended exactly like the reference run; checkpoints are compared from
+/// iteration `first_checkpoint` on (an extended run's earlier ones record the old
+/// `iterations`).
+fn assert_same_as_reference(run: &Path, first_checkpoint: usize) {
     let reference = reference_run();
     let policy = std::fs::read(run.join("policy.json")).unwrap();
     let want = std::fs::read(reference.join("policy.json")).unwrap();
@@ -51,7 +53,7 @@ fn assert_same_as_reference(run: &Path) {
         want.keys().collect::<Vec<_>>(),
         "checkpoint files"
     );
-    for (name, bytes) in &checkpoints {
+    for (name, bytes) in checkpoints.iter().skip(first_checkpoint) {
         assert!(
             bytes == &want[name],
             "checkpoint {} differs",
@@ -95,7 +97,29 @@ fn stopped_then_resumed_run_equals_uninterrupted_run() {
         "--stop-after 2 stops after two iterations"
     );
     train_valve(&out, &[&args[..], &["--resume"]].concat()).expect_success("resumed run");
-    assert_same_as_reference(&out);
+    assert_same_as_reference(&out, 0);
+}
+
+#[test]
+fn run_extended_by_resuming_with_more_iterations_equals_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    let out = dir.path().join("run");
+    train_valve(&out, &["--config", &config, "--iterations", "2"]).expect_success("short run");
+    train_valve(
+        &out,
+        &["--config", &config, "--iterations", "1", "--resume"],
+    )
+    .expect_error(
+        "fewer iterations than completed",
+        &["iterations", "completed 2"],
+    );
+    train_valve(
+        &out,
+        &["--config", &config, "--iterations", ITERATIONS, "--resume"],
+    )
+    .expect_success("extended run");
+    assert_same_as_reference(&out, 2);
 }
 
 #[test]
@@ -139,7 +163,7 @@ fn killed_then_resumed_run_equals_uninterrupted_run() {
         &["--config", &config, "--iterations", ITERATIONS, "--resume"],
     )
     .expect_success("resumed run");
-    assert_same_as_reference(&out);
+    assert_same_as_reference(&out, 0);
 }
 
 #[test]

@@ -165,25 +165,54 @@ fn initial_state(
     })
 }
 
+/// Whether two configs agree in everything but the number of iterations, which a resumed run
+/// may raise to extend it.
+fn same_apart_from_iterations(a: &TrainConfig, b: &TrainConfig) -> bool {
+    let mut a = a.clone();
+    a.iterations = b.iterations;
+    a == *b
+}
+
+/// Checks that a run can be resumed with `config`: the config saved in the folder must be the
+/// same apart from `iterations`, which may be raised to extend the run but not set below the
+/// `completed` iterations. Reads only.
+fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result<(), CliError> {
+    let config_path = out.join("config.toml");
+    let saved = std::fs::read_to_string(&config_path).map_err(|e| {
+        CliError::file(
+            &config_path,
+            format!("cannot resume: no saved config ({e})"),
+        )
+    })?;
+    if saved == config.to_toml() {
+        return Ok(());
+    }
+    if !same_apart_from_iterations(&saved_config(out)?, config) {
+        return Err(CliError::file(
+            &config_path,
+            "cannot resume: the effective config differs from the one this run was started with",
+        ));
+    }
+    if config.iterations < completed {
+        return Err(CliError::file(
+            &config_path,
+            format!(
+                "cannot resume with key `iterations` = {}: the run has completed {completed}",
+                config.iterations
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Prepares the output folder: a new run needs an absent or empty folder (or `--force`); a
-/// resumed run needs the same effective config as the one saved there.
+/// resumed run (checked by [`check_resumable`]) keeps its folder and saves the config, whose
+/// `iterations` may have been raised.
 fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
     let out = &args.out;
     let config_path = out.join("config.toml");
     if args.resume {
-        let saved = std::fs::read_to_string(&config_path).map_err(|e| {
-            CliError::file(
-                &config_path,
-                format!("cannot resume: no saved config ({e})"),
-            )
-        })?;
-        if saved != config_text {
-            return Err(CliError::file(
-                &config_path,
-                "cannot resume: the effective config differs from the one this run was started with",
-            ));
-        }
-        return Ok(());
+        return write_atomic(&config_path, config_text.as_bytes());
     }
     let non_empty = std::fs::read_dir(out)
         .map(|mut d| d.next().is_some())
@@ -272,7 +301,6 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         context: "demonstrations".into(),
         source,
     })?;
-    let config_text = config.to_toml();
     let mut state = if args.resume {
         match TrainState::load_latest(&args.out)? {
             Some(s) => s,
@@ -281,13 +309,17 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     } else {
         initial_state(&config, &scene, &train_conditions)?
     };
-    prepare_output(args, &config_text)?;
-    if state.config != config {
+    if args.resume {
+        check_resumable(&args.out, &config, state.completed_iterations)?;
+    }
+    if !same_apart_from_iterations(&state.config, &config) {
         return Err(CliError::file(
             &args.out,
             "cannot resume: the checkpoint was written with a different config",
         ));
     }
+    prepare_output(args, &config.to_toml())?;
+    state.config.iterations = config.iterations;
     let mut network = PolicyNetwork::from_snapshot(&state.policy, &config.policy.device)?;
     let problem = Problem {
         scene: &scene,
