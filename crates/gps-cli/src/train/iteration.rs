@@ -94,94 +94,109 @@ type CollectedSamples = (
     Vec<hand_sim::RolloutRecording>,
 );
 
-/// Runs N samples of every controller, in parallel; sample n of condition c uses a seed
-/// derived from (run seed, iteration, c, n), so the order of execution does not matter.
+/// Policy rollouts [c][r] and their measures [c][r].
+type PolicyRollouts = (Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>);
+
+/// Runs `per_condition` rollouts of every condition in parallel and returns their results
+/// [c][r]. Rollout r of condition c gets the seed derived from (run seed, `stream`,
+/// iteration, c, r), so the order of execution does not matter.
+fn rollouts_by_condition<R: Send>(
+    problem: &Problem,
+    conditions: usize,
+    iteration: usize,
+    per_condition: usize,
+    stream: Stream,
+    rollout: impl Fn(usize, u64) -> Result<R, CliError> + Sync,
+) -> Result<Vec<Vec<R>>, CliError> {
+    let jobs: Vec<(usize, usize)> = (0..conditions)
+        .flat_map(|c| (0..per_condition).map(move |r| (c, r)))
+        .collect();
+    let results: Vec<_> = jobs
+        .par_iter()
+        .map(|&(c, r)| {
+            let seed = derive(
+                problem.config.seed,
+                stream,
+                iteration as u64,
+                c as u64,
+                r as u64,
+            );
+            rollout(c, seed)
+        })
+        .collect();
+    let mut grouped: Vec<Vec<R>> = (0..conditions).map(|_| Vec::new()).collect();
+    for (&(c, _), result) in jobs.iter().zip(results) {
+        grouped[c].push(result?);
+    }
+    Ok(grouped)
+}
+
+/// Runs N samples of every controller, in parallel.
 fn collect_samples(
     problem: &Problem,
     state: &TrainState,
     iteration: usize,
 ) -> Result<CollectedSamples, CliError> {
-    let n = problem.config.samples.per_condition;
-    let jobs: Vec<(usize, usize)> = (0..state.conditions.len())
-        .flat_map(|c| (0..n).map(move |i| (c, i)))
-        .collect();
-    let results: Vec<_> = jobs
-        .par_iter()
-        .map(|&(c, i)| {
+    let grouped = rollouts_by_condition(
+        problem,
+        state.conditions.len(),
+        iteration,
+        problem.config.samples.per_condition,
+        Stream::Rollout,
+        |c, seed| {
             let cond = &state.conditions[c];
-            let seed = derive(
-                problem.config.seed,
-                Stream::Rollout,
-                iteration as u64,
-                c as u64,
-                i as u64,
-            );
             problem
                 .scene
                 .rollout_recorded(cond.condition, &cond.controller, seed)
                 .map_err(|e| CliError::Simulator(format!("condition {}: {e}", cond.name)))
-        })
-        .collect();
-    let mut samples = vec![Vec::new(); state.conditions.len()];
-    let mut measures = vec![Vec::new(); state.conditions.len()];
+        },
+    )?;
+    let mut samples = Vec::with_capacity(grouped.len());
+    let mut measures = Vec::with_capacity(grouped.len());
     let mut recordings = Vec::new();
-    for (&(c, i), result) in jobs.iter().zip(results) {
-        let (sample, recording, m) = result?;
-        samples[c].push(sample);
-        measures[c].push(m);
-        if i == 0 {
-            recordings.push(recording);
+    for rollouts in grouped {
+        let (mut cond_samples, mut cond_measures) = (Vec::new(), Vec::new());
+        for (r, (sample, recording, m)) in rollouts.into_iter().enumerate() {
+            cond_samples.push(sample);
+            cond_measures.push(m);
+            if r == 0 {
+                recordings.push(recording);
+            }
         }
+        samples.push(cond_samples);
+        measures.push(cond_measures);
     }
     Ok((samples, measures, recordings))
 }
 
-/// Policy rollouts [c][r] and their measures [c][r].
-type PolicyRollouts = (Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>);
-
 /// The current policy's noise-free rollouts, [c][r]: `samples.policy_rollouts` per condition,
-/// from the second iteration on (before that the policy is untrained). Seeds derive from (run
-/// seed, iteration, c, r) as for the controller samples, so they are parallel-safe.
+/// from the second iteration on (before that the policy is untrained).
 fn collect_policy_rollouts(
     problem: &Problem,
     state: &TrainState,
     iteration: usize,
 ) -> Result<PolicyRollouts, CliError> {
-    let conditions = state.conditions.len();
-    let n = if iteration == 0 {
+    let per_condition = if iteration == 0 {
         0
     } else {
         problem.config.samples.policy_rollouts
     };
-    let jobs: Vec<(usize, usize)> = (0..conditions)
-        .flat_map(|c| (0..n).map(move |r| (c, r)))
-        .collect();
     let policy = MeanPolicy(&state.policy);
-    let results: Vec<_> = jobs
-        .par_iter()
-        .map(|&(c, r)| {
+    let grouped = rollouts_by_condition(
+        problem,
+        state.conditions.len(),
+        iteration,
+        per_condition,
+        Stream::PolicyRollout,
+        |c, seed| {
             let cond = &state.conditions[c];
-            let seed = derive(
-                problem.config.seed,
-                Stream::PolicyRollout,
-                iteration as u64,
-                c as u64,
-                r as u64,
-            );
             problem
                 .scene
                 .rollout_measured(cond.condition, &policy, seed)
                 .map_err(|e| CliError::Simulator(format!("policy at {}: {e}", cond.name)))
-        })
-        .collect();
-    let mut samples = vec![Vec::new(); conditions];
-    let mut measures = vec![Vec::new(); conditions];
-    for (&(c, _), result) in jobs.iter().zip(results) {
-        let (sample, m) = result?;
-        samples[c].push(sample);
-        measures[c].push(m);
-    }
-    Ok((samples, measures))
+        },
+    )?;
+    Ok(grouped.into_iter().map(|r| r.into_iter().unzip()).unzip())
 }
 
 /// The Gaussian of x̄_t over a condition's samples: mean [T, k] and covariance [T, k, k]
