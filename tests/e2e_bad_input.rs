@@ -154,6 +154,16 @@ fn config_with_impossible_values() {
         "[controller]\ninitial_variance = -1.0\n",
         &["controller.initial_variance", "-1"],
     );
+    assert_config_rejected(
+        "per-chamber initial mean of the wrong length",
+        "[controller]\ninitial_mean = [1.5, 1.5]\n",
+        &["controller.initial_mean", "list of 7", "got a list of 2"],
+    );
+    assert_config_rejected(
+        "initial mean neither a number nor a list",
+        "[controller]\ninitial_mean = \"open\"\n",
+        &["controller.initial_mean"],
+    );
     assert_config_rejected("zero iterations", "iterations = 0\n", &["iterations"]);
     assert_config_rejected(
         "oracle index out of range",

@@ -75,8 +75,43 @@ pub struct SampleConfig {
 pub struct ControllerConfig {
     /// Variance of the initial controllers' zero-gain Gaussian actions.
     pub initial_variance: f64,
-    /// Mean of the initial controllers' actions (every component).
-    pub initial_mean: f64,
+    /// Mean of the initial controllers' actions: one number for every chamber, or one per
+    /// chamber in the hand's order (index, middle, ring, little, thumb abduction, thumb base,
+    /// thumb distal).
+    pub initial_mean: InitialMean,
+}
+
+/// The initial controllers' mean action, `initial_mean = 1.5` or `initial_mean = [1.5, ...]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InitialMean {
+    /// The same mean on every chamber.
+    Every(f64),
+    /// One mean per chamber.
+    PerChamber(Vec<f64>),
+}
+
+impl InitialMean {
+    /// The mean action vector for a hand of `chambers` chambers; an error names the key when a
+    /// per-chamber list has the wrong length or a value is not finite.
+    pub fn vector(&self, chambers: usize) -> Result<Vec<f64>, String> {
+        let mean = match self {
+            InitialMean::Every(m) => vec![*m; chambers],
+            InitialMean::PerChamber(m) if m.len() == chambers => m.clone(),
+            InitialMean::PerChamber(m) => {
+                return Err(format!(
+                    "key `controller.initial_mean`: expected one number or a list of {chambers} \
+                     (one per chamber), got a list of {}",
+                    m.len()
+                ))
+            }
+        };
+        if mean.iter().all(|m| m.is_finite()) {
+            Ok(mean)
+        } else {
+            Err("key `controller.initial_mean`: must be finite".into())
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -277,9 +312,7 @@ impl TrainConfig {
             "controller.initial_variance",
             self.controller.initial_variance,
         )?;
-        if !self.controller.initial_mean.is_finite() {
-            return Err("key `controller.initial_mean`: must be finite".into());
-        }
+        self.controller.initial_mean.vector(hand_sim::CHAMBERS)?;
         positive("trajectory.base_kl_step", self.trajectory.base_kl_step)?;
         positive(
             "trajectory.min_step_multiplier",

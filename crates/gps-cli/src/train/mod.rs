@@ -101,7 +101,14 @@ fn initial_state(
         strength: config.dynamics.strength,
         ..GmmPriorConfig::default()
     };
-    let mean = vec![config.controller.initial_mean; du];
+    let mean = config
+        .controller
+        .initial_mean
+        .vector(du)
+        .map_err(|message| CliError::Config {
+            file: "the run's configuration".into(),
+            message,
+        })?;
     let conditions = train_conditions
         .iter()
         .map(|&c| {
