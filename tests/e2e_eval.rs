@@ -124,6 +124,55 @@ fn eval_all_placements_includes_the_training_ones() {
     assert!(out.join("report.json").exists() && out.join("report.md").exists());
 }
 
+/// `--trace` writes one file per sample whose steps are the rollout's, whose signed simulator
+/// rotation has the reported absolute rotation as its size, and leaves the report unchanged.
+#[test]
+fn eval_trace_writes_each_rollout() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("report");
+    let out_arg = out.to_str().unwrap();
+    let report = eval_json(trained_run(), &["--trace", "--out", out_arg]);
+    assert_eq!(report, eval_json(trained_run(), &[]));
+    let traces = out.join("traces");
+    let mut count = 0;
+    for p in report["placements"].as_array().unwrap() {
+        let name = p["name"].as_str().unwrap();
+        for (n, s) in p["samples"].as_array().unwrap().iter().enumerate() {
+            let path = traces.join(format!("{name}_{n}.json"));
+            let text = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let trace: Value = serde_json::from_str(&text).unwrap();
+            assert_eq!(trace["placement"], name);
+            assert_eq!(trace["seed"], s["seed"]);
+            assert_eq!(
+                trace["marker_names"],
+                serde_json::json!(["lever_a", "lever_b"])
+            );
+            let steps = trace["steps"].as_array().unwrap();
+            assert_eq!(steps.len(), 25, "{}", path.display());
+            for step in steps {
+                assert_eq!(step["action"].as_array().unwrap().len(), 7);
+                assert_eq!(step["pressures_kpa"].as_array().unwrap().len(), 7);
+                assert_eq!(step["markers_m"].as_array().unwrap().len(), 2);
+            }
+            let signed = trace["simulator_measures"]["rotation_deg"]
+                .as_f64()
+                .unwrap();
+            let reported = s["measures"]["rotation_deg"].as_f64().unwrap();
+            assert!(
+                (signed.abs() - reported).abs() < 1e-9,
+                "{signed} vs {reported}"
+            );
+            count += 1;
+        }
+    }
+    assert_eq!(count, 4 * SAMPLES);
+    assert_eq!(std::fs::read_dir(&traces).unwrap().count(), count);
+    let written: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(written, report, "the report JSON carries no traces");
+}
+
 #[test]
 fn eval_of_something_that_is_not_a_run_fails_clearly() {
     let dir = tempfile::tempdir().unwrap();

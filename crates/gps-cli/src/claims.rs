@@ -259,6 +259,7 @@ mod tests {
                     .iter()
                     .map(|(k, v)| (k.to_string(), *v))
                     .collect::<BTreeMap<_, _>>(),
+                trace: None,
             })
             .collect();
         let (mean, std) = mean_std(&samples);

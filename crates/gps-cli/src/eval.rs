@@ -29,12 +29,92 @@ pub struct EvalArgs {
     pub placements: PlacementSet,
     pub out: Option<PathBuf>,
     pub seed: u64,
+    /// Also write every rollout's trace (see [`RolloutTrace`]) under `OUT/traces/`.
+    pub trace: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SampleReport {
     pub seed: u64,
     pub measures: BTreeMap<String, f64>,
+    /// The rollout's trace, when the evaluation keeps them; never part of the report JSON.
+    #[serde(skip)]
+    pub trace: Option<RolloutTrace>,
+}
+
+/// What one evaluation rollout did, step by step, as `eval --trace` writes it to
+/// `traces/<placement>_<sample>.json`: the actions sent, the observed pressures and marker
+/// positions (with sensor noise, as the policy saw them) after each control step, and the
+/// simulator's own measures of the true final state (the valve's `rotation_deg` signed,
+/// anticlockwise from above positive; the abacus beads' displacements signed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RolloutTrace {
+    pub placement: String,
+    pub sample: usize,
+    pub seed: u64,
+    pub simulator_measures: BTreeMap<String, f64>,
+    pub chamber_names: Vec<String>,
+    pub marker_names: Vec<String>,
+    pub steps: Vec<TraceStep>,
+}
+
+/// One control step of a [`RolloutTrace`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraceStep {
+    /// Valve commands per chamber.
+    pub action: Vec<f64>,
+    /// Observed gauge pressures (kPa) per chamber.
+    pub pressures_kpa: Vec<f64>,
+    /// Observed marker positions (m, task frame), one triple per marker.
+    pub markers_m: Vec<[f64; 3]>,
+}
+
+impl RolloutTrace {
+    fn new(
+        scene: &hand_sim::Scene,
+        condition: usize,
+        sample_index: usize,
+        sample: &lfd_core::Sample,
+        simulator_measures: &hand_sim::Measures,
+    ) -> RolloutTrace {
+        let layout = scene.layout();
+        let block = |kind| layout.block(kind).unwrap_or(0..0);
+        let (pressures, markers) = (
+            block(lfd_core::BlockKind::Pressures),
+            block(lfd_core::BlockKind::MarkerPositions),
+        );
+        let steps = (0..sample.horizon())
+            .map(|t| {
+                let state = sample.state(t);
+                TraceStep {
+                    action: sample.action(t).to_vec(),
+                    pressures_kpa: state[pressures.clone()].to_vec(),
+                    markers_m: state[markers.clone()]
+                        .chunks(3)
+                        .map(|c| [c[0], c[1], c[2]])
+                        .collect(),
+                }
+            })
+            .collect();
+        RolloutTrace {
+            placement: scene.conditions()[condition].name.clone(),
+            sample: sample_index,
+            seed: sample.seed,
+            simulator_measures: simulator_measures
+                .iter()
+                .map(|(k, v)| (k.to_string(), *v))
+                .collect(),
+            chamber_names: hand_sim::CHAMBER_NAMES
+                .iter()
+                .map(|n| n.to_string())
+                .collect(),
+            marker_names: hand_sim::objects::marker_names(scene.task())
+                .into_iter()
+                .map(String::from)
+                .collect(),
+            steps,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -156,6 +236,7 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
             samples: args.samples,
             placements: args.placements,
             seed: args.seed,
+            trace: args.trace,
         },
     )
 }
@@ -166,6 +247,8 @@ pub struct EvalSettings {
     pub samples: usize,
     pub placements: PlacementSet,
     pub seed: u64,
+    /// Keep every rollout's [`RolloutTrace`] in its sample report.
+    pub trace: bool,
 }
 
 /// The condition indices of `scene` in `set`, or an error naming the task when there are none.
@@ -217,12 +300,15 @@ pub fn evaluate(
         .par_iter()
         .map(|&(c, n)| {
             let seed = derive(settings.seed, Stream::Evaluation, c as u64, n as u64, 0);
-            let (_, raw) = scene
+            let (sample, raw) = scene
                 .rollout_measured(c, policy, seed)
                 .map_err(|e| CliError::Simulator(e.to_string()))?;
             Ok(SampleReport {
                 seed,
                 measures: reported_measures(task, &raw),
+                trace: settings
+                    .trace
+                    .then(|| RolloutTrace::new(scene, c, n, &sample, &raw)),
             })
         })
         .collect();
@@ -252,9 +338,25 @@ pub fn evaluate(
     })
 }
 
-/// Writes `report.json` and `report.md` of `report` into the folder `out` (created if needed).
+/// Writes `report.json` and `report.md` of `report` into the folder `out` (created if needed),
+/// and the samples' traces, if kept, as `out/traces/<placement>_<sample>.json`.
 pub fn write_report(report: &EvalReport, out: &Path) -> Result<(), CliError> {
     std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+    let traces: Vec<&RolloutTrace> = report
+        .placements
+        .iter()
+        .flat_map(|p| p.samples.iter().filter_map(|s| s.trace.as_ref()))
+        .collect();
+    if !traces.is_empty() {
+        let dir = out.join("traces");
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
+        for trace in traces {
+            let json = serde_json::to_vec(trace).map_err(|e| CliError::Usage(e.to_string()))?;
+            let name = format!("{}_{}.json", trace.placement, trace.sample);
+            write_atomic(&dir.join(name), &json)?;
+        }
+    }
     let json = serde_json::to_vec_pretty(report).map_err(|e| CliError::Usage(e.to_string()))?;
     write_atomic(&out.join("report.json"), &json)?;
     write_atomic(&out.join("report.md"), markdown(report).as_bytes())

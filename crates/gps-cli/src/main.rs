@@ -103,6 +103,10 @@ enum Command {
         json: bool,
         #[arg(long, default_value_t = 1000)]
         seed: u64,
+        /// Also write each rollout's actions, observed pressures and marker positions per
+        /// step, and the simulator's signed measures, to OUT/traces/<placement>_<sample>.json.
+        #[arg(long)]
+        trace: bool,
     },
     /// Train and evaluate every method on every task and write the paper's tables, figure
     /// and claim checks (Markdown, CSV, JSON, SVG).
@@ -186,6 +190,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             out,
             json,
             seed,
+            trace,
         } => {
             let report = match (run, method) {
                 (Some(run), _) => eval::run(&eval::EvalArgs {
@@ -195,6 +200,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
                     placements,
                     out,
                     seed,
+                    trace,
                 })?,
                 (None, Some(method)) => baselines::run_hand_designed(&baselines::HandDesignedArgs {
                     task,
@@ -204,6 +210,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
                         samples,
                         placements,
                         seed,
+                        trace,
                     },
                     out,
                 })?,

@@ -164,6 +164,7 @@ pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
         samples,
         placements: evaluation_placements(task),
         seed: args.seed,
+        trace: false,
     };
     let plan: Vec<_> = TASKS
         .iter()
@@ -205,6 +206,7 @@ pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
                     placements: s.placements,
                     out: None,
                     seed: s.seed,
+                    trace: false,
                 })?;
                 (report, train_seconds)
             }
