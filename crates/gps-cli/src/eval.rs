@@ -43,8 +43,8 @@ pub struct SampleReport {
 }
 
 /// What one evaluation rollout did, step by step, as `eval --trace` writes it to
-/// `traces/<placement>_<sample>.json`: the actions sent, the observed pressures and marker
-/// positions (with sensor noise, as the policy saw them) after each control step, and the
+/// `traces/<placement>_<sample>.json`: per control step the observed pressures and marker
+/// positions the policy acted on (with sensor noise) and the action it sent, and the
 /// simulator's own measures of the true final state (the valve's `rotation_deg` signed,
 /// anticlockwise from above positive; the abacus beads' displacements signed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -58,7 +58,7 @@ pub struct RolloutTrace {
     pub steps: Vec<TraceStep>,
 }
 
-/// One control step of a [`RolloutTrace`].
+/// One control step of a [`RolloutTrace`]: the observation at its start and the action.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TraceStep {
     /// Valve commands per chamber.
@@ -88,7 +88,10 @@ impl RolloutTrace {
                 let state = sample.state(t);
                 TraceStep {
                     action: sample.action(t).to_vec(),
-                    pressures_kpa: state[pressures.clone()].to_vec(),
+                    pressures_kpa: state[pressures.clone()]
+                        .iter()
+                        .map(|p| p * hand_sim::scene::PRESSURE_UNIT_KPA)
+                        .collect(),
                     markers_m: state[markers.clone()]
                         .chunks(3)
                         .map(|c| [c[0], c[1], c[2]])

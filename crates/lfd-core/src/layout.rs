@@ -9,9 +9,9 @@ use crate::error::{LfdError, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BlockKind {
-    /// Chamber gauge pressures (kPa), one per chamber.
+    /// Chamber gauge pressures, one per chamber, in the environment's unit (hand-sim: 100 kPa).
     Pressures,
-    /// Chamber pressure rates (kPa/s), one per chamber.
+    /// Chamber pressure rates, one per chamber, in the environment's unit (hand-sim: 1000 kPa/s).
     PressureRates,
     /// Object marker positions in the task frame (m), three per marker.
     MarkerPositions,
