@@ -3,8 +3,8 @@
 
 use lfd_core::badmm::{sample_policy_kl, BadmmDuals};
 use lfd_core::lqg::{
-    backward_pass, dual_gradient_descent, forward_pass, BadmmAugmentation, CostAugmentation,
-    DualSettings, StateActionMarginals, TrajOptAugmentation,
+    backward_pass, dual_gradient_descent, forward_pass, trajectory_kl, BadmmAugmentation,
+    CostAugmentation, DualSettings, StateActionMarginals, TrajOptAugmentation,
 };
 use lfd_core::{LfdError, LinearDynamics, LinearGaussianController, QuadraticCost};
 use proptest::prelude::*;
@@ -333,4 +333,27 @@ fn eta_limit_names_condition_and_step() {
         }
         other => panic!("expected EtaLimit, got {other}"),
     }
+}
+
+#[test]
+fn trajectory_kl_keeps_its_digits_under_a_huge_state_marginal() {
+    // dX = 2, dU = 1, T = 1: the controllers' gains are 1 and 1 + ε with ε = 2⁻³³, they share
+    // Σ = 1, and the state marginal has variance s = 2⁶⁶ ≈ 7e19 on both coordinates (what
+    // fitted dynamics that grow over a long horizon give). Every number is exact in f64, and
+    // the exact KL is ½ ε² s = 0.5. The expansion into quadratic forms of the marginal
+    // (the reference's `traj_distr_kl`) rounds (1 + ε)² - 1 to 2ε and returns 1.0.
+    let (s, gain, eps) = (2f64.powi(66), 1.0, 2f64.powi(-33));
+    let prev =
+        LinearGaussianController::new(1, 2, 1, vec![gain, 0.0], vec![0.0], vec![1.0]).unwrap();
+    let new = LinearGaussianController::new(1, 2, 1, vec![gain + eps, 0.0], vec![0.0], vec![1.0])
+        .unwrap();
+    let kn = gain + eps;
+    // Σ̂ = [[S, S Knᵀ], [Kn S, Kn S Knᵀ + Σ]] with S = s I.
+    let covariance = vec![s, 0.0, s * kn, 0.0, s, 0.0, s * kn, 0.0, kn * s * kn + 1.0];
+    let marginals = StateActionMarginals::new(1, 2, 1, vec![0.0; 3], covariance).unwrap();
+    let kl = trajectory_kl(&marginals, &new, &prev).unwrap();
+    assert!((kl.total - 0.5).abs() < 1e-9, "{kl:?}");
+    // And the KL of a controller to itself is 0 under the same marginal.
+    let same = trajectory_kl(&marginals, &new, &new).unwrap();
+    assert!(same.total.abs() < 1e-9, "{same:?}");
 }

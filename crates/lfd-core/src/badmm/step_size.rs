@@ -25,7 +25,7 @@
 use crate::controller::LinearGaussianController;
 use crate::error::{check_finite, LfdError, Result};
 use crate::lqg::forward::StateActionMarginals;
-use crate::lqg::kl::log_det_from_upper_cholesky;
+use crate::lqg::kl::expected_conditional_kl;
 use crate::quadratic_cost::QuadraticCost;
 
 fn check_dims(what: &str, m: &StateActionMarginals, b: (usize, usize, usize)) -> Result<()> {
@@ -73,67 +73,13 @@ pub fn laplace_policy_kl(
     controller: &LinearGaussianController,
     policy: &LinearGaussianController,
 ) -> Result<Vec<f64>> {
-    for (what, c) in [
-        ("controller vs marginals (T, dX, dU)", controller),
-        ("policy linearisation vs marginals (T, dX, dU)", policy),
-    ] {
-        check_dims(
-            what,
-            marginals,
-            (c.horizon(), c.state_dim(), c.action_dim()),
-        )?;
-    }
-    let (dx, du) = (marginals.state_dim, marginals.action_dim);
-    let d = dx + du;
-    let mut delta = vec![0.0; du];
-    let mut kbar = vec![0.0; du * dx];
-    let mut pk = vec![0.0; du * dx];
-    Ok((0..marginals.horizon)
-        .map(|t| {
-            let (mu, sigma) = (marginals.mean_at(t), marginals.covariance_at(t));
-            let p = policy.precision(t);
-            let (kp, bp) = (policy.gain(t), policy.bias(t));
-            for a in 0..du {
-                let ufb: f64 = bp[a] + (0..dx).map(|j| kp[a * dx + j] * mu[j]).sum::<f64>();
-                delta[a] = mu[dx + a] - ufb;
-            }
-            let gain = controller.gain(t);
-            for (kb, (g, q)) in kbar.iter_mut().zip(gain.iter().zip(kp)) {
-                *kb = g - q;
-            }
-            // P K̄, then tr(S_xx K̄ᵀ P K̄) = Σ_ij S_ij (K̄ᵀ P K̄)_ij.
-            for a in 0..du {
-                for j in 0..dx {
-                    pk[a * dx + j] = (0..du).map(|b| p[a * du + b] * kbar[b * dx + j]).sum();
-                }
-            }
-            let mut trace_x = 0.0;
-            for i in 0..dx {
-                for j in 0..dx {
-                    let kpk: f64 = (0..du).map(|a| kbar[a * dx + i] * pk[a * dx + j]).sum();
-                    trace_x += sigma[i * d + j] * kpk;
-                }
-            }
-            let trace_u: f64 = controller
-                .covariance(t)
-                .iter()
-                .zip(p)
-                .map(|(c, q)| c * q)
-                .sum();
-            let mut quad = 0.0;
-            for a in 0..du {
-                for b in 0..du {
-                    quad += delta[a] * p[a * du + b] * delta[b];
-                }
-            }
-            0.5 * quad
-                + 0.5 * trace_u
-                + 0.5 * trace_x
-                + 0.5 * log_det_from_upper_cholesky(policy.chol_covariance(t), du)
-                - 0.5 * log_det_from_upper_cholesky(controller.chol_covariance(t), du)
-                - 0.5 * du as f64
-        })
-        .collect())
+    expected_conditional_kl(
+        marginals,
+        controller,
+        "controller",
+        policy,
+        "policy linearisation",
+    )
 }
 
 /// J = Σ_t cost_t + Σ_t ν_t kl_t (module doc).

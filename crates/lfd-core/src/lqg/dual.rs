@@ -27,7 +27,7 @@ use super::forward::{
     check_controller_dynamics, check_initial_state, forward_into, ForwardWorkspace,
     StateActionMarginals,
 };
-use super::kl::{kl_from_forms, ControllerForms};
+use super::kl::trajectory_kl;
 
 /// Settings of the η search; [`Default`] gives the reference's defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,10 +156,6 @@ pub fn dual_gradient_descent(
         mean: vec![0.0; horizon * d],
         covariance: vec![0.0; horizon * d * d],
     };
-    let mut pk = vec![0.0; du * dx];
-    let mut anchor_forms = ControllerForms::new(horizon, dx, du);
-    anchor_forms.fill(anchor, &mut pk);
-    let mut new_forms = ControllerForms::new(horizon, dx, du);
     let mut kl_per_step = vec![0.0; horizon];
 
     let (mut min_eta, mut max_eta) = (settings.min_kl_multiplier, settings.max_kl_multiplier);
@@ -192,16 +188,9 @@ pub fn dual_gradient_descent(
                 )
             },
         );
-        dispatch(
-            arch,
-            #[inline(always)]
-            || new_forms.fill(&backward.controller, &mut pk),
-        );
-        let kl = dispatch(
-            arch,
-            #[inline(always)]
-            || kl_from_forms(&marginals, &new_forms, &anchor_forms, &mut kl_per_step),
-        );
+        let kl_to_anchor = trajectory_kl(&marginals, &backward.controller, anchor)?;
+        let kl = kl_to_anchor.total;
+        kl_per_step = kl_to_anchor.per_step;
         let con = kl - kl_step;
         trace.push(DualIteration {
             kl_multiplier_in: eta,

@@ -1,5 +1,5 @@
-//! KL divergence between two linear-Gaussian controllers under a state-action marginal
-//! (`traj_distr_kl` of cbfinn/gps), and the quadratic forms of -log p(u|x) it is built from.
+//! KL divergence between two linear-Gaussian controllers under a state-action marginal, and
+//! the quadratic forms of -log p(u|x) that the cost augmentation is built from.
 //!
 //! For a controller (K, k, Σ) with precision P = Σ⁻¹, -log p(u|x) is, up to constants,
 //! ½ yᵀ M y + vᵀ y + c over y = [x; u] with
@@ -8,19 +8,24 @@
 //! M = [[Kᵀ P K, -Kᵀ P], [-P K, P]],   v = [Kᵀ P k; -P k],   c = ½ kᵀ P k
 //! ```
 //!
-//! With μ_t, Σ̂_t the marginals of the *new* controller, the expected
-//! KL(p_new(u|x) ‖ p_prev(u|x)) at step t is
+//! With μ_t = [μx; μu], Σ̂_t the forward marginals of the *new* controller (so that
+//! μu = Kn μx + kn), the expected KL(p_new(u|x) ‖ p_prev(u|x)) at step t is written from the
+//! controllers' differences (`traj_distr_kl_alt` of cbfinn/gps):
 //!
 //! ```text
-//! kl_t = max(0, -½ μᵀ(Mn-Mp)μ - μᵀ(vn-vp) - cn + cp - ½ tr(Σ̂ (Mn-Mp)) - ½ ln|Σn| + ½ ln|Σp|)
+//! kl_t = ½ δᵀ Pp δ + ½ tr(S_xx ΔKᵀ Pp ΔK) + ½ tr(Pp Σn) - ½ dU + ½ ln|Σp| - ½ ln|Σn|,
+//! δ = μu - (Kp μx + kp),   ΔK = Kn - Kp,   S_xx the state block of Σ̂_t,
 //! ```
 //!
 //! clamped at 0 per step as the reference does; the total is the sum of the clamped steps.
+//! It equals the reference's `traj_distr_kl`, which expands the same expectation into
+//! -½ μᵀ(Mn-Mp)μ - μᵀ(vn-vp) - cn + cp - ½ tr(Σ̂ (Mn-Mp)) - ½ ln|Σn| + ½ ln|Σp|. Every
+//! term here is non-negative, whereas that expansion subtracts quadratic forms of the
+//! marginals: when fitted dynamics make Σ̂ grow by many orders of magnitude over the horizon,
+//! the difference loses all its digits and the η search chases a KL that is rounding error.
 
 use crate::controller::LinearGaussianController;
 use crate::error::{LfdError, Result};
-
-use crate::kernels::dot;
 
 use super::dense::{gemm, view, view_mut};
 use super::forward::StateActionMarginals;
@@ -81,12 +86,11 @@ pub(crate) fn log_det_from_upper_cholesky(r: &[f64], n: usize) -> f64 {
     2.0 * (0..n).map(|i| r[i * n + i].ln()).sum::<f64>()
 }
 
-/// The quadratic forms (M_t, v_t, c_t) and ln|Σ_t| of every step of one controller.
+/// The quadratic forms (M_t, v_t, c_t) of every step of one controller.
 pub(crate) struct ControllerForms {
     pub(crate) m: Vec<f64>,
     pub(crate) v: Vec<f64>,
     pub(crate) c: Vec<f64>,
-    pub(crate) log_det: Vec<f64>,
 }
 
 impl ControllerForms {
@@ -96,7 +100,6 @@ impl ControllerForms {
             m: vec![0.0; horizon * d * d],
             v: vec![0.0; horizon * d],
             c: vec![0.0; horizon],
-            log_det: vec![0.0; horizon],
         }
     }
 
@@ -114,7 +117,6 @@ impl ControllerForms {
                 &mut self.m[t * d * d..(t + 1) * d * d],
                 &mut self.v[t * d..(t + 1) * d],
             );
-            self.log_det[t] = log_det_from_upper_cholesky(controller.chol_covariance(t), du);
         }
     }
 }
@@ -129,12 +131,16 @@ pub struct TrajectoryKl {
 }
 
 /// Checks that marginals and a controller share T, dX, dU.
-fn check_marginals(marginals: &StateActionMarginals, c: &LinearGaussianController) -> Result<()> {
+fn check_marginals(
+    what: &str,
+    marginals: &StateActionMarginals,
+    c: &LinearGaussianController,
+) -> Result<()> {
     let a = (marginals.horizon, marginals.state_dim, marginals.action_dim);
     let b = (c.horizon(), c.state_dim(), c.action_dim());
     if a != b {
         return Err(LfdError::shape(
-            "controller vs marginals (T, dX, dU)",
+            &format!("{what} vs marginals (T, dX, dU)"),
             format!("{a:?} (the marginals)"),
             format!("{b:?}"),
         ));
@@ -149,54 +155,73 @@ pub fn trajectory_kl(
     new: &LinearGaussianController,
     prev: &LinearGaussianController,
 ) -> Result<TrajectoryKl> {
-    check_marginals(marginals, new)?;
-    check_marginals(marginals, prev)?;
-    let (t, dx, du) = (marginals.horizon, marginals.state_dim, marginals.action_dim);
-    let mut pk = vec![0.0; du * dx];
-    let mut new_forms = ControllerForms::new(t, dx, du);
-    let mut prev_forms = ControllerForms::new(t, dx, du);
-    new_forms.fill(new, &mut pk);
-    prev_forms.fill(prev, &mut pk);
-    let mut per_step = vec![0.0; t];
-    let total = kl_from_forms(marginals, &new_forms, &prev_forms, &mut per_step);
+    let mut per_step = expected_conditional_kl(
+        marginals,
+        new,
+        "new controller",
+        prev,
+        "previous controller",
+    )?;
+    per_step.iter_mut().for_each(|kl| *kl = kl.max(0.0));
+    let total = per_step.iter().sum();
     Ok(TrajectoryKl { per_step, total })
 }
 
-/// The clamped per-step KLs into `per_step` from precomputed forms; returns their sum.
-/// The row sums run with independent accumulators ([`dot`]).
-#[inline(always)] // compiled at the SIMD level of the dispatching caller
-pub(crate) fn kl_from_forms(
+/// The unclamped kl_t of the module doc for every step: the expected KL from `new` to `prev`
+/// under `marginals`, the forward marginals of `new`. `new_what` and `prev_what` name the
+/// two controllers in shape errors.
+pub(crate) fn expected_conditional_kl(
     marginals: &StateActionMarginals,
-    new: &ControllerForms,
-    prev: &ControllerForms,
-    per_step: &mut [f64],
-) -> f64 {
-    let d = marginals.dim();
-    let mut total = 0.0;
-    let mut diff_row = vec![0.0; d];
-    let diff_row = &mut diff_row[..];
-    for (t, out) in per_step.iter_mut().enumerate().take(marginals.horizon) {
-        let mu = marginals.mean_at(t);
-        let sigma = marginals.covariance_at(t);
-        let mn = &new.m[t * d * d..(t + 1) * d * d];
-        let mp = &prev.m[t * d * d..(t + 1) * d * d];
-        let (mut quad, mut trace) = (0.0, 0.0);
-        for i in 0..d {
-            let (rn, rp) = (&mn[i * d..(i + 1) * d], &mp[i * d..(i + 1) * d]);
-            for ((x, a), b) in diff_row.iter_mut().zip(rn).zip(rp) {
-                *x = a - b;
+    new: &LinearGaussianController,
+    new_what: &str,
+    prev: &LinearGaussianController,
+    prev_what: &str,
+) -> Result<Vec<f64>> {
+    check_marginals(new_what, marginals, new)?;
+    check_marginals(prev_what, marginals, prev)?;
+    let (dx, du) = (marginals.state_dim, marginals.action_dim);
+    let d = dx + du;
+    let mut delta = vec![0.0; du];
+    let mut gain_diff = vec![0.0; du * dx];
+    let mut diff_cov = vec![0.0; du * dx];
+    Ok((0..marginals.horizon)
+        .map(|t| {
+            let (mu, sigma) = (marginals.mean_at(t), marginals.covariance_at(t));
+            let p = prev.precision(t);
+            let (kp, bp) = (prev.gain(t), prev.bias(t));
+            for a in 0..du {
+                let prev_mean: f64 = bp[a] + (0..dx).map(|j| kp[a * dx + j] * mu[j]).sum::<f64>();
+                delta[a] = mu[dx + a] - prev_mean;
             }
-            // tr(Σ̂ ΔM) = Σ_ij Σ̂_ij ΔM_ji, and ΔM is symmetric.
-            trace += dot(&sigma[i * d..(i + 1) * d], diff_row);
-            quad += mu[i] * dot(diff_row, mu);
-        }
-        let lin: f64 = (0..d)
-            .map(|i| mu[i] * (new.v[t * d + i] - prev.v[t * d + i]))
-            .sum();
-        let kl = -0.5 * quad - lin - new.c[t] + prev.c[t] - 0.5 * trace - 0.5 * new.log_det[t]
-            + 0.5 * prev.log_det[t];
-        *out = kl.max(0.0);
-        total += *out;
-    }
-    total
+            for (g, (n, q)) in gain_diff.iter_mut().zip(new.gain(t).iter().zip(kp)) {
+                *g = n - q;
+            }
+            // ΔK S_xx, then tr(Pp ΔK S_xx ΔKᵀ) = Σ_ab Pp_ab (ΔK S_xx)_b · ΔK_a.
+            gemm(
+                view_mut(&mut diff_cov, du, dx),
+                false,
+                view(&gain_diff, du, dx),
+                view(sigma, d, d).submatrix(0, 0, dx, dx),
+                1.0,
+            );
+            let mut trace_x = 0.0;
+            let mut quad = 0.0;
+            for a in 0..du {
+                for b in 0..du {
+                    let gs: f64 = (0..dx)
+                        .map(|j| diff_cov[b * dx + j] * gain_diff[a * dx + j])
+                        .sum();
+                    trace_x += p[a * du + b] * gs;
+                    quad += delta[a] * p[a * du + b] * delta[b];
+                }
+            }
+            let trace_u: f64 = new.covariance(t).iter().zip(p).map(|(c, q)| c * q).sum();
+            0.5 * quad
+                + 0.5 * trace_x
+                + 0.5 * trace_u
+                + 0.5 * log_det_from_upper_cholesky(prev.chol_covariance(t), du)
+                - 0.5 * log_det_from_upper_cholesky(new.chol_covariance(t), du)
+                - 0.5 * du as f64
+        })
+        .collect())
 }
