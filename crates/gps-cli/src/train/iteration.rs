@@ -56,8 +56,10 @@ pub struct IterationOutcome {
     pub correspondence: Vec<Vec<f64>>,
     /// Per condition: the mean LfD cost of its samples.
     pub mean_cost: Vec<f64>,
-    /// Per condition: KL of the last controller update, and the η it used.
+    /// Per condition: KL of the last controller update, its budget ε = base_kl_step ·
+    /// step multiplier · T, and the η it used.
     pub update_kl: Vec<f64>,
+    pub kl_budget: Vec<f64>,
     pub kl_multiplier: Vec<f64>,
     /// Per condition: the mean policy-controller KL per step after the update.
     pub policy_kl: Vec<f64>,
@@ -475,6 +477,7 @@ pub fn run_iteration(
         .collect();
     let mut new_controllers = sampling_controllers.clone();
     let mut update_kl = vec![0.0; conditions];
+    let mut kl_budget = vec![0.0; conditions];
     let mut policy_kl_mean = vec![0.0; conditions];
     let mut policy_loss = f64::NAN;
     let mut policy_linearisations: Vec<LinearGaussianController> = Vec::new();
@@ -654,6 +657,7 @@ pub fn run_iteration(
                 state.conditions[c].name
             )))?;
             update_kl[c] = result.kl_divergence;
+            kl_budget[c] = result.kl_step;
             state.conditions[c].kl_multiplier = result.kl_multiplier;
             new_controllers[c] = result.controller;
         }
@@ -688,6 +692,7 @@ pub fn run_iteration(
             correspondence: weights_per_condition,
             mean_cost,
             update_kl,
+            kl_budget,
             kl_multiplier,
             policy_kl: policy_kl_mean,
             policy_loss,

@@ -8,7 +8,7 @@ use hand_sim::{BodyShape, RolloutRecording};
 use lfd_core::{BlockKind, Environment};
 use serde_json::{json, Value};
 
-use super::iteration::{IterationOutcome, Problem};
+use super::iteration::{IterationOutcome, Problem, Timings};
 use super::state::TrainState;
 use crate::runlog::{log_line, timestamp, LogRecord, Schema};
 
@@ -130,6 +130,7 @@ pub fn iteration_records(
                 "name": cond.name,
                 "mean_cost": outcome.mean_cost[c],
                 "kl": outcome.update_kl[c],
+                "kl_budget": outcome.kl_budget[c],
                 "eta": outcome.kl_multiplier[c],
                 "step_multiplier": cond.step_multiplier,
                 "policy_kl": outcome.policy_kl[c],
@@ -214,24 +215,70 @@ pub fn iteration_records(
             }
         }
     }
-    records.push(log_line(start, summary_text(state, outcome, k)));
+    records.push(log_line(
+        start,
+        summary_text(state, outcome, &(k + 1).to_string(), None),
+    ));
     records.sort_by_key(|r| r.log_time_ns);
     records
 }
 
-fn summary_text(state: &TrainState, outcome: &IterationOutcome, k: usize) -> String {
+/// "iteration LABEL: cost ... | policy loss ..." with the wall-clock split when `timings`
+/// is given (the printed line; the logged one stays deterministic), and the KL warning last.
+fn summary_text(
+    state: &TrainState,
+    outcome: &IterationOutcome,
+    label: &str,
+    timings: Option<&Timings>,
+) -> String {
     let costs: Vec<String> = state
         .conditions
         .iter()
         .zip(&outcome.mean_cost)
         .map(|(c, v)| format!("{}={:.3e}", c.name, v))
         .collect();
-    format!(
-        "iteration {}: cost {} | policy loss {:.3e}",
-        k + 1,
+    let mut line = format!(
+        "iteration {label}: cost {} | policy loss {:.3e}",
         costs.join(" "),
         outcome.policy_loss
-    )
+    );
+    if let Some(t) = timings {
+        line += &format!(
+            " | {:.1}s sampling, {:.1}s dynamics, {:.1}s trajopt, {:.1}s policy",
+            t.sampling, t.dynamics_fit, t.trajectory_optimisation, t.policy_training
+        );
+    }
+    let names: Vec<&str> = state.conditions.iter().map(|c| c.name.as_str()).collect();
+    if let Some(warning) = kl_budget_warning(
+        &names,
+        &outcome.update_kl,
+        &outcome.kl_budget,
+        &outcome.kl_multiplier,
+    ) {
+        line += &format!(" | {warning}");
+    }
+    line
+}
+
+/// The η search stops within 10% of the KL budget ε when it converges; a controller update
+/// that ends further above it means that no η met the trust region (η at its 1e16 bound,
+/// say). The reference logs a warning in that case; so does this, naming the conditions.
+fn kl_budget_warning(
+    names: &[&str],
+    kl: &[f64],
+    budget: &[f64],
+    kl_multiplier: &[f64],
+) -> Option<String> {
+    let over: Vec<String> = (0..names.len())
+        .filter(|&c| kl[c] > 1.1 * budget[c])
+        .map(|c| {
+            format!(
+                "{} KL {:.1} > budget {:.1} at eta {:.1e}",
+                names[c], kl[c], budget[c], kl_multiplier[c]
+            )
+        })
+        .collect();
+    (!over.is_empty()).then(|| format!("warning: KL over budget: {}", over.join(", ")))
 }
 
 /// The one-line summary printed after each iteration.
@@ -241,13 +288,29 @@ pub fn summary_line(
     k: usize,
     total: usize,
 ) -> String {
-    let t = &outcome.seconds;
-    format!(
-        "{}/{total} | {:.1}s sampling, {:.1}s dynamics, {:.1}s trajopt, {:.1}s policy",
-        summary_text(state, outcome, k),
-        t.sampling,
-        t.dynamics_fit,
-        t.trajectory_optimisation,
-        t.policy_training
-    )
+    let label = format!("{}/{total}", k + 1);
+    summary_text(state, outcome, &label, Some(&outcome.seconds))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::kl_budget_warning;
+
+    #[test]
+    fn kl_budget_warning_names_only_the_conditions_over_budget() {
+        let names = ["train_centre", "train_left", "train_right"];
+        // Within the search's 10% tolerance, far over it, and under the budget.
+        let kl = [32.0, 107.0, 3.0];
+        let budget = [30.0, 30.0, 30.0];
+        let eta = [5.0, 1e16, 1e-8];
+        let w = kl_budget_warning(&names, &kl, &budget, &eta).expect("one over budget");
+        assert_eq!(
+            w,
+            "warning: KL over budget: train_left KL 107.0 > budget 30.0 at eta 1.0e16"
+        );
+        assert_eq!(
+            kl_budget_warning(&names, &[32.0, 1.0, 3.0], &budget, &eta),
+            None
+        );
+    }
 }
