@@ -61,6 +61,9 @@ pub struct IterationOutcome {
     pub update_kl: Vec<f64>,
     pub kl_budget: Vec<f64>,
     pub kl_multiplier: Vec<f64>,
+    /// Per condition: the η search ended outside the trust region ([`within_trust_region`]),
+    /// so the condition kept its controller.
+    pub update_rejected: Vec<bool>,
     /// Per condition: the mean policy-controller KL per step after the update.
     pub policy_kl: Vec<f64>,
     pub policy_loss: f64,
@@ -252,6 +255,18 @@ fn initial_state(samples: &[Sample]) -> (Vec<f64>, Vec<f64>) {
         cov[i * dx + i] = var.max(INITIAL_VARIANCE_FLOOR);
     }
     (mean, cov)
+}
+
+/// Whether an η search's result may replace the controller: its KL to the anchor is at most
+/// 10% over the budget ε, the search's own tolerance. When no η up to the bracket's 1e16
+/// meets that, the anchor itself is kept: it is the η → ∞ limit and the one controller
+/// certain to lie within the trust region (the reference keeps the result and logs a
+/// warning). This happens in the bottle, whose fitted closed-loop dynamics can grow by a
+/// factor of about 1.8 per step over 45 of its 60 steps: the cost's curvature, carried back
+/// through them, outweighs η = 1e16 at the early steps, and so does the rounding of the
+/// backward pass (raising the bound to 1e32 left KLs of 17 and 23 at two of four conditions).
+pub fn within_trust_region(kl: f64, kl_budget: f64) -> bool {
+    kl <= 1.1 * kl_budget
 }
 
 /// J = Σ_t E[ℓ_t] + Σ_t ν_t KL_t under the controller's Laplace (forward-pass) marginals.
@@ -478,6 +493,7 @@ pub fn run_iteration(
     let mut new_controllers = sampling_controllers.clone();
     let mut update_kl = vec![0.0; conditions];
     let mut kl_budget = vec![0.0; conditions];
+    let mut update_rejected = vec![false; conditions];
     let mut policy_kl_mean = vec![0.0; conditions];
     let mut policy_loss = f64::NAN;
     let mut policy_linearisations: Vec<LinearGaussianController> = Vec::new();
@@ -659,7 +675,12 @@ pub fn run_iteration(
             update_kl[c] = result.kl_divergence;
             kl_budget[c] = result.kl_step;
             state.conditions[c].kl_multiplier = result.kl_multiplier;
-            new_controllers[c] = result.controller;
+            update_rejected[c] = !within_trust_region(result.kl_divergence, result.kl_step);
+            new_controllers[c] = if update_rejected[c] {
+                sampling_controllers[c].clone()
+            } else {
+                result.controller
+            };
         }
         seconds.trajectory_optimisation += clock.elapsed().as_secs_f64();
     }
@@ -675,7 +696,12 @@ pub fn run_iteration(
             cost: costs[c].clone(),
             policy_linearisation: policy_linearisations[c].clone(),
             policy_weight: cond.duals.policy_weight.clone(),
-            update_kl: update_kl[c],
+            // The step actually taken: none when the update was rejected.
+            update_kl: if update_rejected[c] {
+                0.0
+            } else {
+                update_kl[c]
+            },
         });
         cond.controller = new_controllers[c].clone();
         kl_multiplier.push(cond.kl_multiplier);
@@ -693,6 +719,7 @@ pub fn run_iteration(
             mean_cost,
             update_kl,
             kl_budget,
+            update_rejected,
             kl_multiplier,
             policy_kl: policy_kl_mean,
             policy_loss,

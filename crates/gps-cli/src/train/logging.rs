@@ -8,7 +8,7 @@ use hand_sim::{BodyShape, RolloutRecording};
 use lfd_core::{BlockKind, Environment};
 use serde_json::{json, Value};
 
-use super::iteration::{IterationOutcome, Problem, Timings};
+use super::iteration::{within_trust_region, IterationOutcome, Problem, Timings};
 use super::state::TrainState;
 use crate::runlog::{log_line, timestamp, LogRecord, Schema};
 
@@ -131,6 +131,7 @@ pub fn iteration_records(
                 "mean_cost": outcome.mean_cost[c],
                 "kl": outcome.update_kl[c],
                 "kl_budget": outcome.kl_budget[c],
+                "update_rejected": outcome.update_rejected[c],
                 "eta": outcome.kl_multiplier[c],
                 "step_multiplier": cond.step_multiplier,
                 "policy_kl": outcome.policy_kl[c],
@@ -260,9 +261,8 @@ fn summary_text(
     line
 }
 
-/// The η search stops within 10% of the KL budget ε when it converges; a controller update
-/// that ends further above it means that no η met the trust region (η at its 1e16 bound,
-/// say). The reference logs a warning in that case; so does this, naming the conditions.
+/// The conditions whose η search ended outside the trust region and which therefore kept
+/// their controller ([`within_trust_region`]); the reference logs a warning in that case too.
 fn kl_budget_warning(
     names: &[&str],
     kl: &[f64],
@@ -270,7 +270,7 @@ fn kl_budget_warning(
     kl_multiplier: &[f64],
 ) -> Option<String> {
     let over: Vec<String> = (0..names.len())
-        .filter(|&c| kl[c] > 1.1 * budget[c])
+        .filter(|&c| !within_trust_region(kl[c], budget[c]))
         .map(|c| {
             format!(
                 "{} KL {:.1} > budget {:.1} at eta {:.1e}",
@@ -278,7 +278,12 @@ fn kl_budget_warning(
             )
         })
         .collect();
-    (!over.is_empty()).then(|| format!("warning: KL over budget: {}", over.join(", ")))
+    (!over.is_empty()).then(|| {
+        format!(
+            "warning: KL over budget, previous controller kept: {}",
+            over.join(", ")
+        )
+    })
 }
 
 /// The one-line summary printed after each iteration.
@@ -306,7 +311,7 @@ mod tests {
         let w = kl_budget_warning(&names, &kl, &budget, &eta).expect("one over budget");
         assert_eq!(
             w,
-            "warning: KL over budget: train_left KL 107.0 > budget 30.0 at eta 1.0e16"
+            "warning: KL over budget, previous controller kept: train_left KL 107.0 > budget 30.0 at eta 1.0e16"
         );
         assert_eq!(
             kl_budget_warning(&names, &[32.0, 1.0, 3.0], &budget, &eta),
