@@ -8,7 +8,7 @@ use hand_sim::{BodyShape, RolloutRecording};
 use lfd_core::{BlockKind, Environment};
 use serde_json::{json, Value};
 
-use super::iteration::{within_trust_region, IterationOutcome, Problem, Timings};
+use super::iteration::{IterationOutcome, Problem, Timings};
 use super::state::TrainState;
 use crate::runlog::{log_line, timestamp, LogRecord, Schema};
 
@@ -252,6 +252,7 @@ fn summary_text(
     let names: Vec<&str> = state.conditions.iter().map(|c| c.name.as_str()).collect();
     if let Some(warning) = kl_budget_warning(
         &names,
+        &outcome.update_rejected,
         &outcome.update_kl,
         &outcome.kl_budget,
         &outcome.kl_multiplier,
@@ -261,16 +262,18 @@ fn summary_text(
     line
 }
 
-/// The conditions whose η search ended outside the trust region and which therefore kept
-/// their controller ([`within_trust_region`]); the reference logs a warning in that case too.
+/// The conditions whose update was rejected (their η search ended outside the trust region,
+/// so they kept their controller), with their KL, budget and η; the reference logs a warning
+/// in that case too.
 fn kl_budget_warning(
     names: &[&str],
+    rejected: &[bool],
     kl: &[f64],
     budget: &[f64],
     kl_multiplier: &[f64],
 ) -> Option<String> {
     let over: Vec<String> = (0..names.len())
-        .filter(|&c| !within_trust_region(kl[c], budget[c]))
+        .filter(|&c| rejected[c])
         .map(|c| {
             format!(
                 "{} KL {:.1} > budget {:.1} at eta {:.1e}",
@@ -300,6 +303,7 @@ pub fn summary_line(
 #[cfg(test)]
 mod tests {
     use super::kl_budget_warning;
+    use crate::train::iteration::within_trust_region;
 
     #[test]
     fn kl_budget_warning_names_only_the_conditions_over_budget() {
@@ -308,13 +312,17 @@ mod tests {
         let kl = [32.0, 107.0, 3.0];
         let budget = [30.0, 30.0, 30.0];
         let eta = [5.0, 1e16, 1e-8];
-        let w = kl_budget_warning(&names, &kl, &budget, &eta).expect("one over budget");
+        let rejected: Vec<bool> = (0..3)
+            .map(|c| !within_trust_region(kl[c], budget[c]))
+            .collect();
+        assert_eq!(rejected, [false, true, false]);
+        let w = kl_budget_warning(&names, &rejected, &kl, &budget, &eta).expect("one rejected");
         assert_eq!(
             w,
             "warning: KL over budget, previous controller kept: train_left KL 107.0 > budget 30.0 at eta 1.0e16"
         );
         assert_eq!(
-            kl_budget_warning(&names, &[32.0, 1.0, 3.0], &budget, &eta),
+            kl_budget_warning(&names, &[false; 3], &kl, &budget, &eta),
             None
         );
     }
