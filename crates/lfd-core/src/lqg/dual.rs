@@ -156,7 +156,6 @@ pub fn dual_gradient_descent(
         mean: vec![0.0; horizon * d],
         covariance: vec![0.0; horizon * d * d],
     };
-    let mut kl_per_step = vec![0.0; horizon];
 
     let (mut min_eta, mut max_eta) = (settings.min_kl_multiplier, settings.max_kl_multiplier);
     let mut eta = settings.initial_kl_multiplier;
@@ -190,7 +189,6 @@ pub fn dual_gradient_descent(
         );
         let kl_to_anchor = trajectory_kl(&marginals, &backward.controller, anchor)?;
         let kl = kl_to_anchor.total;
-        kl_per_step = kl_to_anchor.per_step;
         let con = kl - kl_step;
         trace.push(DualIteration {
             kl_multiplier_in: eta,
@@ -200,7 +198,7 @@ pub fn dual_gradient_descent(
             constraint: con,
         });
         eta = backward.kl_multiplier;
-        last = Some((backward.controller, kl));
+        last = Some((backward.controller, kl_to_anchor));
         if con.abs() < 0.1 * kl_step {
             converged = true;
             break;
@@ -213,13 +211,13 @@ pub fn dual_gradient_descent(
             eta = (min_eta * max_eta).sqrt().min(10.0 * min_eta);
         }
     }
-    let (controller, kl_divergence) = last.expect("at least one iteration runs");
+    let (controller, kl_to_anchor) = last.expect("at least one iteration runs");
     Ok(DualResult {
         controller,
         kl_multiplier: eta,
         kl_step,
-        kl_divergence,
-        kl_per_step,
+        kl_divergence: kl_to_anchor.total,
+        kl_per_step: kl_to_anchor.per_step,
         converged,
         iterations: trace.len(),
         trace,

@@ -21,8 +21,8 @@
 //! It equals the reference's `traj_distr_kl`, which expands the same expectation into
 //! -½ μᵀ(Mn-Mp)μ - μᵀ(vn-vp) - cn + cp - ½ tr(Σ̂ (Mn-Mp)) - ½ ln|Σn| + ½ ln|Σp|. Every
 //! term here is non-negative, whereas that expansion subtracts quadratic forms of the
-//! marginals: when fitted dynamics make Σ̂ grow by many orders of magnitude over the horizon,
-//! the difference loses all its digits and the η search chases a KL that is rounding error.
+//! marginals, so when Σ̂ is large the difference loses its digits (at a state variance of
+//! 2⁶⁶ it gives 1.0 for an exact 0.5; see `tests/lqg_properties.rs`).
 
 use crate::controller::LinearGaussianController;
 use crate::error::{LfdError, Result};

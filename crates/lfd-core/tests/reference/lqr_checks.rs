@@ -307,7 +307,8 @@ fn check_traj_distr_kl(case: &Case) -> Result<(), String> {
         case.output_f64("kl_total")?,
         RTOL_EXACT_PASS,
     )?;
-    // The alternative formula agrees when the marginals come from the new controller.
+    // trajectory_kl is the differences form (`traj_distr_kl_alt`); with marginals from the
+    // new controller it equals both the reference's expansion (above) and its alt form.
     compare(
         "kl_alt_per_step",
         &kl.per_step,
