@@ -145,7 +145,9 @@ pub struct DynamicsConfig {
     pub prior: DynamicsPrior,
     pub max_clusters: usize,
     pub min_samples_per_cluster: usize,
-    /// Bounded history of trajectories kept for the prior.
+    /// Bounded history of the prior, per training condition (the reference's `max_samples`
+    /// of each condition's prior): the shared prior keeps the last
+    /// `conditions × (max_trajectories - 1)` trajectories.
     pub max_trajectories: usize,
     pub strength: f64,
 }
