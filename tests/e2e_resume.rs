@@ -80,6 +80,22 @@ fn assert_same_as_reference(run: &Path, first_checkpoint: usize) {
     }
 }
 
+/// Rollouts, the conditions' dynamics fits and the network run on rayon's thread pool; each
+/// draw has its own seed, so one thread gives the same run.
+#[test]
+fn single_threaded_run_equals_the_parallel_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    let out = dir.path().join("run");
+    train_valve_with_env(
+        &out,
+        &["--config", &config, "--iterations", ITERATIONS],
+        &[("RAYON_NUM_THREADS", "1")],
+    )
+    .expect_success("single-threaded run");
+    assert_same_as_reference(&out, 0);
+}
+
 #[test]
 fn stopped_then_resumed_run_equals_uninterrupted_run() {
     let dir = tempfile::tempdir().unwrap();

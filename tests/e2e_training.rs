@@ -128,30 +128,34 @@ fn correspondence_weights_concentrate_on_an_achievable_demonstration() {
     );
 }
 
-/// The number of trajectories in the dynamics prior's history, and the samples per
-/// condition, from the checkpoint after iteration `k`.
-fn prior_history(run: &Path, k: usize) -> (usize, usize, usize) {
+/// The number of trajectories in each condition's dynamics prior history, and the samples
+/// per condition, from the checkpoint after iteration `k`.
+fn prior_histories(run: &Path, k: usize) -> (Vec<usize>, usize) {
     let path = run.join(format!("checkpoints/iteration-{k:04}.json"));
     let text = std::fs::read_to_string(&path).expect("checkpoint");
     let state: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let history = state["dynamics_prior"]["history"]["count"]
-        .as_u64()
-        .unwrap() as usize;
+    let histories = state["conditions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["dynamics_prior"]["history"]["count"].as_u64().unwrap() as usize)
+        .collect();
     let per_condition = state["config"]["samples"]["per_condition"]
         .as_u64()
         .unwrap() as usize;
-    let conditions = state["conditions"].as_array().unwrap().len();
-    (history, per_condition, conditions)
+    (histories, per_condition)
 }
 
 #[test]
-fn dynamics_prior_is_fitted_on_every_sample_of_the_iteration_and_earlier_ones() {
+fn each_conditions_dynamics_prior_holds_its_samples_of_this_and_earlier_iterations() {
     let run = preset_run();
-    let (first, per_condition, conditions) = prior_history(run, 0);
-    let iteration = per_condition * conditions;
-    assert_eq!(first, iteration, "history after the first iteration");
-    // After the second: the first iteration's samples stay, up to max_trajectories - 1 = 19
-    // per condition.
-    let (second, _, _) = prior_history(run, 1);
-    assert_eq!(second, (2 * iteration).min(19 * conditions));
+    let (first, per_condition) = prior_histories(run, 0);
+    assert_eq!(first.len(), 3, "one prior per training condition");
+    assert!(first.iter().all(|&n| n == per_condition), "{first:?}");
+    // After the second iteration: the first one's samples stay, up to max_trajectories - 1.
+    let (second, _) = prior_histories(run, 1);
+    assert!(
+        second.iter().all(|&n| n == (2 * per_condition).min(19)),
+        "{second:?}"
+    );
 }

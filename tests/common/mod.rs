@@ -106,8 +106,18 @@ where
     I: IntoIterator<Item = S>,
     S: AsRef<std::ffi::OsStr>,
 {
+    gps_cli_with_env(args, &[])
+}
+
+/// [`gps_cli`] with the environment variables `env` set.
+pub fn gps_cli_with_env<I, S>(args: I, env: &[(&str, &str)]) -> Run
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
     let output = Command::new(BIN)
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(project_root())
         .output()
         .expect("gps-cli runs");
@@ -116,13 +126,18 @@ where
 
 /// `gps-cli train --task valve --quiet --out OUT` with `extra` arguments.
 pub fn train_valve(out: &Path, extra: &[&str]) -> Run {
+    train_valve_with_env(out, extra, &[])
+}
+
+/// [`train_valve`] with the environment variables `env` set.
+pub fn train_valve_with_env(out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Run {
     let mut args: Vec<String> = ["train", "--task", "valve", "--quiet", "--out"]
         .iter()
         .map(|s| s.to_string())
         .collect();
     args.push(out.display().to_string());
     args.extend(extra.iter().map(|s| s.to_string()));
-    gps_cli(args)
+    gps_cli_with_env(args, env)
 }
 
 /// Writes `text` to `dir/name` and returns the path as a string.

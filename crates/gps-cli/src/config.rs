@@ -145,9 +145,8 @@ pub struct DynamicsConfig {
     pub prior: DynamicsPrior,
     pub max_clusters: usize,
     pub min_samples_per_cluster: usize,
-    /// Bounded history of the prior, per training condition (the reference's `max_samples`
-    /// of each condition's prior): the shared prior keeps the last
-    /// `conditions × (max_trajectories - 1)` trajectories.
+    /// Bounded history of each condition's prior (the reference's `max_samples`): it keeps
+    /// the condition's last `max_trajectories - 1` trajectories.
     pub max_trajectories: usize,
     pub strength: f64,
 }

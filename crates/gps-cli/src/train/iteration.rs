@@ -444,32 +444,33 @@ pub fn run_iteration(
 
     // 3. Dynamics.
     progress("dynamics");
-    let all: Vec<Sample> = samples.iter().flatten().cloned().collect();
-    let all_batch = TrajectoryBatch::from_samples(&all).map_err(numerics("samples"))?;
-    let dyn_seed = derive(config.seed, Stream::DynamicsPrior, k as u64, 0, 0);
-    state
-        .dynamics_prior
-        .update(&all_batch, GmmInit::Seeded(dyn_seed))
-        .map_err(numerics("dynamics prior"))?;
-    let mut batches = Vec::with_capacity(conditions);
-    let mut dynamics = Vec::with_capacity(conditions);
-    let mut initial = Vec::with_capacity(conditions);
-    for (c, cond_samples) in samples.iter().enumerate() {
-        let batch = TrajectoryBatch::from_samples(cond_samples).map_err(numerics("samples"))?;
-        dynamics.push(
-            fit_dynamics_with_prior(
+    // Each condition's prior and fit use only its own samples; the conditions run in
+    // parallel, each with its own seed, so the result does not depend on the thread count.
+    let fitted: Vec<(TrajectoryBatch, LinearDynamics)> = state
+        .conditions
+        .par_iter_mut()
+        .zip(samples.par_iter())
+        .enumerate()
+        .map(|(c, (cond, cond_samples))| {
+            let batch = TrajectoryBatch::from_samples(cond_samples).map_err(numerics("samples"))?;
+            let prior_seed = derive(config.seed, Stream::DynamicsPrior, k as u64, c as u64, 0);
+            cond.dynamics_prior
+                .update(&batch, GmmInit::Seeded(prior_seed))
+                .map_err(numerics(format!(
+                    "dynamics prior of condition {}",
+                    cond.name
+                )))?;
+            let fit = fit_dynamics_with_prior(
                 &batch,
-                &state.dynamics_prior,
+                &cond.dynamics_prior,
                 config.dynamics.regularization,
             )
-            .map_err(numerics(format!(
-                "dynamics fit of condition {}",
-                state.conditions[c].name
-            )))?,
-        );
-        initial.push(initial_state(cond_samples));
-        batches.push(batch);
-    }
+            .map_err(numerics(format!("dynamics fit of condition {}", cond.name)))?;
+            Ok((batch, fit))
+        })
+        .collect::<Result<_, CliError>>()?;
+    let (batches, dynamics): (Vec<_>, Vec<_>) = fitted.into_iter().unzip();
+    let initial: Vec<_> = samples.iter().map(|s| initial_state(s)).collect();
     seconds.dynamics_fit = clock.elapsed().as_secs_f64();
 
     // 4. BADMM inner iterations.

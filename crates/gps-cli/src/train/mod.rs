@@ -83,15 +83,6 @@ pub fn peak_memory_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
-/// The `max_samples` of the shared dynamics prior: `max_trajectories - 1` trajectories per
-/// training condition, plus the one the prior's "last `max_samples - 1`" rule takes off. The
-/// reference keeps that many in each condition's own prior; one prior over all conditions
-/// keeping only `max_trajectories - 1` in total would be fitted on the last condition's
-/// samples alone, where DESIGN.md 4.3 fits it on every tuple of the iteration.
-fn prior_history_bound(max_trajectories: usize, conditions: usize) -> usize {
-    conditions * (max_trajectories - 1) + 1
-}
-
 fn initial_state(
     config: &TrainConfig,
     scene: &hand_sim::Scene,
@@ -106,7 +97,7 @@ fn initial_state(
     let prior_config = GmmPriorConfig {
         min_samples_per_cluster: config.dynamics.min_samples_per_cluster,
         max_clusters: config.dynamics.max_clusters,
-        max_samples: prior_history_bound(config.dynamics.max_trajectories, train_conditions.len()),
+        max_samples: config.dynamics.max_trajectories,
         strength: config.dynamics.strength,
         ..GmmPriorConfig::default()
     };
@@ -135,6 +126,8 @@ fn initial_state(
                 step_multiplier: 1.0,
                 duals: BadmmDuals::new(horizon, dx, du, config.badmm.initial_policy_weight)
                     .map_err(numerics("BADMM duals"))?,
+                dynamics_prior: DynamicsPriorGmm::new(prior_config.clone())
+                    .map_err(numerics("dynamics prior"))?,
                 policy_prior: PolicyPriorGmm::new(prior_config.clone())
                     .map_err(numerics("policy prior"))?,
                 previous_policy_kl: None,
@@ -175,7 +168,6 @@ fn initial_state(
         config: config.clone(),
         completed_iterations: 0,
         conditions,
-        dynamics_prior: DynamicsPriorGmm::new(prior_config).map_err(numerics("dynamics prior"))?,
         policy: network.snapshot().clone(),
         policy_normalised: false,
     })

@@ -14,7 +14,7 @@ use crate::error::CliError;
 use crate::policy::PolicySnapshot;
 
 /// The checkpoint format version.
-pub const CHECKPOINT_FORMAT_VERSION: u32 = 1;
+pub const CHECKPOINT_FORMAT_VERSION: u32 = 2;
 
 /// What the step-size rule needs of the previous iteration for one condition: the
 /// controller that drew its samples and the dynamics, initial state, cost, policy
@@ -46,6 +46,9 @@ pub struct ConditionState {
     pub step_multiplier: f64,
     /// BADMM's Lagrange multipliers and policy weights ν_t.
     pub duals: BadmmDuals,
+    /// The GMM prior of this condition's dynamics fit, over its own samples (as in the
+    /// reference, where each condition has its own).
+    pub dynamics_prior: DynamicsPriorGmm,
     /// The GMM prior of the policy linearisation.
     pub policy_prior: PolicyPriorGmm,
     /// The previous iteration's policy-controller KL per step, for the ν rule.
@@ -60,7 +63,6 @@ pub struct TrainState {
     pub config: TrainConfig,
     pub completed_iterations: usize,
     pub conditions: Vec<ConditionState>,
-    pub dynamics_prior: DynamicsPriorGmm,
     pub policy: PolicySnapshot,
     /// Whether the policy's normalisation has been fitted (at its first update).
     pub policy_normalised: bool,
