@@ -128,22 +128,33 @@ fn correspondence_weights_concentrate_on_an_achievable_demonstration() {
     );
 }
 
-/// The number of trajectories in each condition's dynamics prior history, and the samples
-/// per condition, from the checkpoint after iteration `k`.
-fn prior_histories(run: &Path, k: usize) -> (Vec<usize>, usize) {
+/// Each condition's dynamics prior from the checkpoint after iteration `k`: the number of
+/// trajectories in its history and its bound `max_samples`; and the samples per condition.
+fn prior_histories(run: &Path, k: usize) -> (Vec<(usize, usize)>, usize) {
     let path = run.join(format!("checkpoints/iteration-{k:04}.json"));
     let text = std::fs::read_to_string(&path).expect("checkpoint");
     let state: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let histories = state["conditions"]
+    let count = |v: &serde_json::Value| v.as_u64().unwrap() as usize;
+    let priors = state["conditions"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|c| c["dynamics_prior"]["history"]["count"].as_u64().unwrap() as usize)
+        .map(|c| {
+            let prior = &c["dynamics_prior"];
+            (
+                count(&prior["history"]["count"]),
+                count(&prior["config"]["max_samples"]),
+            )
+        })
         .collect();
-    let per_condition = state["config"]["samples"]["per_condition"]
-        .as_u64()
-        .unwrap() as usize;
-    (histories, per_condition)
+    let max_trajectories = count(&state["config"]["dynamics"]["max_trajectories"]);
+    for &(_, bound) in &priors {
+        assert_eq!(
+            bound, max_trajectories,
+            "each prior's bound is the config's"
+        );
+    }
+    (priors, count(&state["config"]["samples"]["per_condition"]))
 }
 
 #[test]
@@ -151,11 +162,14 @@ fn each_conditions_dynamics_prior_holds_its_samples_of_this_and_earlier_iteratio
     let run = preset_run();
     let (first, per_condition) = prior_histories(run, 0);
     assert_eq!(first.len(), 3, "one prior per training condition");
-    assert!(first.iter().all(|&n| n == per_condition), "{first:?}");
-    // After the second iteration: the first one's samples stay, up to max_trajectories - 1.
+    assert!(first.iter().all(|&(n, _)| n == per_condition), "{first:?}");
+    // After the second iteration: the first one's samples stay, up to the reference's
+    // bound of max_samples - 1 trajectories.
     let (second, _) = prior_histories(run, 1);
     assert!(
-        second.iter().all(|&n| n == (2 * per_condition).min(19)),
+        second
+            .iter()
+            .all(|&(n, bound)| n == (2 * per_condition).min(bound - 1)),
         "{second:?}"
     );
 }
