@@ -173,3 +173,34 @@ fn each_conditions_dynamics_prior_holds_its_samples_of_this_and_earlier_iteratio
         "{second:?}"
     );
 }
+
+/// `controller_mean_measures` in /metrics is a rollout of each controller without its
+/// noise. The initial controllers have zero mean, and a zero command opens no valve, so
+/// without noise the lever stays centred, where their noisy samples turn it.
+#[test]
+fn noise_free_controller_rollouts_show_what_the_controllers_do_without_noise() {
+    let run = preset_run();
+    let log = read_log(&run.join("run.mcap"));
+    let metrics = bodies(&log, "/metrics");
+    for m in &metrics {
+        for c in m["conditions"].as_array().unwrap() {
+            let r = c["controller_mean_measures"]["rotation_deg"].as_f64();
+            assert!(r.is_some_and(f64::is_finite), "{c}");
+        }
+    }
+    let first = metrics[0]["conditions"].as_array().unwrap();
+    let mut noisy_turn = 0.0_f64;
+    for c in first {
+        let still = c["controller_mean_measures"]["rotation_deg"]
+            .as_f64()
+            .unwrap();
+        let noisy = c["measures"]["rotation_deg"].as_f64().unwrap();
+        eprintln!("{}: noise-free {still:.2}°, samples {noisy:.2}°", c["name"]);
+        assert!(still.abs() < 1.0, "{}: {still}° without noise", c["name"]);
+        noisy_turn = noisy_turn.max(noisy.abs());
+    }
+    assert!(
+        noisy_turn > 10.0,
+        "the noisy samples turn the lever: {noisy_turn}°"
+    );
+}

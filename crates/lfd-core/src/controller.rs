@@ -158,22 +158,38 @@ impl LinearGaussianController {
 
     /// The action at step t for state x and standard-normal noise z: u = K x + k + Rᵀ z.
     pub fn act(&self, t: usize, x: &[f64], z: &[f64], u: &mut [f64]) {
-        let (du, dx) = (self.action_dim, self.state_dim);
-        let gain = self.gain(t);
-        let bias = self.bias(t);
+        self.mean_action(t, x, u);
+        let du = self.action_dim;
         let r = self.chol_covariance(t);
-        for i in 0..du {
-            let mut s = bias[i];
-            let row = &gain[i * dx..(i + 1) * dx];
-            for (g, xv) in row.iter().zip(x) {
-                s += g * xv;
-            }
+        for (i, ui) in u.iter_mut().enumerate().take(du) {
             // (Rᵀ z)_i = Σ_k R[k][i] z_k, R upper so k <= i.
             for (k, zk) in z.iter().enumerate().take(i + 1) {
-                s += r[k * du + i] * zk;
+                *ui += r[k * du + i] * zk;
             }
-            u[i] = s;
         }
+    }
+
+    /// The controller's mean action at step t: u = K x + k, without its noise.
+    pub fn mean_action(&self, t: usize, x: &[f64], u: &mut [f64]) {
+        let dx = self.state_dim;
+        let gain = self.gain(t);
+        for (i, (ui, b)) in u.iter_mut().zip(self.bias(t)).enumerate() {
+            let mut s = *b;
+            for (g, xv) in gain[i * dx..(i + 1) * dx].iter().zip(x) {
+                s += g * xv;
+            }
+            *ui = s;
+        }
+    }
+}
+
+/// A controller run without its exploration noise (u = K x + k), as a [`crate::Policy`]:
+/// what a deterministic copy of the controller, such as the policy's mean, can achieve.
+pub struct NoiseFreeController<'a>(pub &'a LinearGaussianController);
+
+impl crate::Policy for NoiseFreeController<'_> {
+    fn act(&self, t: usize, state: &[f64], _noise: &[f64], action: &mut [f64]) {
+        self.0.mean_action(t, state, action);
     }
 }
 
@@ -189,6 +205,26 @@ mod tests {
         let mut u = [0.0; 2];
         c.act(0, &[1.0, 1.0], &[2.0, 0.0], &mut u);
         assert_eq!(u, [1.5, -0.5]);
+        c.mean_action(0, &[1.0, 1.0], &mut u);
+        assert_eq!(u, [0.5, -0.5]);
+    }
+
+    #[test]
+    fn noise_free_controller_ignores_the_noise() {
+        use crate::Policy;
+        let gain = vec![1.0, 2.0, -1.0, 0.5];
+        let c =
+            LinearGaussianController::new(1, 2, 2, gain, vec![0.1, 0.2], vec![4.0, 1.0, 1.0, 2.0])
+                .unwrap();
+        let x = [0.3, -0.7];
+        let (mut noisy, mut free) = ([0.0; 2], [0.0; 2]);
+        c.act(0, &x, &[1.0, -2.0], &mut noisy);
+        NoiseFreeController(&c).act(0, &x, &[1.0, -2.0], &mut free);
+        let expected = [0.1 + 0.3 - 1.4, 0.2 - 0.3 - 0.35];
+        for i in 0..2 {
+            assert!((free[i] - expected[i]).abs() < 1e-12);
+            assert!((noisy[i] - free[i]).abs() > 0.1);
+        }
     }
 
     #[test]

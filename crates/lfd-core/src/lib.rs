@@ -28,7 +28,7 @@ pub mod quadratic_cost;
 pub mod sample;
 pub mod trajectory_batch;
 
-pub use controller::LinearGaussianController;
+pub use controller::{LinearGaussianController, NoiseFreeController};
 pub use demo::{Demo, Provenance};
 pub use dynamics_model::LinearDynamics;
 pub use environment::{ConditionInfo, Environment, Policy, Split};

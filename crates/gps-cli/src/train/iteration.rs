@@ -23,8 +23,8 @@ use lfd_core::lqg::{dual_gradient_descent, forward_pass, BadmmAugmentation, Dual
 use lfd_core::policy_linearisation::fit_policy_linearisation;
 use lfd_core::trajectory_batch::TrajectoryBatch;
 use lfd_core::{
-    Environment, LfdError, LinearDynamics, LinearGaussianController, QuadraticCost, Sample,
-    StateLayout,
+    Environment, LfdError, LinearDynamics, LinearGaussianController, NoiseFreeController,
+    QuadraticCost, Sample, StateLayout,
 };
 use rayon::prelude::*;
 
@@ -52,6 +52,10 @@ pub struct IterationOutcome {
     /// The success measures of the noise-free policy rollouts, [c][r] (none in iteration 0
     /// or with `samples.policy_rollouts = 0`).
     pub policy_measures: Vec<Vec<hand_sim::Measures>>,
+    /// The success measures of one noise-free rollout (u = K x + k) of every condition's
+    /// sampling controller, [c]: where they fall short of `measures`, the controller's
+    /// success comes from its exploration noise, which a deterministic policy cannot copy.
+    pub controller_mean_measures: Vec<hand_sim::Measures>,
     /// Per condition: normalised correspondence weights [T, D].
     pub correspondence: Vec<Vec<f64>>,
     /// Per condition: the mean LfD cost of its samples.
@@ -202,6 +206,32 @@ fn collect_policy_rollouts(
         },
     )?;
     Ok(grouped.into_iter().map(|r| r.into_iter().unzip()).unzip())
+}
+
+/// One noise-free rollout of every condition's controller, [c].
+fn collect_controller_mean_rollouts(
+    problem: &Problem,
+    state: &TrainState,
+    iteration: usize,
+) -> Result<Vec<hand_sim::Measures>, CliError> {
+    let grouped = rollouts_by_condition(
+        problem,
+        state.conditions.len(),
+        iteration,
+        1,
+        Stream::ControllerMeanRollout,
+        |c, seed| {
+            let cond = &state.conditions[c];
+            problem
+                .scene
+                .rollout_measured(cond.condition, &NoiseFreeController(&cond.controller), seed)
+                .map(|(_, measures)| measures)
+                .map_err(|e| {
+                    CliError::Simulator(format!("noise-free controller at {}: {e}", cond.name))
+                })
+        },
+    )?;
+    Ok(grouped.into_iter().flatten().collect())
 }
 
 /// The Gaussian of x̄_t over a condition's samples: mean [T, k] and covariance [T, k, k]
@@ -373,6 +403,7 @@ pub fn run_iteration(
     let clock = Instant::now();
     let (samples, measures, recordings) = collect_samples(problem, &state, k)?;
     let (policy_rollouts, policy_measures) = collect_policy_rollouts(problem, &state, k)?;
+    let controller_mean_measures = collect_controller_mean_rollouts(problem, &state, k)?;
     seconds.sampling = clock.elapsed().as_secs_f64();
 
     // 2. Correspondence weights and costs.
@@ -716,6 +747,7 @@ pub fn run_iteration(
             measures,
             recordings,
             policy_measures,
+            controller_mean_measures,
             correspondence: weights_per_condition,
             mean_cost,
             update_kl,

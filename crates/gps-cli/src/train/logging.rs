@@ -137,6 +137,7 @@ pub fn iteration_records(
                 "policy_kl": outcome.policy_kl[c],
                 "measures": mean_measures(&outcome.measures[c]),
                 "policy_measures": mean_measures(&outcome.policy_measures[c]),
+                "controller_mean_measures": outcome.controller_mean_measures[c],
             })
         })
         .collect();

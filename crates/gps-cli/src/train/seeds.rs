@@ -19,6 +19,7 @@ pub enum Stream {
     PolicyShuffle,
     Evaluation,
     PolicyRollout,
+    ControllerMeanRollout,
 }
 
 /// The seed of one draw: a mix of the run seed, the stream and up to three indices.
