@@ -122,6 +122,8 @@ fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, CliError> {
 /// Runs `gps-cli reproduce`.
 pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
     let started = Instant::now();
+    // The tree as the run found it: edits made while it runs do not change what it ran.
+    let commit = current_commit();
     let samples = args
         .samples
         .unwrap_or(if args.quick { QUICK_SAMPLES } else { 10 });
@@ -254,7 +256,7 @@ pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
     }
     let mut summary = ReproduceSummary {
         command,
-        commit: current_commit(),
+        commit,
         quick: args.quick,
         samples,
         training_iterations: iterations,
