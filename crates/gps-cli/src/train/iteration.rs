@@ -335,11 +335,10 @@ fn policy_regression(
     for (c, (cond, controller)) in state.conditions.iter().zip(controllers).enumerate() {
         let (dx, du) = (controller.state_dim(), controller.action_dim());
         let mut u = vec![0.0; du];
-        let zero = vec![0.0; du];
         for s in samples[c].iter().chain(&policy_rollouts[c]) {
             for t in 0..s.horizon() {
                 let x = s.state(t);
-                controller.act(t, x, &zero, &mut u);
+                controller.mean_action(t, x, &mut u);
                 let weight = cond.duals.policy_weight[t];
                 let lk = cond.duals.lambda_gain_at(t);
                 let lb = cond.duals.lambda_bias_at(t);
