@@ -1,6 +1,6 @@
 //! libtorch's CPU kernels pinned to one instruction set, so that a run's numbers should not
 //! depend on which x86-64 CPU with AVX2 it runs on (MKL's guarantee; checked on one machine
-//! only, see the README's Results).
+//! only, see "The CPU" in `docs/experiments.md`).
 //!
 //! libtorch picks its kernels by the CPU: MKL's matrix products (the policy network's layers)
 //! and ATen's vectorised element-wise and reduction kernels take an AVX-512, AVX2 or SSE
