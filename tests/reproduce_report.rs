@@ -1,14 +1,19 @@
-//! `gps-cli reproduce --quick`: the complete report of every method on every task, in a
-//! minute or two. Checks that the valve figure is a real box plot (one filled box per method
-//! and test placement, a legend entry per method, the placement names), that the Markdown has
-//! every table, and that every JSON has the documented shape and agrees with the CSV.
+//! `gps-cli reproduce --quick`: the complete report of every method on every task at two
+//! training seeds, in a few minutes. Checks that the valve figure is a real box plot (one filled
+//! box per method and test placement, a legend entry per method, the placement names), that
+//! the Markdown has every table, that every JSON has the documented shape and agrees with the
+//! CSV, that the claims name the seeds at which they hold, that `--jobs 2` writes what
+//! `--jobs 1` writes, and that a killed reproduce resumes to the same report and retries a
+//! failed job while keeping the finished ones.
 
 mod common;
 
 use common::*;
 use serde_json::Value;
 use std::collections::BTreeSet;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 const VALVE_METHODS: [&str; 5] = [
     "ours",
@@ -28,9 +33,21 @@ const ABACUS_METHODS: [&str; 6] = [
 const BOTTLE_METHODS: [&str; 2] = ["ours", "hand_designed"];
 const VALVE_TEST: [&str; 4] = ["test_a", "test_b", "test_c", "test_d"];
 const ABACUS_PLACEMENTS: [&str; 3] = ["yellow_at_index", "yellow_at_middle", "yellow_at_ring"];
+/// The bottle is evaluated at its training placements too; its claims use the test ones.
+const BOTTLE_PLACEMENTS: [&str; 6] = [
+    "train_centre",
+    "train_left",
+    "train_right",
+    "train_offset",
+    "test_a",
+    "test_b",
+];
 /// The palette of the report's series, in method order (gps-cli src/plots.rs).
 const PALETTE: [&str; 5] = ["#1F77B4", "#FF7F0E", "#2CA02C", "#9467BD", "#8C564B"];
 const SAMPLES: usize = 2;
+const SEEDS: [u64; 2] = [1, 2];
+/// Jobs per seed: 5 valve, 6 abacus and 2 bottle methods.
+const JOBS_PER_SEED: usize = 13;
 
 fn read_json(path: &Path) -> Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -41,6 +58,18 @@ fn sorted_keys(v: &Value) -> Vec<String> {
     let mut k: Vec<String> = v.as_object().expect("an object").keys().cloned().collect();
     k.sort();
     k
+}
+
+fn reproduce(out: &Path, extra: &[&str]) -> Run {
+    let mut args = vec![
+        "reproduce",
+        "--quick",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    gps_cli(args)
 }
 
 /// Checks one eval report's shape and returns its number of (placement, sample, measure) values.
@@ -102,86 +131,139 @@ fn check_report(
     values
 }
 
-#[test]
-fn quick_reproduce_writes_the_complete_report() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("reproduce");
-    let run = gps_cli([
-        "reproduce",
-        "--quick",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .expect_success("reproduce --quick");
-    assert!(run.stdout.contains("claims hold"), "{}", run.stdout);
+type Experiment<'a> = (&'a str, &'a [&'a str], &'a [&'a str], &'a [&'a str]);
 
-    // One eval JSON per task and method, with the documented shape.
-    let mut total_values = 0;
-    for (task, methods, measures, placements) in [
-        (
-            "valve",
-            &VALVE_METHODS[..],
-            &["rotation_deg"][..],
-            &VALVE_TEST[..],
-        ),
+fn experiments() -> [Experiment<'static>; 3] {
+    [
+        ("valve", &VALVE_METHODS, &["rotation_deg"], &VALVE_TEST),
         (
             "abacus",
-            &ABACUS_METHODS[..],
-            &["yellow_cm", "orange_cm", "red_cm"][..],
-            &ABACUS_PLACEMENTS[..],
+            &ABACUS_METHODS,
+            &["yellow_cm", "orange_cm", "red_cm"],
+            &ABACUS_PLACEMENTS,
         ),
         (
             "bottle",
-            &BOTTLE_METHODS[..],
-            &["success", "height_m"][..],
-            &["test_a", "test_b"][..],
+            &BOTTLE_METHODS,
+            &["success", "height_m"],
+            &BOTTLE_PLACEMENTS,
         ),
-    ] {
+    ]
+}
+
+/// The parts of a reproduce's output that must not depend on how it was run (`--jobs`,
+/// interruptions): the raw measurements, every eval report, and the claims with their seeds.
+fn outcome(out: &Path) -> (String, Vec<(String, Vec<u8>)>, Value) {
+    let csv = std::fs::read_to_string(out.join("measurements.csv")).unwrap();
+    let mut evals: Vec<(String, Vec<u8>)> = std::fs::read_dir(out.join("eval"))
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    evals.sort();
+    let results = read_json(&out.join("results.json"));
+    (csv, evals, results["claims"].clone())
+}
+
+#[test]
+fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("reproduce");
+    let run = reproduce(&out, &["--seeds", "1,2", "--jobs", "2"]).expect_success("reproduce");
+    assert!(run.stdout.contains("claims hold"), "{}", run.stdout);
+
+    // One eval JSON per task, method and seed, with the documented shape.
+    let mut total_values = 0;
+    for (task, methods, measures, placements) in experiments() {
         for method in methods {
-            let report = read_json(&out.join(format!("eval/{task}_{method}.json")));
-            total_values += check_report(&report, task, method, measures, placements);
+            for seed in SEEDS {
+                let path = out.join(format!("eval/{task}_{method}_seed{seed}.json"));
+                total_values += check_report(&read_json(&path), task, method, measures, placements);
+                if !method.starts_with("hand_designed") {
+                    let run_dir = out.join(format!("runs/{task}_{method}_seed{seed}"));
+                    assert!(
+                        run_dir.join("policy.json").is_file(),
+                        "{}",
+                        run_dir.display()
+                    );
+                }
+            }
         }
     }
     let entries = std::fs::read_dir(out.join("eval")).unwrap().count();
-    assert_eq!(entries, 13, "one report per task and method, nothing else");
+    assert_eq!(
+        entries,
+        2 * JOBS_PER_SEED,
+        "one report per job, nothing else"
+    );
 
-    // results.json holds the same reports, the claims and the wall time.
+    // results.json holds the same reports with their seeds, the claims per seed, the intervals.
     let results = read_json(&out.join("results.json"));
     assert!(results["wall_seconds"].as_f64().unwrap() > 0.0);
     assert_eq!(results["quick"], true);
-    assert_eq!(results["reports"].as_array().unwrap().len(), 13);
-    assert_eq!(
-        results["reports"][0],
-        read_json(&out.join("eval/valve_ours.json"))
-    );
+    assert_eq!(results["seeds"], serde_json::json!([1, 2]));
+    let reports = results["reports"].as_array().unwrap();
+    assert_eq!(reports.len(), 2 * JOBS_PER_SEED);
+    assert_eq!(reports[0]["seed"], 1);
+    assert_eq!(reports[1]["seed"], 2);
+    let mut first = reports[0].clone();
+    first.as_object_mut().unwrap().remove("seed");
+    assert_eq!(first, read_json(&out.join("eval/valve_ours_seed1.json")));
     let claims = results["claims"].as_array().unwrap();
     assert_eq!(claims.len(), 12, "5 valve, 5 abacus and 2 bottle claims");
     for c in claims {
-        assert!(
-            c["holds"].is_boolean()
-                && c["claim"].is_string()
-                && !c["evidence"].as_str().unwrap().is_empty()
+        assert!(c["claim"].is_string() && !c["evidence"].as_str().unwrap().is_empty());
+        let at: Vec<u64> = c["holds_at_seeds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s.as_u64().unwrap())
+            .collect();
+        let per_seed = c["per_seed"].as_array().unwrap();
+        assert_eq!(per_seed.len(), 2);
+        let held: Vec<u64> = per_seed
+            .iter()
+            .filter(|v| v["holds"] == true)
+            .map(|v| v["seed"].as_u64().unwrap())
+            .collect();
+        assert_eq!(
+            at, held,
+            "holds_at_seeds lists the seeds whose verdict holds"
         );
+        assert_eq!(c["holds"], at == SEEDS, "holds means: at every seed");
     }
+    for iv in results["intervals"].as_array().unwrap() {
+        let (m, lo, hi) = (
+            iv["mean"].as_f64().unwrap(),
+            iv["low"].as_f64().unwrap(),
+            iv["high"].as_f64().unwrap(),
+        );
+        assert!(lo <= m + 1e-12 && m <= hi + 1e-12, "{iv}");
+        assert_eq!(iv["seeds"], serde_json::json!([1, 2]));
+    }
+    assert_eq!(results["failed_jobs"], serde_json::json!([]));
 
-    // The CSV has one row per raw measurement.
+    // The CSV has one row per raw measurement, each with its training seed.
     let csv = std::fs::read_to_string(out.join("measurements.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(
         lines.next(),
-        Some("task,method,placement,split,sample,seed,measure,value")
+        Some("task,method,train_seed,placement,split,sample,seed,measure,value")
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), total_values);
-    assert!(rows
-        .iter()
-        .all(|r| r.split(',').count() == 8
-            && r.split(',').next_back().unwrap().parse::<f64>().is_ok()));
+    assert!(rows.iter().all(|r| {
+        let cols: Vec<&str> = r.split(',').collect();
+        cols.len() == 9 && matches!(cols[2], "1" | "2") && cols[8].parse::<f64>().is_ok()
+    }));
 
     // The valve figure: a box per method and placement, a legend swatch per method.
-    let svg_path = out.join("valve_rotation.svg");
-    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    let svg = std::fs::read_to_string(out.join("valve_rotation.svg")).unwrap();
     assert!(
         svg.len() > 10_000,
         "valve figure is only {} bytes",
@@ -193,7 +275,7 @@ fn quick_reproduce_writes_the_complete_report() {
         assert_eq!(
             filled,
             VALVE_TEST.len() + 1,
-            "{method}: boxes + legend swatch in {colour}"
+            "{method}: boxes + legend swatch"
         );
         assert!(
             svg.contains(&format!("\n{method}\n")),
@@ -204,22 +286,27 @@ fn quick_reproduce_writes_the_complete_report() {
         assert!(svg.contains(&format!("\n{p}\n")), "axis names {p}");
     }
 
-    // The Markdown report: provenance, claims, the three experiments' tables.
+    // The Markdown report: provenance, claims over seeds, intervals, each seed's tables.
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     for needle in [
         "total wall time",
+        "training seeds: 1, 2",
         "## Claims",
+        "| task | claim | holds at every seed | holds at seeds |",
+        "## Across seeds: mean [95% interval]",
+        "two-level percentile bootstrap",
         "![valve rotation box plot](valve_rotation.svg)",
+        "## Seed 1",
+        "## Seed 2",
         "| placement | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
-        "## Abacus",
         "| target | 8.4 | 0.0 | 0.0 | |",
-        "## Bottle",
+        "train_left (train)",
+        "test_b (test)",
+        "## Time per job",
         "quick mode",
     ] {
         assert!(md.contains(needle), "report.md lacks `{needle}`:\n{md}");
     }
-    // The binary pins libtorch's kernels to AVX2 where the CPU has it and the user did not
-    // choose, and the report says which ran.
     assert!(md.contains("- CPU: "), "report.md lacks the CPU:\n{md}");
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2")
@@ -233,31 +320,164 @@ fn quick_reproduce_writes_the_complete_report() {
         );
     }
     for p in VALVE_TEST {
-        assert!(md.contains(&format!("| {p} | ")), "valve row {p}");
+        assert_eq!(
+            md.matches(&format!("\n| {p} | ")).count(),
+            3,
+            "valve row {p}: all seeds, seed 1, seed 2"
+        );
     }
     for p in ABACUS_PLACEMENTS {
-        assert!(md.contains(&format!("### {p}")), "abacus table {p}");
-    }
-    for m in ABACUS_METHODS {
         assert_eq!(
-            md.matches(&format!("\n| {m} | ")).count(),
-            3 + usize::from(BOTTLE_METHODS.contains(&m)),
-            "{m} rows"
+            md.matches(&format!("### Abacus at {p}")).count(),
+            2,
+            "abacus table {p} per seed"
         );
     }
     assert_eq!(
         md.matches(" | yes | ").count() + md.matches(" | **no** | ").count(),
-        12,
-        "one row per claim"
+        12 * 3,
+        "one row per claim over the seeds and at each seed"
     );
 
-    // An existing report is not overwritten without --force.
-    gps_cli([
-        "reproduce",
-        "--quick",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .expect_error("reproduce into a full folder", &["not empty", "--force"]);
+    // The same experiment one job at a time writes the same measurements, reports and claims.
+    let serial = dir.path().join("serial");
+    reproduce(&serial, &["--seeds", "1,2", "--jobs", "1"]).expect_success("reproduce --jobs 1");
+    let (a, b) = (outcome(&out), outcome(&serial));
+    assert_eq!(
+        a.0.replace("serial", "reproduce"),
+        b.0.replace("serial", "reproduce")
+    );
+    assert_eq!(a.2, b.2, "claims");
+    let strip = |evals: Vec<(String, Vec<u8>)>, from: &str| -> Vec<(String, String)> {
+        evals
+            .into_iter()
+            .map(|(n, bytes)| (n, String::from_utf8(bytes).unwrap().replace(from, "OUT")))
+            .collect()
+    };
+    assert_eq!(
+        strip(a.1, out.to_str().unwrap()),
+        strip(b.1, serial.to_str().unwrap()),
+        "eval reports (apart from the run folder's path)"
+    );
+
+    // Other settings into the same folder are refused rather than mixed in.
+    reproduce(&out, &["--seeds", "1,3"]).expect_error(
+        "reproduce with other seeds into a reproduce folder",
+        &["plan.json", "other settings", "--force"],
+    );
+    let other = dir.path().join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), "mine").unwrap();
+    reproduce(&other, &["--seeds", "1"]).expect_error(
+        "reproduce into a folder that is not a reproduce",
+        &["not empty", "--force"],
+    );
+    reproduce(&out, &["--seeds", "1,1"]).expect_error("a seed twice", &["--seeds", "twice"]);
+}
+
+/// Waits until `n` jobs of the reproduce in `out` have finished.
+fn wait_for_jobs(out: &Path, n: usize, child: &mut std::process::Child) {
+    let deadline = Instant::now() + Duration::from_secs(900);
+    loop {
+        let done = std::fs::read_dir(out.join("jobs"))
+            .map(|d| {
+                d.filter(|e| {
+                    e.as_ref().is_ok_and(|e| {
+                        e.file_name().to_string_lossy().ends_with(".json")
+                            && !e.file_name().to_string_lossy().starts_with('.')
+                    })
+                })
+                .count()
+            })
+            .unwrap_or(0);
+        if done >= n {
+            return;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "reproduce ended before it was killed"
+        );
+        assert!(Instant::now() < deadline, "{n} jobs did not finish in time");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn a_killed_reproduce_resumes_to_the_same_report_and_retries_only_failed_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = dir.path().join("reference");
+    reproduce(&reference, &["--seeds", "1", "--jobs", "2"]).expect_success("uninterrupted");
+
+    // Kill the pool (and with it its workers) after a few jobs, then start it again.
+    let out = dir.path().join("resumed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gps-cli"))
+        .args([
+            "reproduce",
+            "--quick",
+            "--quiet",
+            "--seeds",
+            "1",
+            "--jobs",
+            "2",
+            "--out",
+        ])
+        .arg(&out)
+        .current_dir(project_root())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for_jobs(&out, 3, &mut child);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!out.join("report.md").exists(), "killed before the report");
+    let kept: Vec<PathBuf> = std::fs::read_dir(out.join("jobs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    let mtimes: Vec<_> = kept
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().modified().unwrap())
+        .collect();
+    let run = reproduce(&out, &["--seeds", "1", "--jobs", "2"]).expect_success("resumed");
+    assert!(run.stdout.contains("claims hold"), "{}", run.stdout);
+    for (p, t) in kept.iter().zip(&mtimes) {
+        assert_eq!(
+            std::fs::metadata(p).unwrap().modified().unwrap(),
+            *t,
+            "{} was kept, not run again",
+            p.display()
+        );
+    }
+    let (a, b) = (outcome(&reference), outcome(&out));
+    assert_eq!(a.0, b.0.replace("resumed", "reference"), "measurements");
+    assert_eq!(a.2, b.2, "claims");
+
+    // A job that fails is reported, leaves the others alone, and is retried on the next start.
+    let job = "valve_ours_seed1";
+    std::fs::remove_file(out.join(format!("jobs/{job}.json"))).unwrap();
+    std::fs::remove_dir_all(out.join(format!("runs/{job}"))).unwrap();
+    std::fs::write(out.join(format!("runs/{job}")), "not a folder").unwrap();
+    let message = reproduce(&out, &["--seeds", "1", "--jobs", "2"])
+        .expect_error("a failing job", &["1 of 13 jobs failed", job]);
+    assert!(message.contains("report.md"), "{message}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Failed jobs") && md.contains(job), "{md}");
+    let results = read_json(&out.join("results.json"));
+    assert_eq!(results["failed_jobs"][0]["job"], job);
+    assert_eq!(
+        results["reports"].as_array().unwrap().len(),
+        JOBS_PER_SEED - 1
+    );
+    std::fs::remove_file(out.join(format!("runs/{job}"))).unwrap();
+    reproduce(&out, &["--seeds", "1", "--jobs", "2"]).expect_success("retried");
+    let (a, b) = (outcome(&reference), outcome(&out));
+    assert_eq!(
+        a.0,
+        b.0.replace("resumed", "reference"),
+        "measurements after the retry"
+    );
+    assert_eq!(a.2, b.2, "claims after the retry");
 }

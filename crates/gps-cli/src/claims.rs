@@ -4,6 +4,8 @@
 
 use serde::Serialize;
 
+use lfd_core::Split;
+
 use crate::eval::{EvalReport, PlacementReport};
 
 /// Valve: ours rotates at least this far from centre on average at every test placement (deg).
@@ -196,31 +198,36 @@ pub fn bottle_required_successes(n: usize) -> usize {
 }
 
 /// Bottle: ours and the hand-designed baseline grasp and hold the bottle in at least 9 of 10
-/// samples at every evaluated placement.
+/// samples at every test placement (a report may hold training placements too; they are
+/// shown in the report's tables, not used here).
 fn bottle_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
     ["ours", "hand_designed"]
         .iter()
         .map(|&method| {
             let claim = format!(
-                "{method} grasps and holds the bottle in at least {:.0}% of the samples (9 of 10) at every evaluated placement",
+                "{method} grasps and holds the bottle in at least {:.0}% of the samples (9 of 10) at every test placement",
                 100.0 * BOTTLE_MIN_SUCCESS_FRACTION
             );
             match find(reports, "bottle", method) {
                 None => missing("bottle", claim, method),
-                Some(r) => ClaimCheck {
+                Some(r) => {
+                    let test: Vec<&PlacementReport> =
+                        r.placements.iter().filter(|p| p.split == Split::Test).collect();
+                    ClaimCheck {
                     task: "bottle".into(),
-                    holds: !r.placements.is_empty()
-                        && r.placements.iter().all(|p| bottle_successes(p) >= bottle_required_successes(p.samples.len())),
+                    holds: !test.is_empty()
+                        && test.iter().all(|p| bottle_successes(p) >= bottle_required_successes(p.samples.len())),
                     evidence: format!(
                         "{method}: {}",
-                        r.placements
+                        test
                             .iter()
                             .map(|p| format!("{} {}/{}", p.name, bottle_successes(p), p.samples.len()))
                             .collect::<Vec<_>>()
                             .join(", ")
                     ),
                     claim,
-                },
+                }
+                }
             }
         })
         .collect()

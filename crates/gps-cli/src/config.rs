@@ -269,7 +269,7 @@ pub fn preset_text(task: &str) -> Result<&'static str, CliError> {
 }
 
 /// Overlays `overlay` onto `base` key by key (tables merge recursively, other values replace).
-fn merge(base: &mut toml::Table, overlay: toml::Table) {
+pub(crate) fn merge(base: &mut toml::Table, overlay: toml::Table) {
     for (key, value) in overlay {
         match (base.get_mut(&key), value) {
             (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
@@ -280,7 +280,7 @@ fn merge(base: &mut toml::Table, overlay: toml::Table) {
     }
 }
 
-fn parse_table(text: &str, file: &str) -> Result<toml::Table, CliError> {
+pub(crate) fn parse_table(text: &str, file: &str) -> Result<toml::Table, CliError> {
     text.parse::<toml::Table>().map_err(|e| CliError::Config {
         file: file.into(),
         message: e.to_string(),

@@ -1,0 +1,118 @@
+//! One job of a reproduce, run by a worker process (`gps-cli reproduce --job K --out OUT`):
+//! train the method at the job's seed (resuming its run folder where an earlier worker was
+//! stopped), evaluate it, and save the outcome. A job is done exactly when its result file
+//! exists, and that file is written last, atomically.
+
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+use super::plan::{evaluation_placements, Job, Layout, Plan};
+use crate::atomic::write_atomic;
+use crate::baselines::{evaluate_hand_designed, MethodKind};
+use crate::error::CliError;
+use crate::eval::{evaluate_run, EvalArgs, EvalReport, EvalSettings};
+
+/// What a finished job leaves in `OUT/jobs/<name>.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct JobOutcome {
+    pub job: Job,
+    pub report: EvalReport,
+    /// Training time of this worker (0 for the hand-designed baselines; only the resumed part
+    /// when an earlier worker had trained some iterations).
+    pub train_seconds: f64,
+    pub eval_seconds: f64,
+}
+
+/// Trains (if the method is trained) and evaluates job `index` of `plan`, then writes its eval
+/// report and its outcome.
+pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, CliError> {
+    let job = plan.jobs.get(index).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--job {index}: the plan in {} has {} jobs (0 to {})",
+            layout.plan().display(),
+            plan.jobs.len(),
+            plan.jobs.len().saturating_sub(1)
+        ))
+    })?;
+    let method = job.method()?;
+    let settings = EvalSettings {
+        samples: plan.samples,
+        placements: evaluation_placements(job.task),
+        seed: plan.eval_seed,
+        trace: false,
+    };
+    let started = Instant::now();
+    let (report, train_seconds) = match method.kind {
+        MethodKind::Trained { variant } => {
+            let run_dir = layout.run(job);
+            // A run folder with a saved config was started by an earlier worker: continue it.
+            let resume = run_dir.join("config.toml").exists();
+            crate::train::run(&crate::train::TrainArgs {
+                task: job.task.name().into(),
+                config_file: (variant.is_some() || plan.quick_iterations.is_some())
+                    .then(|| layout.config(job.task, &job.method)),
+                seed: Some(job.seed),
+                iterations: plan.quick_iterations,
+                out: run_dir.clone(),
+                resume,
+                force: !resume,
+                quiet: true,
+                stop_after: None,
+            })?;
+            let train_seconds = started.elapsed().as_secs_f64();
+            let report = evaluate_run(&EvalArgs {
+                task: job.task.name().into(),
+                run: run_dir,
+                samples: settings.samples,
+                placements: settings.placements,
+                out: None,
+                seed: settings.seed,
+                trace: false,
+            })?;
+            (report, train_seconds)
+        }
+        MethodKind::HandDesigned { sequence } => (
+            evaluate_hand_designed(job.task, method.name, sequence, &settings)?,
+            0.0,
+        ),
+    };
+    if report.method != method.name {
+        return Err(CliError::Usage(format!(
+            "{}: the trained run reports method `{}` (its config does not select the `{}` variant)",
+            job.name(),
+            report.method,
+            method.name
+        )));
+    }
+    let outcome = JobOutcome {
+        job: job.clone(),
+        report,
+        train_seconds,
+        eval_seconds: started.elapsed().as_secs_f64() - train_seconds,
+    };
+    write_atomic(&layout.eval(job), &super::to_json(&outcome.report)?)?;
+    write_atomic(&layout.result(job), &super::to_json(&outcome)?)?;
+    Ok(outcome)
+}
+
+/// Reads a finished job's outcome, or `None` when the job has not finished.
+pub fn load_outcome(layout: &Layout, job: &Job) -> Result<Option<JobOutcome>, CliError> {
+    let path = layout.result(job);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| CliError::file(&path, e))?;
+    let outcome: JobOutcome = serde_json::from_str(&text)
+        .map_err(|e| CliError::file(&path, format!("not a job outcome: {e}")))?;
+    if outcome.job != *job {
+        return Err(CliError::file(
+            &path,
+            format!(
+                "holds the outcome of job {}, not {}",
+                outcome.job.name(),
+                job.name()
+            ),
+        ));
+    }
+    Ok(Some(outcome))
+}

@@ -1,0 +1,413 @@
+//! `gps-cli reproduce`: trains and evaluates every method of the paper's three experiments
+//! (valve, abacus, bottle) at every training seed and writes the complete report: one eval
+//! JSON per task, method and seed, every raw measurement as CSV and JSON, the valve box plot
+//! (SVG), the claim checks per seed and across seeds, the tables with confidence intervals in
+//! Markdown, and the time per job.
+//!
+//! The work is a table of independent jobs ([`plan`]), run by a pool of worker processes
+//! ([`pool`], one [`job`] each). A job is done when its outcome file exists, so a reproduce
+//! started again with the same `--out` keeps the finished jobs and resumes the others from
+//! their training checkpoints.
+
+pub mod job;
+pub mod plan;
+pub mod pool;
+pub mod report;
+pub mod stats;
+pub mod verdicts;
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::atomic::write_atomic;
+use crate::baselines::MethodKind;
+use crate::error::CliError;
+use plan::{Layout, Plan};
+use pool::Ended;
+use report::{CellInterval, SeededReport};
+use verdicts::ClaimOverSeeds;
+
+/// Outer iterations per training run in `--quick` mode.
+pub const QUICK_ITERATIONS: usize = 1;
+/// What `--quick` overrides in every trained method's config: [`QUICK_ITERATIONS`] iteration
+/// of two samples per condition and a short policy regression, so that every job runs the
+/// whole pipeline in seconds. It checks the pipeline, not the paper's claims.
+const QUICK_OVERLAY: &str = "[samples]\nper_condition = 2\n[policy]\nepochs = 10\n";
+/// Samples per placement in `--quick` mode unless `--samples` is given.
+pub const QUICK_SAMPLES: usize = 2;
+/// The training seeds unless `--seeds` is given.
+pub const DEFAULT_SEEDS: [u64; 3] = [1, 2, 3];
+
+/// The files `reproduce` writes at the top of its output folder (besides the folders of
+/// [`Layout::folders`] and `plan.json`).
+const OUTPUT_FILES: [&str; 4] = [
+    "measurements.csv",
+    "valve_rotation.svg",
+    "results.json",
+    "report.md",
+];
+
+/// The parsed `reproduce` arguments.
+pub struct ReproduceArgs {
+    pub out: PathBuf,
+    /// Samples per placement (default 10, or `QUICK_SAMPLES` with `quick`).
+    pub samples: Option<usize>,
+    /// Tiny training runs (`QUICK_ITERATIONS`) to check the pipeline, not the claims.
+    pub quick: bool,
+    /// Replace an existing output folder instead of resuming it.
+    pub force: bool,
+    /// Base seed of the evaluation samples.
+    pub seed: u64,
+    /// Training seeds.
+    pub seeds: Vec<u64>,
+    /// Jobs run at once.
+    pub jobs: usize,
+    pub quiet: bool,
+}
+
+/// Time spent on one job.
+#[derive(Debug, Clone, Serialize)]
+pub struct JobTiming {
+    pub task: String,
+    pub method: String,
+    pub seed: u64,
+    /// 0 for the hand-designed baselines.
+    pub train_seconds: f64,
+    pub eval_seconds: f64,
+}
+
+/// A job that failed in this invocation.
+#[derive(Debug, Clone, Serialize)]
+pub struct FailedJob {
+    pub job: String,
+    pub error: String,
+    /// Its log, relative to the output folder.
+    pub log: String,
+}
+
+/// `results.json`: everything the report was made from.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReproduceSummary {
+    pub command: String,
+    pub commit: String,
+    /// The CPU's model name, and which libtorch kernels ran (see `libtorch_cpu`): the policy
+    /// network's numbers depend on them.
+    pub cpu: String,
+    pub libtorch_kernels: String,
+    pub quick: bool,
+    pub samples: usize,
+    pub training_iterations: Option<usize>,
+    pub seeds: Vec<u64>,
+    /// Jobs run at once.
+    pub workers: usize,
+    pub wall_seconds: f64,
+    pub timings: Vec<JobTiming>,
+    pub claims: Vec<ClaimOverSeeds>,
+    pub intervals: Vec<CellInterval>,
+    pub failed_jobs: Vec<FailedJob>,
+    pub reports: Vec<SeededReport>,
+}
+
+/// The commit of the working directory's git checkout (with `-dirty` when tracked files
+/// changed), or `unknown` outside one.
+fn current_commit() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "--short", "HEAD"]) {
+        Some(hash) if !hash.is_empty() => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty());
+            if dirty {
+                format!("{hash}-dirty")
+            } else {
+                hash
+            }
+        }
+        _ => "unknown".into(),
+    }
+}
+
+/// The first `model name` of /proc/cpuinfo, or `unknown` where there is none.
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find_map(|l| l.strip_prefix("model name")?.split_once(':'))
+                .map(|(_, name)| name.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, CliError> {
+    serde_json::to_vec_pretty(value).map_err(|e| CliError::Usage(e.to_string()))
+}
+
+/// The plan these arguments ask for, after checking them.
+fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
+    let samples = args
+        .samples
+        .unwrap_or(if args.quick { QUICK_SAMPLES } else { 10 });
+    if samples == 0 {
+        return Err(CliError::Usage("--samples: expected at least 1".into()));
+    }
+    if args.seeds.is_empty() {
+        return Err(CliError::Usage(
+            "--seeds: expected at least one seed".into(),
+        ));
+    }
+    if let Some(s) = args
+        .seeds
+        .iter()
+        .enumerate()
+        .find_map(|(i, s)| args.seeds[..i].contains(s).then_some(s))
+    {
+        return Err(CliError::Usage(format!(
+            "--seeds: seed {s} is given twice (expected distinct seeds)"
+        )));
+    }
+    if args.jobs == 0 {
+        return Err(CliError::Usage("--jobs: expected at least 1".into()));
+    }
+    let iterations = args.quick.then_some(QUICK_ITERATIONS);
+    Ok(Plan::new(&args.seeds, samples, args.seed, iterations))
+}
+
+/// Removes everything an earlier reproduce wrote into `layout.out`.
+fn clear(layout: &Layout) -> Result<(), CliError> {
+    for dir in layout.folders() {
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir)
+                .map_err(|e| CliError::file(&dir, format!("cannot remove: {e}")))?;
+        }
+    }
+    for file in OUTPUT_FILES
+        .iter()
+        .map(|f| layout.out.join(f))
+        .chain([layout.plan()])
+    {
+        if file.exists() {
+            std::fs::remove_file(&file)
+                .map_err(|e| CliError::file(&file, format!("cannot remove: {e}")))?;
+        }
+    }
+    Ok(())
+}
+
+/// Prepares the output folder for `plan`: a new or emptied folder gets the plan and the
+/// trained baselines' configs; a folder holding the same plan is resumed as it is; anything
+/// else needs `--force`.
+fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
+    let non_empty = std::fs::read_dir(&layout.out).is_ok_and(|mut d| d.next().is_some());
+    if non_empty && !force {
+        let path = layout.plan();
+        if !path.exists() {
+            return Err(CliError::file(
+                &layout.out,
+                "the output folder exists, is not empty and holds no reproduce (plan.json) to resume (use --force to replace its contents)",
+            ));
+        }
+        if plan::load(&path)? != *plan {
+            return Err(CliError::file(
+                &path,
+                "the output folder holds a reproduce with other settings (seeds, samples, --seed or --quick); use the same settings to resume it, or --force to replace it",
+            ));
+        }
+        return Ok(());
+    }
+    clear(layout)?;
+    for dir in layout.folders() {
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
+    }
+    for task in plan::TASKS {
+        for method in crate::baselines::methods(task) {
+            if let MethodKind::Trained { variant } = method.kind {
+                if let Some(text) =
+                    job_config(task, method.name, variant, plan.quick_iterations.is_some())?
+                {
+                    write_atomic(&layout.config(task, method.name), text.as_bytes())?;
+                }
+            }
+        }
+    }
+    plan::save(&layout.plan(), plan)
+}
+
+/// The config overlay a trained method's jobs train with, if any: its variant of the task's
+/// preset, with [`QUICK_OVERLAY`] on top in quick mode.
+pub fn job_config(
+    task: hand_sim::Task,
+    method: &str,
+    variant: Option<&str>,
+    quick: bool,
+) -> Result<Option<String>, CliError> {
+    if !quick {
+        return Ok(variant.map(str::to_string));
+    }
+    let source = format!("the {} {method} variant", task.name());
+    let mut table = crate::config::parse_table(variant.unwrap_or(""), &source)?;
+    crate::config::merge(
+        &mut table,
+        crate::config::parse_table(QUICK_OVERLAY, "the quick overlay")?,
+    );
+    toml::to_string(&table)
+        .map(Some)
+        .map_err(|e| CliError::Config {
+            file: source,
+            message: e.to_string(),
+        })
+}
+
+/// Runs `gps-cli reproduce --job K --out OUT`: job K of the plan saved in OUT.
+pub fn run_job(out: &Path, index: usize) -> Result<(), CliError> {
+    let layout = Layout { out: out.into() };
+    let plan = plan::load(&layout.plan())?;
+    job::run(&plan, &layout, index).map(|_| ())
+}
+
+/// Runs `gps-cli reproduce`.
+pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
+    let started = Instant::now();
+    // The tree as the run found it: edits made while it runs do not change what it ran.
+    let commit = current_commit();
+    let plan = requested_plan(args)?;
+    let layout = Layout {
+        out: args.out.clone(),
+    };
+    prepare(&layout, &plan, args.force)?;
+    let mut outcomes = BTreeMap::new();
+    for (k, job) in plan.jobs.iter().enumerate() {
+        if let Some(outcome) = job::load_outcome(&layout, job)? {
+            outcomes.insert(k, outcome);
+        }
+    }
+    let pending: Vec<usize> = (0..plan.jobs.len())
+        .filter(|k| !outcomes.contains_key(k))
+        .collect();
+    if !args.quiet && !outcomes.is_empty() {
+        eprintln!(
+            "reproduce: resuming {}: {} of {} jobs already done",
+            layout.out.display(),
+            outcomes.len(),
+            plan.jobs.len()
+        );
+    }
+    let ended = pool::run(
+        &plan,
+        &layout,
+        &pending,
+        outcomes.len(),
+        args.jobs,
+        args.quiet,
+    )?;
+    let mut failed_jobs = Vec::new();
+    for (k, how) in ended {
+        let job = &plan.jobs[k];
+        match how {
+            Ended::Finished => match job::load_outcome(&layout, job)? {
+                Some(outcome) => {
+                    outcomes.insert(k, outcome);
+                }
+                None => failed_jobs.push(FailedJob {
+                    job: job.name(),
+                    error: "the worker exited without writing its outcome".into(),
+                    log: format!("logs/{}.log", job.name()),
+                }),
+            },
+            Ended::Failed(error) => failed_jobs.push(FailedJob {
+                job: job.name(),
+                error,
+                log: format!("logs/{}.log", job.name()),
+            }),
+        }
+    }
+    let summary = summarise(args, &plan, commit, &outcomes, failed_jobs, started);
+    write_outputs(&layout, &summary)?;
+    Ok(summary)
+}
+
+/// The summary of a reproduce from its jobs' outcomes, in report order.
+fn summarise(
+    args: &ReproduceArgs,
+    plan: &Plan,
+    commit: String,
+    outcomes: &BTreeMap<usize, job::JobOutcome>,
+    failed_jobs: Vec<FailedJob>,
+    started: Instant,
+) -> ReproduceSummary {
+    let finished: Vec<&job::JobOutcome> = plan
+        .report_order()
+        .into_iter()
+        .filter_map(|j| outcomes.values().find(|o| o.job == *j))
+        .collect();
+    let reports: Vec<SeededReport> = finished
+        .iter()
+        .map(|o| SeededReport {
+            seed: o.job.seed,
+            report: o.report.clone(),
+        })
+        .collect();
+    let mut by_seed: BTreeMap<u64, Vec<crate::eval::EvalReport>> = BTreeMap::new();
+    for r in &reports {
+        by_seed.entry(r.seed).or_default().push(r.report.clone());
+    }
+    let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
+    let mut command = format!(
+        "gps-cli reproduce --out {} --samples {} --seeds {} --jobs {}",
+        args.out.display(),
+        plan.samples,
+        seeds.join(","),
+        args.jobs
+    );
+    if args.quick {
+        command.push_str(" --quick");
+    }
+    ReproduceSummary {
+        command,
+        commit,
+        cpu: cpu_model(),
+        libtorch_kernels: crate::libtorch_cpu::selection(),
+        quick: args.quick,
+        samples: plan.samples,
+        training_iterations: plan.quick_iterations,
+        seeds: plan.seeds.clone(),
+        workers: args.jobs,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        timings: finished
+            .iter()
+            .map(|o| JobTiming {
+                task: o.job.task.name().into(),
+                method: o.job.method.clone(),
+                seed: o.job.seed,
+                train_seconds: o.train_seconds,
+                eval_seconds: o.eval_seconds,
+            })
+            .collect(),
+        claims: verdicts::claims_over_seeds(&plan.seeds, &by_seed),
+        intervals: report::cell_intervals(&reports),
+        failed_jobs,
+        reports,
+    }
+}
+
+fn write_outputs(layout: &Layout, summary: &ReproduceSummary) -> Result<(), CliError> {
+    let out = &layout.out;
+    write_atomic(
+        &out.join("measurements.csv"),
+        report::measurements_csv(&summary.reports).as_bytes(),
+    )?;
+    if summary.reports.iter().any(|r| r.report.task == "valve") {
+        report::write_valve_plot(&out.join("valve_rotation.svg"), &summary.reports)?;
+    }
+    write_atomic(&out.join("results.json"), &to_json(summary)?)?;
+    write_atomic(&out.join("report.md"), report::markdown(summary).as_bytes())
+}

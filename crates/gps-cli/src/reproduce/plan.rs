@@ -1,0 +1,224 @@
+//! The job table of a reproduce: one job per (task, method, training seed), each independent
+//! of the others, with everything a worker process needs to run one of them. Saved as
+//! `OUT/plan.json`, so that `gps-cli reproduce --job K --out OUT` can run job K alone (a pool
+//! worker here, an array task on a cluster) and a restarted reproduce can tell whether the
+//! folder holds the same experiment.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+use crate::atomic::write_atomic;
+use crate::baselines::{methods, Method, MethodKind};
+use crate::error::CliError;
+use crate::eval::PlacementSet;
+
+/// Bumped when the plan's meaning changes, so an old folder is not resumed as if it were new.
+pub const PLAN_FORMAT_VERSION: u32 = 1;
+
+/// The tasks in the paper's order.
+pub const TASKS: [hand_sim::Task; 3] = [
+    hand_sim::Task::Valve,
+    hand_sim::Task::Abacus,
+    hand_sim::Task::Bottle,
+];
+
+/// One training and evaluation (or, for a hand-designed baseline, one evaluation).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Job {
+    pub task: hand_sim::Task,
+    /// The report's method name (`ours`, `single_demo_1`, `hand_designed`, ...).
+    pub method: String,
+    /// The training seed; a hand-designed baseline has no training, so its seed only names it.
+    pub seed: u64,
+}
+
+impl Job {
+    /// `<task>_<method>_seed<S>`: the job's run folder, eval report and result file name.
+    pub fn name(&self) -> String {
+        format!("{}_{}_seed{}", self.task.name(), self.method, self.seed)
+    }
+
+    /// The method of the task's experiment this job runs.
+    pub fn method(&self) -> Result<Method, CliError> {
+        methods(self.task)
+            .into_iter()
+            .find(|m| m.name == self.method)
+            .ok_or_else(|| {
+                CliError::Usage(format!(
+                    "job {}: task `{}` has no method `{}`",
+                    self.name(),
+                    self.task.name(),
+                    self.method
+                ))
+            })
+    }
+}
+
+/// Everything a reproduce computes, apart from timings, is a function of its plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub format_version: u32,
+    /// Evaluation samples per placement.
+    pub samples: usize,
+    /// Base seed of the evaluation samples (shared by every method and training seed, so
+    /// methods are compared on the same sensor noise and placement jitter).
+    pub eval_seed: u64,
+    /// Training iterations per run in quick mode; `None` runs each preset's own count.
+    pub quick_iterations: Option<usize>,
+    /// The training seeds, in the order given.
+    pub seeds: Vec<u64>,
+    /// The jobs in the order the pool starts them (see [`Plan::new`]).
+    pub jobs: Vec<Job>,
+}
+
+/// Which placements each task is evaluated from: the valve at its test placements; the
+/// abacus at all (they are all training placements); the bottle at all, so that the report
+/// shows its training placements' success beside the test placements the claims use.
+pub fn evaluation_placements(task: hand_sim::Task) -> PlacementSet {
+    match task {
+        hand_sim::Task::Valve => PlacementSet::Test,
+        hand_sim::Task::Abacus | hand_sim::Task::Bottle => PlacementSet::All,
+    }
+}
+
+/// A rough relative cost of a job, used only to start the longest jobs first (which shortens
+/// the pool's wall time): the bottle trains longest, then the valve, then the abacus; the
+/// hand-designed baselines only evaluate.
+fn cost_rank(task: hand_sim::Task, method: &Method) -> u32 {
+    match (method.kind, task) {
+        (MethodKind::HandDesigned { .. }, _) => 0,
+        (MethodKind::Trained { .. }, hand_sim::Task::Bottle) => 3,
+        (MethodKind::Trained { .. }, hand_sim::Task::Valve) => 2,
+        (MethodKind::Trained { .. }, hand_sim::Task::Abacus) => 1,
+    }
+}
+
+impl Plan {
+    /// The jobs of every task, method and seed: longest first, and within one cost class in
+    /// the paper's task and method order, seed by seed.
+    pub fn new(
+        seeds: &[u64],
+        samples: usize,
+        eval_seed: u64,
+        quick_iterations: Option<usize>,
+    ) -> Plan {
+        let mut ranked: Vec<(u32, Job)> = Vec::new();
+        for task in TASKS {
+            for method in methods(task) {
+                for &seed in seeds {
+                    let job = Job {
+                        task,
+                        method: method.name.to_string(),
+                        seed,
+                    };
+                    ranked.push((cost_rank(task, &method), job));
+                }
+            }
+        }
+        // A stable sort keeps the paper's order within a cost class.
+        ranked.sort_by_key(|(rank, _)| std::cmp::Reverse(*rank));
+        Plan {
+            format_version: PLAN_FORMAT_VERSION,
+            samples,
+            eval_seed,
+            quick_iterations,
+            seeds: seeds.to_vec(),
+            jobs: ranked.into_iter().map(|(_, job)| job).collect(),
+        }
+    }
+
+    /// The jobs in report order: the paper's task and method order, then seed order.
+    pub fn report_order(&self) -> Vec<&Job> {
+        let mut order: Vec<&Job> = Vec::new();
+        for task in TASKS {
+            for method in methods(task) {
+                for seed in &self.seeds {
+                    if let Some(job) = self
+                        .jobs
+                        .iter()
+                        .find(|j| j.task == task && j.method == method.name && j.seed == *seed)
+                    {
+                        order.push(job);
+                    }
+                }
+            }
+        }
+        order
+    }
+}
+
+/// The folders and files of a reproduce's output folder.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    pub out: PathBuf,
+}
+
+impl Layout {
+    pub fn plan(&self) -> PathBuf {
+        self.out.join("plan.json")
+    }
+    /// The trained baselines' variant configs, written before any job starts.
+    pub fn config(&self, task: hand_sim::Task, method: &str) -> PathBuf {
+        self.out
+            .join("configs")
+            .join(format!("{}_{method}.toml", task.name()))
+    }
+    pub fn run(&self, job: &Job) -> PathBuf {
+        self.out.join("runs").join(job.name())
+    }
+    pub fn eval(&self, job: &Job) -> PathBuf {
+        self.out.join("eval").join(format!("{}.json", job.name()))
+    }
+    /// A finished job's outcome; its presence is what marks the job done.
+    pub fn result(&self, job: &Job) -> PathBuf {
+        self.out.join("jobs").join(format!("{}.json", job.name()))
+    }
+    /// A job's stdout and stderr.
+    pub fn log(&self, job: &Job) -> PathBuf {
+        self.out.join("logs").join(format!("{}.log", job.name()))
+    }
+    /// Every folder reproduce creates.
+    pub fn folders(&self) -> [PathBuf; 5] {
+        ["configs", "runs", "eval", "jobs", "logs"].map(|d| self.out.join(d))
+    }
+}
+
+/// Reads the plan a reproduce saved in `path`.
+pub fn load(path: &Path) -> Result<Plan, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| CliError::file(path, e))?;
+    serde_json::from_str(&text)
+        .map_err(|e| CliError::file(path, format!("not a reproduce plan: {e}")))
+}
+
+/// Saves `plan` to `path` atomically.
+pub fn save(path: &Path, plan: &Plan) -> Result<(), CliError> {
+    let text = serde_json::to_vec_pretty(plan).map_err(|e| CliError::Usage(e.to_string()))?;
+    write_atomic(path, &text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_task_method_and_seed_is_one_job_longest_first() {
+        let plan = Plan::new(&[1, 2, 3], 10, 1000, None);
+        let per_seed: usize = TASKS.iter().map(|&t| methods(t).len()).sum();
+        assert_eq!(plan.jobs.len(), 3 * per_seed);
+        let names: std::collections::BTreeSet<String> = plan.jobs.iter().map(Job::name).collect();
+        assert_eq!(names.len(), plan.jobs.len(), "job names are unique");
+        assert_eq!(plan.jobs[0].name(), "bottle_ours_seed1");
+        assert!(plan
+            .jobs
+            .last()
+            .unwrap()
+            .method
+            .starts_with("hand_designed"));
+        let order: Vec<String> = plan.report_order().iter().map(|j| j.name()).collect();
+        assert_eq!(
+            order[..3],
+            ["valve_ours_seed1", "valve_ours_seed2", "valve_ours_seed3"]
+        );
+        assert_eq!(order.len(), plan.jobs.len());
+    }
+}

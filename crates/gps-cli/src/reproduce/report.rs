@@ -1,0 +1,544 @@
+//! What a reproduce writes from its jobs' outcomes: every raw measurement as CSV, the valve box
+//! plot over all seeds (SVG), the cell intervals, and the Markdown report.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::stats::{seed_sample_bootstrap, Interval};
+use super::verdicts::ClaimOverSeeds;
+use super::ReproduceSummary;
+use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
+use crate::error::CliError;
+use crate::eval::{EvalReport, PlacementReport};
+use crate::plots::{series_color, write_grouped_box_plot, BoxSeries};
+
+/// The abacus target: the yellow bead pushed 8.4 cm, the others left in place (cm).
+pub const ABACUS_TARGET_CM: [f64; 3] = [8.4, 0.0, 0.0];
+
+/// One method's evaluation at one training seed.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeededReport {
+    pub seed: u64,
+    #[serde(flatten)]
+    pub report: EvalReport,
+}
+
+/// One cell of the across-seeds tables: a measure's mean over every seed's samples at one
+/// placement, with its 95% interval (see [`seed_sample_bootstrap`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct CellInterval {
+    pub task: String,
+    pub method: String,
+    pub placement: String,
+    pub measure: String,
+    /// The seeds whose samples it pools.
+    pub seeds: Vec<u64>,
+    #[serde(flatten)]
+    pub interval: Interval,
+}
+
+fn split_name(p: &PlacementReport) -> &'static str {
+    match p.split {
+        lfd_core::Split::Train => "train",
+        lfd_core::Split::Test => "test",
+    }
+}
+
+/// Every raw measurement, one row per (task, method, training seed, placement, sample,
+/// measure); `seed` is the evaluation sample's seed.
+pub fn measurements_csv(reports: &[SeededReport]) -> String {
+    let mut s = String::from("task,method,train_seed,placement,split,sample,seed,measure,value\n");
+    for SeededReport { seed, report: r } in reports {
+        for p in &r.placements {
+            for (n, sample) in p.samples.iter().enumerate() {
+                for (key, value) in &sample.measures {
+                    let _ = writeln!(
+                        s,
+                        "{},{},{seed},{},{},{n},{},{key},{value}",
+                        r.task,
+                        r.method,
+                        p.name,
+                        split_name(p),
+                        sample.seed
+                    );
+                }
+            }
+        }
+    }
+    s
+}
+
+/// The (task, method) pairs in report order, each with its reports by seed.
+fn by_method(reports: &[SeededReport]) -> Vec<((String, String), Vec<&SeededReport>)> {
+    let mut out: Vec<((String, String), Vec<&SeededReport>)> = Vec::new();
+    for r in reports {
+        let key = (r.report.task.clone(), r.report.method.clone());
+        match out.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, v)) => v.push(r),
+            None => out.push((key, vec![r])),
+        }
+    }
+    out
+}
+
+/// A placement's values of `measure`, one group per seed.
+fn groups(reports: &[&SeededReport], placement: &str, measure: &str) -> Vec<Vec<f64>> {
+    reports
+        .iter()
+        .filter_map(|r| r.report.placements.iter().find(|p| p.name == placement))
+        .map(|p| {
+            p.samples
+                .iter()
+                .filter_map(|s| s.measures.get(measure).copied())
+                .collect()
+        })
+        .collect()
+}
+
+/// The intervals of every (task, method, placement, measure) over the seeds it was run at.
+pub fn cell_intervals(reports: &[SeededReport]) -> Vec<CellInterval> {
+    let mut out = Vec::new();
+    for ((task, method), runs) in by_method(reports) {
+        let Some(first) = runs.first() else { continue };
+        let seeds: Vec<u64> = runs.iter().map(|r| r.seed).collect();
+        for p in &first.report.placements {
+            for measure in p.mean.keys() {
+                if let Some(interval) = seed_sample_bootstrap(&groups(&runs, &p.name, measure)) {
+                    out.push(CellInterval {
+                        task: task.clone(),
+                        method: method.clone(),
+                        placement: p.name.clone(),
+                        measure: measure.clone(),
+                        seeds: seeds.clone(),
+                        interval,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The valve box plot: rotation per test placement (groups) for each valve method (series),
+/// every seed's samples together.
+pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), CliError> {
+    let valve: Vec<_> = by_method(reports)
+        .into_iter()
+        .filter(|((task, _), _)| task == "valve")
+        .collect();
+    let Some((_, first)) = valve.first() else {
+        return Err(CliError::Usage("no valve reports to plot".into()));
+    };
+    let placements: Vec<String> = first[0]
+        .report
+        .placements
+        .iter()
+        .map(|p| p.name.clone())
+        .collect();
+    let series: Vec<BoxSeries> = valve
+        .iter()
+        .enumerate()
+        .map(|(k, ((_, method), runs))| BoxSeries {
+            name: method.clone(),
+            color: series_color(k),
+            values: placements
+                .iter()
+                .map(|g| groups(runs, g, "rotation_deg").concat())
+                .collect(),
+        })
+        .collect();
+    write_grouped_box_plot(
+        path,
+        "Valve: rotation from centre per test placement, all seeds",
+        "rotation (degrees)",
+        &placements,
+        &series,
+        0.0,
+    )
+}
+
+fn cell(p: &PlacementReport, key: &str) -> String {
+    match (p.mean.get(key), p.std.get(key)) {
+        (Some(m), Some(s)) => format!("{m:.1} ± {s:.1}"),
+        _ => "–".into(),
+    }
+}
+
+fn interval_cell(
+    intervals: &[CellInterval],
+    (task, method, placement, measure): (&str, &str, &str, &str),
+    scale: f64,
+    decimals: usize,
+) -> String {
+    intervals
+        .iter()
+        .find(|c| {
+            c.task == task && c.method == method && c.placement == placement && c.measure == measure
+        })
+        .map_or("–".into(), |c| {
+            let Interval { mean, low, high } = c.interval;
+            format!(
+                "{:.d$} [{:.d$}, {:.d$}]",
+                mean * scale,
+                low * scale,
+                high * scale,
+                d = decimals
+            )
+        })
+}
+
+/// The Markdown report.
+pub fn markdown(summary: &ReproduceSummary) -> String {
+    let mut s = String::new();
+    header(&mut s, summary);
+    claims_over_seeds(&mut s, &summary.seeds, &summary.claims);
+    across_seeds(&mut s, summary);
+    for &seed in &summary.seeds {
+        let reports: Vec<&EvalReport> = summary
+            .reports
+            .iter()
+            .filter(|r| r.seed == seed)
+            .map(|r| &r.report)
+            .collect();
+        let claims: Vec<ClaimCheck> = summary
+            .claims
+            .iter()
+            .filter_map(|c| {
+                let v = c.per_seed.iter().find(|v| v.seed == seed)?;
+                Some(ClaimCheck {
+                    task: c.task.clone(),
+                    claim: c.claim.clone(),
+                    holds: v.holds,
+                    evidence: v.evidence.clone(),
+                })
+            })
+            .collect();
+        let _ = writeln!(s, "## Seed {seed}\n");
+        seed_claims(&mut s, &claims);
+        seed_tables(&mut s, &reports);
+    }
+    failures(&mut s, summary);
+    timings(&mut s, summary);
+    s
+}
+
+fn header(s: &mut String, summary: &ReproduceSummary) {
+    let _ = writeln!(
+        s,
+        "# Reproduction of the paper's experiments on the simulated RBO Hand 2\n"
+    );
+    let _ = writeln!(s, "- command: `{}`", summary.command);
+    let _ = writeln!(s, "- commit: `{}`", summary.commit);
+    let _ = writeln!(
+        s,
+        "- CPU: {}; libtorch kernels: {}",
+        summary.cpu, summary.libtorch_kernels
+    );
+    let _ = writeln!(
+        s,
+        "- total wall time: {:.1} min ({:.0} s), {} jobs at a time",
+        summary.wall_seconds / 60.0,
+        summary.wall_seconds,
+        summary.workers
+    );
+    let seeds: Vec<String> = summary.seeds.iter().map(u64::to_string).collect();
+    let _ = writeln!(s, "- training seeds: {}", seeds.join(", "));
+    let _ = writeln!(
+        s,
+        "- {} samples per placement and seed, each with its own seed (shared by all methods and training seeds at a placement); per-seed cells are mean ± standard deviation (divisor n)",
+        summary.samples
+    );
+    let _ = writeln!(
+        s,
+        "- across seeds: mean over every seed's samples [95% interval: two-level percentile bootstrap, {} resamples, seeds drawn with replacement, then each drawn seed's samples]",
+        super::stats::RESAMPLES
+    );
+    if summary.quick {
+        let _ = writeln!(
+            s,
+            "- **quick mode**: {} training iteration(s) per run; this checks the pipeline, not the paper's claims",
+            summary.training_iterations.unwrap_or(0)
+        );
+    }
+    let _ = writeln!(s, "- raw measurements: `measurements.csv`, `results.json`; per job: `eval/<task>_<method>_seed<S>.json`, `runs/<task>_<method>_seed<S>/`, `logs/<task>_<method>_seed<S>.log`\n");
+}
+
+fn claims_over_seeds(s: &mut String, seeds: &[u64], claims: &[ClaimOverSeeds]) {
+    let _ = writeln!(
+        s,
+        "## Claims\n\n| task | claim | holds at every seed | holds at seeds |\n|---|---|---|---|"
+    );
+    for c in claims {
+        let at: Vec<String> = c.holds_at_seeds.iter().map(u64::to_string).collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} of {}: {} |",
+            c.task,
+            c.claim,
+            if c.holds { "yes" } else { "**no**" },
+            at.len(),
+            seeds.len(),
+            if at.is_empty() {
+                "none".into()
+            } else {
+                at.join(", ")
+            }
+        );
+    }
+    let robust = claims.iter().filter(|c| c.holds).count();
+    let _ = writeln!(
+        s,
+        "\n{robust} of {} claims hold at every seed; the numbers of each seed are in its section below (the evaluation and the thresholds were not tuned to them).\n",
+        claims.len()
+    );
+}
+
+fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
+    let iv = &summary.intervals;
+    let methods = |task: &str| -> Vec<String> {
+        by_method(&summary.reports)
+            .into_iter()
+            .filter(|((t, _), _)| t == task)
+            .map(|((_, m), _)| m)
+            .collect()
+    };
+    let placements = |task: &str| -> Vec<(String, &'static str)> {
+        summary
+            .reports
+            .iter()
+            .find(|r| r.report.task == task)
+            .map(|r| {
+                r.report
+                    .placements
+                    .iter()
+                    .map(|p| (p.name.clone(), split_name(p)))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let _ = writeln!(s, "## Across seeds: mean [95% interval]\n");
+    let valve = methods("valve");
+    if !valve.is_empty() {
+        let _ = writeln!(s, "### Valve: rotation from centre (degrees)\n");
+        let _ = writeln!(s, "![valve rotation box plot](valve_rotation.svg)\n");
+        let _ = writeln!(
+            s,
+            "| placement | {} |\n|---|{}",
+            valve.join(" | "),
+            "---|".repeat(valve.len())
+        );
+        for (p, _) in placements("valve") {
+            let cells: Vec<String> = valve
+                .iter()
+                .map(|m| interval_cell(iv, ("valve", m, &p, "rotation_deg"), 1.0, 1))
+                .collect();
+            let _ = writeln!(s, "| {p} | {} |", cells.join(" | "));
+        }
+        s.push('\n');
+    }
+    let abacus = methods("abacus");
+    if !abacus.is_empty() {
+        let _ = writeln!(s, "### Abacus: bead displacement (cm)\n");
+        let _ = writeln!(
+            s,
+            "| placement | method | yellow | orange | red |\n|---|---|---|---|---|"
+        );
+        for (p, _) in placements("abacus") {
+            for m in &abacus {
+                let c = |bead| interval_cell(iv, ("abacus", m, &p, bead), 1.0, 1);
+                let _ = writeln!(
+                    s,
+                    "| {p} | {m} | {} | {} | {} |",
+                    c("yellow_cm"),
+                    c("orange_cm"),
+                    c("red_cm")
+                );
+            }
+        }
+        s.push('\n');
+    }
+    let bottle = methods("bottle");
+    if !bottle.is_empty() {
+        let ps = placements("bottle");
+        let _ = writeln!(
+            s,
+            "### Bottle: grasped and held through the lift (% of samples)\n"
+        );
+        let _ = writeln!(
+            s,
+            "| method | {} |\n|---|{}",
+            ps.iter()
+                .map(|(p, split)| format!("{p} ({split})"))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            "---|".repeat(ps.len())
+        );
+        for m in &bottle {
+            let cells: Vec<String> = ps
+                .iter()
+                .map(|(p, _)| interval_cell(iv, ("bottle", m, p, "success"), 100.0, 0))
+                .collect();
+            let _ = writeln!(s, "| {m} | {} |", cells.join(" | "));
+        }
+        s.push('\n');
+    }
+}
+
+fn seed_claims(s: &mut String, claims: &[ClaimCheck]) {
+    let _ = writeln!(
+        s,
+        "### Claims\n\n| task | claim | holds | numbers |\n|---|---|---|---|"
+    );
+    for c in claims {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} |",
+            c.task,
+            c.claim,
+            if c.holds { "yes" } else { "**no**" },
+            c.evidence
+        );
+    }
+    s.push('\n');
+}
+
+/// One seed's tables: the valve rotation, the abacus beads, the bottle successes.
+fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
+    let of = |task: &str| -> Vec<&EvalReport> {
+        reports.iter().copied().filter(|r| r.task == task).collect()
+    };
+    let valve = of("valve");
+    if let Some(first) = valve.first() {
+        let _ = writeln!(
+            s,
+            "### Valve: rotation from centre (degrees) per test placement\n"
+        );
+        let _ = writeln!(
+            s,
+            "| placement | {} |\n|---|{}",
+            valve
+                .iter()
+                .map(|r| r.method.as_str())
+                .collect::<Vec<_>>()
+                .join(" | "),
+            "---|".repeat(valve.len())
+        );
+        for (i, p) in first.placements.iter().enumerate() {
+            let cells: Vec<String> = valve
+                .iter()
+                .map(|r| {
+                    r.placements
+                        .get(i)
+                        .map_or("–".into(), |q| cell(q, "rotation_deg"))
+                })
+                .collect();
+            let _ = writeln!(s, "| {} | {} |", p.name, cells.join(" | "));
+        }
+        s.push('\n');
+    }
+    let abacus = of("abacus");
+    if let Some(first) = abacus.first() {
+        for (i, p) in first.placements.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "### Abacus at {} (cm)\n\n| method | yellow | orange | red | yellow only |\n|---|---|---|---|---|",
+                p.name
+            );
+            let [y, o, r] = ABACUS_TARGET_CM;
+            let _ = writeln!(s, "| target | {y:.1} | {o:.1} | {r:.1} | |");
+            for rep in &abacus {
+                if let Some(q) = rep.placements.get(i) {
+                    let _ = writeln!(
+                        s,
+                        "| {} | {} | {} | {} | {} |",
+                        rep.method,
+                        cell(q, "yellow_cm"),
+                        cell(q, "orange_cm"),
+                        cell(q, "red_cm"),
+                        if abacus_yellow_only(q) { "yes" } else { "no" }
+                    );
+                }
+            }
+            s.push('\n');
+        }
+    }
+    let bottle = of("bottle");
+    if let Some(first) = bottle.first() {
+        let _ = writeln!(
+            s,
+            "### Bottle: samples that grasped and held the bottle through the lift\n"
+        );
+        let _ = writeln!(
+            s,
+            "| method | {} |\n|---|{}",
+            first
+                .placements
+                .iter()
+                .map(|p| format!("{} ({})", p.name, split_name(p)))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            "---|".repeat(first.placements.len())
+        );
+        for rep in &bottle {
+            let cells: Vec<String> = rep
+                .placements
+                .iter()
+                .map(|p| {
+                    let height = match (p.mean.get("height_m"), p.std.get("height_m")) {
+                        (Some(m), Some(sd)) => format!("{m:.3} ± {sd:.3}"),
+                        _ => "–".into(),
+                    };
+                    format!(
+                        "{}/{} (base height {height} m)",
+                        bottle_successes(p),
+                        p.samples.len()
+                    )
+                })
+                .collect();
+            let _ = writeln!(s, "| {} | {} |", rep.method, cells.join(" | "));
+        }
+        s.push('\n');
+    }
+}
+
+fn failures(s: &mut String, summary: &ReproduceSummary) {
+    if summary.failed_jobs.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "## Failed jobs\n\nTheir cells are missing above, and the claims that need them do not hold at their seeds. Run the same command again to retry them; finished jobs are kept.\n\n| job | error | log |\n|---|---|---|"
+    );
+    for f in &summary.failed_jobs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | `{}` |",
+            f.job,
+            f.error.replace('|', "\\|"),
+            f.log
+        );
+    }
+    s.push('\n');
+}
+
+fn timings(s: &mut String, summary: &ReproduceSummary) {
+    let _ = writeln!(s, "## Time per job\n\n| task | method | seed | training (s) | evaluation (s) |\n|---|---|---|---|---|");
+    let mut by_task: BTreeMap<&str, f64> = BTreeMap::new();
+    for t in &summary.timings {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1} | {:.1} |",
+            t.task, t.method, t.seed, t.train_seconds, t.eval_seconds
+        );
+        *by_task.entry(&t.task).or_default() += t.train_seconds + t.eval_seconds;
+    }
+    let _ = writeln!(
+        s,
+        "\nTotal wall time: {:.0} s with {} jobs at a time (the jobs' own times add up to {:.0} s).",
+        summary.wall_seconds,
+        summary.workers,
+        by_task.values().sum::<f64>()
+    );
+}
