@@ -79,3 +79,76 @@ pub fn claims_over_seeds(
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{mean_std, PlacementReport, SampleReport};
+
+    /// A valve report of `method` whose one sample per test placement rotates `degrees`.
+    fn valve(method: &str, degrees: [f64; 4]) -> EvalReport {
+        let placements = ["test_a", "test_b", "test_c", "test_d"]
+            .iter()
+            .zip(degrees)
+            .map(|(name, d)| {
+                let samples = vec![SampleReport {
+                    seed: 7,
+                    measures: [("rotation_deg".to_string(), d)].into(),
+                    trace: None,
+                }];
+                let (mean, std) = mean_std(&samples);
+                PlacementReport {
+                    name: name.to_string(),
+                    split: lfd_core::Split::Test,
+                    samples,
+                    mean,
+                    std,
+                }
+            })
+            .collect();
+        EvalReport {
+            task: "valve".into(),
+            method: method.into(),
+            run: "r".into(),
+            placements,
+        }
+    }
+
+    #[test]
+    fn a_claim_holds_only_where_each_seed_says_so() {
+        let reports = BTreeMap::from([
+            (1, vec![valve("ours", [25.0, 30.0, 22.0, 21.0])]),
+            (2, vec![valve("ours", [25.0, 30.0, 22.0, 12.0])]),
+            (3, vec![valve("ours", [40.0, 30.0, 22.0, 21.0])]),
+        ]);
+        let claims = claims_over_seeds(&[1, 2, 3], &reports);
+        let ours = claims
+            .iter()
+            .find(|c| c.claim.starts_with("ours rotates"))
+            .expect("the valve claim for ours");
+        assert_eq!(ours.holds_at_seeds, [1, 3]);
+        assert!(!ours.holds);
+        assert_eq!(ours.per_seed.len(), 3);
+        assert!(
+            ours.evidence.contains("seed 2: ours: test_a 25.0°"),
+            "{}",
+            ours.evidence
+        );
+        // The baselines were not evaluated at any seed: their claims hold nowhere.
+        let single = claims
+            .iter()
+            .find(|c| c.claim.starts_with("single_demo_1"))
+            .unwrap();
+        assert!(single.holds_at_seeds.is_empty() && !single.holds);
+
+        let all_good = BTreeMap::from([
+            (1, vec![valve("ours", [25.0; 4])]),
+            (2, vec![valve("ours", [26.0; 4])]),
+        ]);
+        let ours = claims_over_seeds(&[1, 2], &all_good).remove(0);
+        assert!(ours.holds && ours.holds_at_seeds == [1, 2]);
+        // A seed with no reports at all does not count as holding.
+        let ours = claims_over_seeds(&[1, 2, 3], &all_good).remove(0);
+        assert!(!ours.holds && ours.holds_at_seeds == [1, 2]);
+    }
+}
