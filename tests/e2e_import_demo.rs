@@ -246,3 +246,68 @@ fn list_into_a_closed_pipe_ends_without_a_panic() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(output.status.success(), "{:?}: {stderr}", output.status);
 }
+
+/// A C3D file written by ezc3d (`tests/ezc3d_dump.py make`) whose header states frames 1 to
+/// 1149 while POINT:FRAMES and the data hold 29, as an NDI Optotrak export does.
+fn header_past_frames_file(dir: &Path) -> PathBuf {
+    let status = std::process::Command::new(project_root().join(".venv/bin/python"))
+        .arg(project_root().join("tests/ezc3d_dump.py"))
+        .arg("make")
+        .arg(dir)
+        .status()
+        .expect("the project's Python runs (scripts/setup.sh installs it with ezc3d)");
+    assert!(
+        status.success(),
+        "ezc3d_dump.py make failed: is ezc3d installed?"
+    );
+    dir.join("header_past_frames.c3d")
+}
+
+#[test]
+fn list_and_dry_run_read_a_header_past_point_frames_and_warn_on_stderr() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = header_past_frames_file(dir.path());
+    let run = gps_cli(["import-demo", "--list", file.to_str().unwrap()]).expect_success("--list");
+    // stdout keeps its shape: the summary line, then one line per marker.
+    let lines: Vec<&str> = run.stdout.lines().collect();
+    assert!(
+        lines[0].ends_with("(C3D): 5 markers, 5 Hz, 29 frames from frame 1, units mm"),
+        "{}",
+        run.stdout
+    );
+    assert_eq!(lines.len(), 6, "{}", run.stdout);
+    assert!(lines[1..]
+        .iter()
+        .all(|l| l.starts_with("  m") && l.ends_with("missing samples")));
+    for needle in [
+        "warning",
+        "header_past_frames.c3d",
+        "1149 frames",
+        "POINT:FRAMES (29 frames)",
+        "using POINT:FRAMES",
+    ] {
+        assert!(
+            run.stderr.contains(needle),
+            "stderr lacks `{needle}`: {}",
+            run.stderr
+        );
+    }
+    let run = gps_cli([
+        "import-demo",
+        "--dry-run",
+        "--task",
+        "valve",
+        "--markers",
+        "lever_a=m1,lever_b=m2",
+        "--trim-threshold-m",
+        "0",
+        file.to_str().unwrap(),
+    ])
+    .expect_success("--dry-run");
+    assert!(run.stdout.contains("29 frames"), "{}", run.stdout);
+    assert!(
+        run.stderr.contains("1149 frames") && run.stderr.contains("using POINT:FRAMES"),
+        "--dry-run warns too: {}",
+        run.stderr
+    );
+}

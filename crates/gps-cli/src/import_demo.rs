@@ -46,10 +46,20 @@ pub struct ImportArgs {
     pub list: bool,
 }
 
+/// Prints the reader's warnings about `file` on stderr, so that `--list` and `--dry-run` keep
+/// their stdout for scripts.
+fn warn(file: &std::path::Path, warnings: &[String]) {
+    for w in warnings {
+        eprintln!("gps-cli: warning: {}: {w}", file.display());
+    }
+}
+
 /// Runs `gps-cli import-demo`.
 pub fn run(args: &ImportArgs) -> Result<(), CliError> {
     if args.list {
-        crate::stdout::write(&mocap::list(&args.file)?.to_string())?;
+        let info = mocap::list(&args.file)?;
+        warn(&args.file, &info.warnings);
+        crate::stdout::write(&info.to_string())?;
         return Ok(());
     }
     let task_name = args.task.as_deref().unwrap_or_default();
@@ -92,6 +102,7 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::Usage(format!("--markers: {e}")))?;
     }
     let (demo, summary) = mocap::import(&args.file, &config)?;
+    warn(&args.file, &summary.warnings);
     if args.dry_run {
         crate::stdout::write(&summary.to_string())?;
         return Ok(());

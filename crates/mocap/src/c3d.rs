@@ -18,6 +18,7 @@ use std::collections::HashMap;
 
 use thiserror::Error;
 
+use crate::c3d_frames::FrameSources;
 use crate::recording::{Recording, SourceFormat};
 
 /// Why a byte string is not a readable C3D file.
@@ -392,29 +393,25 @@ pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
         ));
     }
 
-    // Frames: TRIAL:ACTUAL_START/END_FIELD (two 16-bit words, low first) when present, as they
-    // go past 65535; else the header's first/last frame, or POINT:FRAMES when it says more.
+    // Frames: POINT:FRAMES over the header's range, as ezc3d resolves them, with the TRIAL
+    // fields for recordings past 65535 frames (see `c3d_frames`); the data section's length is
+    // checked below.
     let field = |name: &str| {
         params
             .unsigned(&r, "TRIAL", name)
             .filter(|v| v.len() >= 2)
             .map(|v| v[0] + (v[1] << 16))
     };
-    let (first_frame, frames) = match (field("ACTUAL_START_FIELD"), field("ACTUAL_END_FIELD")) {
-        (Some(s), Some(e)) if e >= s => (s, (e - s + 1) as usize),
-        _ => {
-            let from_header = if header_last >= header_first {
-                (header_last - header_first + 1) as usize
-            } else {
-                0
-            };
-            let from_param = params
-                .unsigned(&r, "POINT", "FRAMES")
-                .and_then(|v| v.first().copied())
-                .unwrap_or(0) as usize;
-            (header_first, from_header.max(from_param))
-        }
-    };
+    let resolved = FrameSources {
+        header_first,
+        header_last,
+        point_frames: params
+            .unsigned(&r, "POINT", "FRAMES")
+            .and_then(|v| v.first().copied()),
+        trial: field("ACTUAL_START_FIELD").zip(field("ACTUAL_END_FIELD")),
+    }
+    .resolve();
+    let (first_frame, frames) = (resolved.first_frame, resolved.frames);
 
     // Analog values per frame: ANALOG:USED × (ANALOG:RATE / POINT:RATE), else the header word.
     let analog_per_frame = match (
@@ -498,6 +495,7 @@ pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
         samples,
         units,
     )
+    .map(|rec| rec.with_warnings(resolved.warnings))
     .map_err(C3dError::Invalid)
 }
 

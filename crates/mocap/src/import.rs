@@ -225,6 +225,8 @@ pub struct ImportSummary {
     /// (steps - 1) / rate_hz.
     pub duration_s: f64,
     pub markers: Vec<MarkerSummary>,
+    /// The reader's warnings about the recording ([`Recording::warnings`]).
+    pub warnings: Vec<String>,
 }
 
 impl ImportSummary {
@@ -294,6 +296,8 @@ pub struct RecordingInfo {
     pub units_label: String,
     pub units: Option<LengthUnit>,
     pub missing_per_marker: Vec<usize>,
+    /// The reader's warnings about the recording ([`Recording::warnings`]).
+    pub warnings: Vec<String>,
 }
 
 impl RecordingInfo {
@@ -308,6 +312,7 @@ impl RecordingInfo {
             units_label: rec.units_label().to_string(),
             units: rec.units(),
             missing_per_marker: rec.missing_per_marker(),
+            warnings: rec.warnings().to_vec(),
         }
     }
 }
@@ -812,6 +817,7 @@ pub fn import_recording(
         steps_dropped,
         duration_s: (demo.horizon() - 1) as f64 / config.rate_hz,
         markers,
+        warnings: rec.warnings().to_vec(),
     };
     Ok((demo, summary))
 }

@@ -9,6 +9,7 @@
 //! - [`demo_io`]: reading and atomically writing demonstration JSON files.
 
 pub mod c3d;
+pub mod c3d_frames;
 pub mod csv;
 pub mod demo_io;
 pub mod error;

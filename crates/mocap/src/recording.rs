@@ -44,6 +44,8 @@ pub struct Recording {
     times: Vec<f64>,
     samples: Vec<Vec<Option<[f64; 3]>>>,
     units_label: String,
+    /// What the reader noticed but read past, e.g. frame counts that disagree.
+    warnings: Vec<String>,
 }
 
 impl Recording {
@@ -106,7 +108,20 @@ impl Recording {
             times,
             samples,
             units_label,
+            warnings: Vec::new(),
         })
+    }
+
+    /// The recording with the reader's `warnings` attached.
+    pub fn with_warnings(mut self, warnings: Vec<String>) -> Recording {
+        self.warnings = warnings;
+        self
+    }
+
+    /// What the reader noticed but read past (for example a header whose frame range
+    /// disagrees with `POINT:FRAMES`), one sentence each.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     pub fn format(&self) -> SourceFormat {
