@@ -201,6 +201,48 @@ fn config_with_impossible_values() {
 }
 
 #[test]
+fn config_with_bad_training_conditions() {
+    let valid = VALVE_TRAIN.join(", ");
+    let rows: [(&str, &str, &str); 5] = [
+        (
+            "unknown condition",
+            "[\"train_cw\", \"nowhere\"]",
+            "`nowhere` is not a placement",
+        ),
+        (
+            "test placement",
+            "[\"test_a\"]",
+            "`test_a` is a test placement",
+        ),
+        (
+            "duplicate condition",
+            "[\"train_cw\", \"train_cw\"]",
+            "listed twice",
+        ),
+        ("empty list", "[]", "empty"),
+        ("not a list of names", "\"train_cw\"", ""),
+    ];
+    for (what, list, why) in rows {
+        let message = assert_config_rejected(
+            what,
+            &format!("conditions = {list}\n"),
+            &["conditions", why],
+        );
+        if !why.is_empty() {
+            assert!(
+                message.contains(&valid),
+                "{what}: lists the valid names: {message}"
+            );
+        }
+    }
+    assert_config_rejected(
+        "oracle assignment of another length than the conditions",
+        "conditions = [\"train_ccw\"]\n[demos]\nselection = \"oracle\"\noracle_assignment = [1, 2]\n",
+        &["demos.oracle_assignment", "2 entries", "conditions", "train_ccw"],
+    );
+}
+
+#[test]
 fn config_with_unknown_key_or_bad_syntax() {
     assert_config_rejected("unknown key", "[policy]\nhiden = [8]\n", &["hiden"]);
     assert_config_rejected("unknown table", "[polcy]\nhidden = [8]\n", &["polcy"]);

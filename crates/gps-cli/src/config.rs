@@ -33,6 +33,12 @@ pub struct TrainConfig {
     pub seed: u64,
     /// K, the number of outer iterations.
     pub iterations: usize,
+    /// The training placements that get a local controller, by name (see [`crate::conditions`];
+    /// [`TrainConfig::load`] fills in every training placement when the key is absent).
+    /// `serde(default)` only for checkpoints written before the key existed, whose runs
+    /// trained every training placement ([`TrainConfig::fill_default_conditions`]).
+    #[serde(default)]
+    pub conditions: Vec<String>,
     pub demos: DemoConfig,
     pub samples: SampleConfig,
     pub controller: ControllerConfig,
@@ -309,6 +315,7 @@ impl TrainConfig {
             }
             merge(&mut table, overlay);
         }
+        crate::conditions::insert_default(&mut table);
         let config: TrainConfig = serde_path_to_error::deserialize(toml::Value::Table(table))
             .map_err(|e| CliError::Config {
                 file: source.clone(),
@@ -319,6 +326,21 @@ impl TrainConfig {
             message,
         })?;
         Ok(config)
+    }
+
+    /// Sets `conditions` to every training placement of the task if it is empty, as it is in
+    /// a checkpoint written before the key existed (an empty list in a config file is an
+    /// error of [`TrainConfig::validate`], never filled in).
+    pub fn fill_default_conditions(&mut self) {
+        if let (true, Ok(task)) = (
+            self.conditions.is_empty(),
+            hand_sim::Task::from_name(&self.task),
+        ) {
+            self.conditions = crate::conditions::training_placements(task)
+                .into_iter()
+                .map(String::from)
+                .collect();
+        }
     }
 
     /// The configuration as TOML text (what `--print-config` shows and the run folder keeps).
@@ -367,6 +389,19 @@ impl TrainConfig {
                 "key `demos.oracle_assignment`: demonstration index {i} out of range (there are {demo_count})"
             ));
         }
+        let task = hand_sim::Task::from_name(&self.task).map_err(|e| format!("key `task`: {e}"))?;
+        crate::conditions::validate(task, &self.conditions)?;
+        if self.demos.selection == Selection::Oracle
+            && self.demos.oracle_assignment.len() != self.conditions.len()
+        {
+            return Err(format!(
+                "key `demos.oracle_assignment`: {} entries, but key `conditions` lists {} \
+                 training placements ({}); expected one demonstration index per placement",
+                self.demos.oracle_assignment.len(),
+                self.conditions.len(),
+                self.conditions.join(", ")
+            ));
+        }
         if self.demos.single_demo >= demo_count {
             return Err(format!(
                 "key `demos.single_demo`: index {} out of range (there are {demo_count})",
@@ -378,7 +413,6 @@ impl TrainConfig {
             "controller.initial_variance",
             self.controller.initial_variance,
         )?;
-        let task = hand_sim::Task::from_name(&self.task).map_err(|e| format!("key `task`: {e}"))?;
         self.controller.schedule(
             hand_sim::scene::horizon(task),
             hand_sim::HandParams::default().control_rate_hz,

@@ -7,6 +7,7 @@
 mod atomic;
 mod baselines;
 mod claims;
+mod conditions;
 mod config;
 mod demos;
 mod error;

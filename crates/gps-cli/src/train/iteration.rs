@@ -125,16 +125,17 @@ type PolicyRollouts = (Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>);
 
 /// Runs `per_condition` rollouts of every condition in parallel and returns their results
 /// [c][r]. Rollout r of condition c gets the seed derived from (run seed, `stream`,
-/// iteration, c, r), so the order of execution does not matter.
+/// iteration, scene index of c, r), so the order of execution does not matter, and a
+/// condition draws the same seeds whichever other conditions are trained with it.
 fn rollouts_by_condition<R: Send>(
     problem: &Problem,
-    conditions: usize,
+    conditions: &[ConditionState],
     iteration: usize,
     per_condition: usize,
     stream: Stream,
     rollout: impl Fn(usize, u64) -> Result<R, CliError> + Sync,
 ) -> Result<Vec<Vec<R>>, CliError> {
-    let jobs: Vec<(usize, usize)> = (0..conditions)
+    let jobs: Vec<(usize, usize)> = (0..conditions.len())
         .flat_map(|c| (0..per_condition).map(move |r| (c, r)))
         .collect();
     let results: Vec<_> = jobs
@@ -144,13 +145,13 @@ fn rollouts_by_condition<R: Send>(
                 problem.config.seed,
                 stream,
                 iteration as u64,
-                c as u64,
+                conditions[c].condition as u64,
                 r as u64,
             );
             rollout(c, seed)
         })
         .collect();
-    let mut grouped: Vec<Vec<R>> = (0..conditions).map(|_| Vec::new()).collect();
+    let mut grouped: Vec<Vec<R>> = (0..conditions.len()).map(|_| Vec::new()).collect();
     for (&(c, _), result) in jobs.iter().zip(results) {
         grouped[c].push(result?);
     }
@@ -165,7 +166,7 @@ fn collect_samples(
 ) -> Result<CollectedSamples, CliError> {
     let grouped = rollouts_by_condition(
         problem,
-        state.conditions.len(),
+        &state.conditions,
         iteration,
         problem.config.samples.per_condition,
         Stream::Rollout,
@@ -210,7 +211,7 @@ fn collect_policy_rollouts(
     let policy = MeanPolicy(&state.policy);
     let grouped = rollouts_by_condition(
         problem,
-        state.conditions.len(),
+        &state.conditions,
         iteration,
         per_condition,
         Stream::PolicyRollout,
@@ -233,7 +234,7 @@ fn collect_controller_mean_rollouts(
 ) -> Result<Vec<hand_sim::Measures>, CliError> {
     let grouped = rollouts_by_condition(
         problem,
-        state.conditions.len(),
+        &state.conditions,
         iteration,
         1,
         Stream::ControllerMeanRollout,
@@ -510,10 +511,15 @@ pub fn run_iteration(
         .conditions
         .par_iter_mut()
         .zip(samples.par_iter())
-        .enumerate()
-        .map(|(c, (cond, cond_samples))| {
+        .map(|(cond, cond_samples)| {
             let batch = TrajectoryBatch::from_samples(cond_samples).map_err(numerics("samples"))?;
-            let prior_seed = derive(config.seed, Stream::DynamicsPrior, k as u64, c as u64, 0);
+            let prior_seed = derive(
+                config.seed,
+                Stream::DynamicsPrior,
+                k as u64,
+                cond.condition as u64,
+                0,
+            );
             cond.dynamics_prior
                 .update(&batch, GmmInit::Seeded(prior_seed))
                 .map_err(numerics(format!(
@@ -599,7 +605,7 @@ pub fn run_iteration(
                 Stream::PolicyPrior,
                 k as u64,
                 inner_iteration as u64,
-                c as u64,
+                cond.condition as u64,
             );
             cond.policy_prior
                 .update(

@@ -13,7 +13,7 @@ use lfd_core::badmm::BadmmDuals;
 use lfd_core::demo_targets::DemoTargets;
 use lfd_core::dynamics_fit::{DynamicsPriorGmm, GmmPriorConfig};
 use lfd_core::policy_linearisation::PolicyPriorGmm;
-use lfd_core::{BlockKind, Environment, LinearGaussianController, Split};
+use lfd_core::{BlockKind, Environment, LinearGaussianController};
 use serde::Serialize;
 
 use crate::atomic::write_atomic;
@@ -45,6 +45,8 @@ pub struct TrainArgs {
 pub struct TrainSummary {
     pub task: String,
     pub run: String,
+    /// The trained conditions (key `conditions`), in the order of each iteration's `mean_cost`.
+    pub conditions: Vec<String>,
     pub completed_iterations: usize,
     pub wall_seconds: f64,
     pub peak_memory_bytes: Option<u64>,
@@ -267,13 +269,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         hand_sim::Task::from_name(&config.task).map_err(|e| CliError::Usage(e.to_string()))?;
     let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
         .map_err(|e| CliError::Simulator(e.to_string()))?;
-    let train_conditions: Vec<usize> = scene
-        .conditions()
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| c.split == Split::Train)
-        .map(|(i, _)| i)
-        .collect();
+    let train_conditions = crate::conditions::scene_indices(&scene, &config.conditions)?;
     let files: Vec<String> = match config.demos.selection {
         Selection::Single => vec![config.demos.files[config.demos.single_demo].clone()],
         _ => config.demos.files.clone(),
@@ -285,19 +281,6 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
                 *v *= config.demos.tracking_scale;
             }
         }
-    }
-    if config.demos.selection == Selection::Oracle
-        && config.demos.oracle_assignment.len() != train_conditions.len()
-    {
-        return Err(CliError::Config {
-            file: "config".into(),
-            message: format!(
-                "key `demos.oracle_assignment`: {} entries, but task `{}` has {} training conditions",
-                config.demos.oracle_assignment.len(),
-                config.task,
-                train_conditions.len()
-            ),
-        });
     }
     let targets = DemoTargets::from_demos(&demos).map_err(|source| CliError::Numerics {
         context: "demonstrations".into(),
@@ -374,6 +357,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     let summary = TrainSummary {
         task: config.task.clone(),
         run: args.out.display().to_string(),
+        conditions: config.conditions.clone(),
         completed_iterations: state.completed_iterations,
         wall_seconds: started.elapsed().as_secs_f64(),
         peak_memory_bytes: peak_memory_bytes(),
@@ -389,6 +373,10 @@ pub fn saved_config(run: &Path) -> Result<TrainConfig, CliError> {
     let path = run.join("config.toml");
     let text = std::fs::read_to_string(&path)
         .map_err(|e| CliError::file(&path, format!("not a training run: {e}")))?;
-    let config: TrainConfig = toml::from_str(&text).map_err(|e| CliError::file(&path, e))?;
-    Ok(config)
+    let mut table: toml::Table = text.parse().map_err(|e| CliError::file(&path, e))?;
+    // A run saved before the key existed trained every training placement.
+    crate::conditions::insert_default(&mut table);
+    toml::Value::Table(table)
+        .try_into()
+        .map_err(|e| CliError::file(&path, e))
 }

@@ -112,8 +112,9 @@ impl TrainState {
             return Ok(None);
         };
         let bytes = std::fs::read(&path).map_err(|e| CliError::file(&path, e))?;
-        let state: TrainState = serde_json::from_slice(&bytes)
+        let mut state: TrainState = serde_json::from_slice(&bytes)
             .map_err(|e| CliError::file(&path, format!("corrupted checkpoint: {e}")))?;
+        state.config.fill_default_conditions();
         if state.format_version != CHECKPOINT_FORMAT_VERSION {
             return Err(CliError::file(
                 &path,

@@ -1,0 +1,135 @@
+//! The config's top-level `conditions`: the training placements that get a local controller,
+//! by name. By default every training placement of the task, in the scene's order; a subset
+//! trains fewer controllers (the paper's single-demonstration baselines train one), and the
+//! distilled policy is still evaluated at every placement.
+
+use lfd_core::{Environment, Split};
+
+use crate::error::CliError;
+
+/// The key's name, as errors and the TOML file spell it.
+pub const KEY: &str = "conditions";
+
+/// The names of `task`'s training placements in the scene's order: the default `conditions`.
+pub fn training_placements(task: hand_sim::Task) -> Vec<&'static str> {
+    hand_sim::scene::placements(task)
+        .into_iter()
+        .filter(|p| p.split == Split::Train)
+        .map(|p| p.name)
+        .collect()
+}
+
+/// Fills in the default `conditions` of a config table that does not set the key, so that the
+/// effective config (`--print-config`, the run's saved config) always lists them. A table
+/// without a known `task` is left alone (deserialisation or validation then names the key).
+pub fn insert_default(table: &mut toml::Table) {
+    if table.contains_key(KEY) {
+        return;
+    }
+    let Some(task) = table
+        .get("task")
+        .and_then(|t| t.as_str())
+        .and_then(|t| hand_sim::Task::from_name(t).ok())
+    else {
+        return;
+    };
+    let names = training_placements(task)
+        .into_iter()
+        .map(|n| toml::Value::String(n.to_string()))
+        .collect();
+    table.insert(KEY.into(), toml::Value::Array(names));
+}
+
+/// Checks that `names` is a non-empty list of distinct training placements of `task`; the
+/// message names the key and lists the valid names.
+pub fn validate(task: hand_sim::Task, names: &[String]) -> Result<(), String> {
+    let valid = training_placements(task);
+    let expected = format!(
+        "expected distinct training placements of task `{}`: {}",
+        task.name(),
+        valid.join(", ")
+    );
+    if names.is_empty() {
+        return Err(format!("key `{KEY}`: the list is empty; {expected}"));
+    }
+    let placements = hand_sim::scene::placements(task);
+    for (i, name) in names.iter().enumerate() {
+        let problem = match placements.iter().find(|p| p.name == name) {
+            None => "is not a placement",
+            Some(p) if p.split != Split::Train => "is a test placement",
+            Some(_) if names[..i].contains(name) => "is listed twice",
+            Some(_) => continue,
+        };
+        return Err(format!("key `{KEY}`: `{name}` {problem}; {expected}"));
+    }
+    Ok(())
+}
+
+/// The scene indices of the (validated) condition `names`, in their listed order.
+pub fn scene_indices(scene: &hand_sim::Scene, names: &[String]) -> Result<Vec<usize>, CliError> {
+    names
+        .iter()
+        .map(|name| {
+            scene
+                .conditions()
+                .iter()
+                .position(|c| c.name == *name && c.split == Split::Train)
+                .ok_or_else(|| CliError::Config {
+                    file: "the run's configuration".into(),
+                    message: format!(
+                        "key `{KEY}`: `{name}` is not a training placement of task `{}`",
+                        scene.task().name()
+                    ),
+                })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(list: &[&str]) -> Vec<String> {
+        list.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn default_is_every_training_placement_in_scene_order() {
+        assert_eq!(
+            training_placements(hand_sim::Task::Valve),
+            ["train_cw", "train_ccw", "train_elsewhere"]
+        );
+        let mut table: toml::Table = "task = \"valve\"".parse().unwrap();
+        insert_default(&mut table);
+        assert_eq!(table[KEY].as_array().unwrap().len(), 3, "default filled in");
+        let mut table: toml::Table = "task = \"valve\"\nconditions = [\"train_ccw\"]"
+            .parse()
+            .unwrap();
+        insert_default(&mut table);
+        assert_eq!(
+            table[KEY].as_array().unwrap().len(),
+            1,
+            "explicit list kept"
+        );
+    }
+
+    #[test]
+    fn subsets_in_any_order_are_valid_and_bad_lists_name_the_valid_ones() {
+        let valve = hand_sim::Task::Valve;
+        assert!(validate(valve, &names(&["train_elsewhere", "train_cw"])).is_ok());
+        for (bad, why) in [
+            (&[][..], "empty"),
+            (&["train_cw", "nowhere"][..], "`nowhere` is not a placement"),
+            (&["test_a"][..], "`test_a` is a test placement"),
+            (&["train_cw", "train_cw"][..], "`train_cw` is listed twice"),
+        ] {
+            let message = validate(valve, &names(bad)).unwrap_err();
+            assert!(message.contains("key `conditions`"), "{message}");
+            assert!(message.contains(why), "{message}");
+            assert!(
+                message.contains("train_cw, train_ccw, train_elsewhere"),
+                "{message}"
+            );
+        }
+    }
+}
