@@ -199,6 +199,7 @@ pub fn evaluate_hand_designed(
 mod tests {
     use super::*;
     use hand_sim::Task;
+    use std::path::Path;
 
     #[test]
     fn methods_follow_the_paper() {
@@ -239,6 +240,28 @@ mod tests {
                 assert_eq!(crate::eval::method_name(&config), *method);
                 if config.demos.selection == crate::config::Selection::Single {
                     singles.push(config.demos.single_demo);
+                    // The paper's single-demo baseline: one controller, at the placement
+                    // where its demonstration was recorded (the demo's provenance).
+                    let file = &config.demos.files[config.demos.single_demo];
+                    let demo: serde_json::Value = serde_json::from_slice(
+                        &std::fs::read(
+                            Path::new(env!("CARGO_MANIFEST_DIR"))
+                                .join("../..")
+                                .join(file),
+                        )
+                        .unwrap(),
+                    )
+                    .unwrap();
+                    let recorded_at = demo["provenance"]["details"]["condition"].as_str();
+                    assert_eq!(
+                        config
+                            .conditions
+                            .iter()
+                            .map(String::as_str)
+                            .collect::<Vec<_>>(),
+                        [recorded_at.unwrap()],
+                        "{task} {method}"
+                    );
                 }
             }
             assert_eq!(singles.len(), 2, "{task}");
