@@ -15,6 +15,7 @@ pub mod dynamics_fit;
 pub mod dynamics_model;
 pub mod environment;
 pub mod error;
+pub mod exploration_noise;
 pub mod gaussian;
 pub mod gmm;
 pub mod joint_gaussian_fit;
