@@ -154,6 +154,13 @@ fn config_with_impossible_values() {
         "[controller]\ninitial_variance = -1.0\n",
         &["controller.initial_variance", "-1"],
     );
+    for (sigma, got) in [("-1.0", "got -1"), ("nan", "got NaN")] {
+        assert_config_rejected(
+            "noise smoothing σ not a non-negative number",
+            &format!("[controller]\nsmooth_noise_sigma = {sigma}\n"),
+            &["controller.smooth_noise_sigma", "non-negative", got],
+        );
+    }
     assert_config_rejected(
         "per-chamber initial mean of the wrong length",
         "[controller]\ninitial_mean = [1.5, 1.5]\n",

@@ -1,6 +1,7 @@
 //! The typed training configuration: a task preset shipped with the binary, with any field
 //! overridden by the user's TOML file, parsed once and validated with errors that name the key.
 
+use lfd_core::exploration_noise::NoiseSmoothing;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -79,10 +80,25 @@ pub struct ControllerConfig {
     /// chamber in the hand's order (index, middle, ring, little, thumb abduction, thumb base,
     /// thumb distal).
     pub initial_mean: InitialMean,
+    /// σ, in control steps, of the Gaussian filter over time applied to the exploration noise
+    /// of the controllers' training samples (the public GPS code's `smooth_noise_var`, the
+    /// paper's bottle): temporally coherent noise. 0, the default, is per-step independent
+    /// noise drawn by the simulator, as without this key.
+    #[serde(default)]
+    pub smooth_noise_sigma: f64,
+    /// Rescale the smoothed noise of every chamber to unit variance over the episode (GPS's
+    /// `smooth_noise_renormalize`, true by default as there).
+    #[serde(default = "default_true")]
+    pub smooth_noise_renormalize: bool,
+    // Kept last: TOML writes this array of tables after the plain keys.
     /// Later phases of the initial controllers, in order of start time: from `from_s` on, the
     /// mean and variance are the phase's. None by default (one phase for the whole episode).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub phases: Vec<ControllerPhase>,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// `[[controller.phases]]`: from `from_s` seconds on, the initial controllers' actions have
@@ -96,6 +112,14 @@ pub struct ControllerPhase {
 }
 
 impl ControllerConfig {
+    /// The smoothing of the training samples' exploration noise, None when σ is 0 (off).
+    pub fn noise_smoothing(&self) -> Option<NoiseSmoothing> {
+        (self.smooth_noise_sigma > 0.0).then_some(NoiseSmoothing {
+            sigma_steps: self.smooth_noise_sigma,
+            renormalize: self.smooth_noise_renormalize,
+        })
+    }
+
     /// The initial controllers' mean action and variance at every control step t of an
     /// episode of `horizon` steps at `rate_hz`: those of the last phase with from_s ≤ t / rate,
     /// or `initial_mean` and `initial_variance` before the first. An error names the key of a
@@ -378,6 +402,10 @@ impl TrainConfig {
             "controller.initial_variance",
             self.controller.initial_variance,
         )?;
+        non_negative(
+            "controller.smooth_noise_sigma",
+            self.controller.smooth_noise_sigma,
+        )?;
         let task = hand_sim::Task::from_name(&self.task).map_err(|e| format!("key `task`: {e}"))?;
         self.controller.schedule(
             hand_sim::scene::horizon(task),
@@ -463,6 +491,8 @@ mod tests {
                     variance: 0.02,
                 },
             ],
+            smooth_noise_sigma: 0.0,
+            smooth_noise_renormalize: true,
         };
         let (means, variances) = controller.schedule(5, 5.0, 2).unwrap();
         assert_eq!(means[0], [1.5, -1.0]);
@@ -478,5 +508,17 @@ mod tests {
         let (means, variances) = constant.schedule(3, 5.0, 2).unwrap();
         assert_eq!(means, vec![vec![1.5, -1.0]; 3]);
         assert_eq!(variances, [0.1; 3]);
+    }
+
+    #[test]
+    fn noise_smoothing_is_off_at_zero_sigma() {
+        let bottle = TrainConfig::load("bottle", None).unwrap();
+        let mut controller = bottle.controller;
+        controller.smooth_noise_sigma = 0.0;
+        assert_eq!(controller.noise_smoothing(), None);
+        controller.smooth_noise_sigma = 1.5;
+        controller.smooth_noise_renormalize = false;
+        let smoothing = controller.noise_smoothing().unwrap();
+        assert_eq!((smoothing.sigma_steps, smoothing.renormalize), (1.5, false));
     }
 }

@@ -19,6 +19,7 @@ use lfd_core::badmm::{
 use lfd_core::correspondence::{correspondence_weights, CorrespondenceMode, CorrespondenceOptions};
 use lfd_core::demo_targets::DemoTargets;
 use lfd_core::dynamics_fit::fit_dynamics_with_prior;
+use lfd_core::exploration_noise::{smoothed_noise, NoiseSmoothing, PrecomputedNoiseController};
 use lfd_core::gmm::GmmInit;
 use lfd_core::lfd_cost::{lfd_cost, sample_cost};
 use lfd_core::lqg::{
@@ -124,15 +125,15 @@ type CollectedSamples = (
 type PolicyRollouts = (Vec<Vec<Sample>>, Vec<Vec<hand_sim::Measures>>);
 
 /// Runs `per_condition` rollouts of every condition in parallel and returns their results
-/// [c][r]. Rollout r of condition c gets the seed derived from (run seed, `stream`,
-/// iteration, c, r), so the order of execution does not matter.
+/// [c][r]. `rollout(c, r, seed)` runs rollout r of condition c with the seed derived from
+/// (run seed, `stream`, iteration, c, r), so the order of execution does not matter.
 fn rollouts_by_condition<R: Send>(
     problem: &Problem,
     conditions: usize,
     iteration: usize,
     per_condition: usize,
     stream: Stream,
-    rollout: impl Fn(usize, u64) -> Result<R, CliError> + Sync,
+    rollout: impl Fn(usize, usize, u64) -> Result<R, CliError> + Sync,
 ) -> Result<Vec<Vec<R>>, CliError> {
     let jobs: Vec<(usize, usize)> = (0..conditions)
         .flat_map(|c| (0..per_condition).map(move |r| (c, r)))
@@ -147,7 +148,7 @@ fn rollouts_by_condition<R: Send>(
                 c as u64,
                 r as u64,
             );
-            rollout(c, seed)
+            rollout(c, r, seed)
         })
         .collect();
     let mut grouped: Vec<Vec<R>> = (0..conditions).map(|_| Vec::new()).collect();
@@ -157,24 +158,46 @@ fn rollouts_by_condition<R: Send>(
     Ok(grouped)
 }
 
-/// Runs N samples of every controller, in parallel.
+/// Runs N samples of every controller, in parallel. With `controller.smooth_noise_sigma` > 0
+/// each sample explores with its own smoothed noise sequence, seeded from (run seed,
+/// [`Stream::SmoothedNoise`], iteration, c, r), instead of the simulator's per-step draws
+/// (which the simulator still makes, so its sensor noise is the same either way).
 fn collect_samples(
     problem: &Problem,
     state: &TrainState,
     iteration: usize,
 ) -> Result<CollectedSamples, CliError> {
+    let smoothing = problem.config.controller.noise_smoothing();
     let grouped = rollouts_by_condition(
         problem,
         state.conditions.len(),
         iteration,
         problem.config.samples.per_condition,
         Stream::Rollout,
-        |c, seed| {
+        |c, r, seed| {
             let cond = &state.conditions[c];
+            let simulator_error = |e: hand_sim::SimError| {
+                CliError::Simulator(format!("condition {}: {e}", cond.name))
+            };
+            let Some(smoothing) = smoothing else {
+                return problem
+                    .scene
+                    .rollout_recorded(cond.condition, &cond.controller, seed)
+                    .map_err(simulator_error);
+            };
+            let noise_seed = derive(
+                problem.config.seed,
+                Stream::SmoothedNoise,
+                iteration as u64,
+                c as u64,
+                r as u64,
+            );
+            let policy = smoothed_noise_controller(&cond.controller, smoothing, noise_seed)
+                .map_err(numerics(format!("smoothed noise at {}", cond.name)))?;
             problem
                 .scene
-                .rollout_recorded(cond.condition, &cond.controller, seed)
-                .map_err(|e| CliError::Simulator(format!("condition {}: {e}", cond.name)))
+                .rollout_recorded(cond.condition, &policy, seed)
+                .map_err(simulator_error)
         },
     )?;
     let mut samples = Vec::with_capacity(grouped.len());
@@ -193,6 +216,17 @@ fn collect_samples(
         measures.push(cond_measures);
     }
     Ok((samples, measures, recordings))
+}
+
+/// `controller` exploring with one episode of noise smoothed by `smoothing`, drawn from `seed`.
+fn smoothed_noise_controller(
+    controller: &LinearGaussianController,
+    smoothing: NoiseSmoothing,
+    seed: u64,
+) -> Result<PrecomputedNoiseController<'_>, LfdError> {
+    let (horizon, du) = (controller.horizon(), controller.action_dim());
+    let noise = smoothed_noise(horizon, du, smoothing, seed)?;
+    PrecomputedNoiseController::new(controller, noise)
 }
 
 /// The current policy's noise-free rollouts, [c][r]: `samples.policy_rollouts` per condition,
@@ -214,7 +248,7 @@ fn collect_policy_rollouts(
         iteration,
         per_condition,
         Stream::PolicyRollout,
-        |c, seed| {
+        |c, _, seed| {
             let cond = &state.conditions[c];
             problem
                 .scene
@@ -237,7 +271,7 @@ fn collect_controller_mean_rollouts(
         iteration,
         1,
         Stream::ControllerMeanRollout,
-        |c, seed| {
+        |c, _, seed| {
             let cond = &state.conditions[c];
             problem
                 .scene

@@ -20,6 +20,9 @@ pub enum Stream {
     Evaluation,
     PolicyRollout,
     ControllerMeanRollout,
+    /// The smoothed exploration noise of a controller's training sample (kept last so that the
+    /// earlier streams' seeds do not change).
+    SmoothedNoise,
 }
 
 /// The seed of one draw: a mix of the run seed, the stream and up to three indices.
