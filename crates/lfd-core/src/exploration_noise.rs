@@ -244,11 +244,24 @@ mod tests {
             }
             total / (seeds as f64 * du as f64)
         };
-        let rho: Vec<f64> = [0.3, 1.0, 2.0, 4.0].iter().map(|&s| mean_lag1(s)).collect();
-        // σ = 0.3 has radius 1 and almost no weight off the centre: nearly white noise.
-        assert!(rho[0].abs() < 0.1, "{rho:?}");
-        assert!(rho.windows(2).all(|w| w[1] > w[0] + 0.05), "{rho:?}");
-        assert!(rho[3] > 0.9, "{rho:?}");
+        // Filtered white noise has lag-1 autocorrelation Σ_j w_j w_{j+1} / Σ_j w_j² (away from
+        // the ends; renormalising does not change it): 0.008, 0.78, 0.94, 0.98 for these σ.
+        let theory = |sigma: f64| {
+            let w = gaussian_kernel(sigma);
+            let lagged: f64 = w.windows(2).map(|p| p[0] * p[1]).sum();
+            lagged / w.iter().map(|v| v * v).sum::<f64>()
+        };
+        let sigmas = [0.3, 1.0, 2.0, 4.0];
+        let rho: Vec<f64> = sigmas.iter().map(|&s| mean_lag1(s)).collect();
+        for (&sigma, &r) in sigmas.iter().zip(&rho) {
+            assert!(
+                (r - theory(sigma)).abs() < 0.05,
+                "σ = {sigma}: {r} against {}",
+                theory(sigma)
+            );
+        }
+        assert!(rho.windows(2).all(|w| w[1] > w[0]), "{rho:?}");
+        assert!(rho[0].abs() < 0.1 && rho[3] > 0.9, "{rho:?}");
     }
 
     #[test]
