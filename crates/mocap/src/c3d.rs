@@ -455,6 +455,13 @@ pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
         .and_then(|v| v.checked_mul(word))
         .ok_or_else(too_large)?;
     let data_offset = (data_start - 1) * BLOCK;
+    // The data section's length is the last check: fewer whole frames than stated are read
+    // (with a warning), a partial last frame means the file was cut off (the slice below fails).
+    let resolved = resolved
+        .clone()
+        .fit_to_data(frame_bytes, bytes.len().saturating_sub(data_offset))
+        .unwrap_or(resolved);
+    let frames = resolved.frames;
     let total = frame_bytes.checked_mul(frames).ok_or_else(too_large)?;
     let data = r.slice(
         data_offset,

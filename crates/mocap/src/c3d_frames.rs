@@ -4,13 +4,18 @@
 //! A C3D file states its frames in up to three places: the header's first and last frame
 //! (16-bit words, so at most 65535), the `POINT:FRAMES` parameter (16-bit too, or a float in
 //! some writers), and, for recordings past 65535 frames, `TRIAL:ACTUAL_START_FIELD` and
-//! `TRIAL:ACTUAL_END_FIELD` (two 16-bit words each, low word first). Exports of several vendors
-//! disagree with themselves: an NDI Optotrak export states frames 1 to 1149 in its header while
-//! `POINT:FRAMES` and its data say 29. ezc3d, the reader biomechanics labs rely on, takes
-//! `POINT:FRAMES` whenever it is not zero and keeps the header's first frame; this resolution
-//! does the same, uses the TRIAL fields where `POINT:FRAMES` cannot hold the count (absent, 0,
-//! or the 65535 that 16-bit writers saturate at), and then checks the count against the
-//! data section's length, so that a file whose data ends early is still refused.
+//! `TRIAL:ACTUAL_END_FIELD` (two 16-bit words each, low word first). ezc3d, the reader
+//! biomechanics labs rely on, takes `POINT:FRAMES` whenever it is not zero and keeps the
+//! header's first frame; this resolution does the same, and uses the TRIAL fields where
+//! `POINT:FRAMES` cannot hold the count (absent, 0, or the 65535 that 16-bit writers saturate
+//! at).
+//!
+//! The data section's length is the last check ([`ResolvedFrames::fit_to_data`]). Exports of
+//! some vendors state more frames than they hold: an NDI Optotrak export states frames 1 to
+//! 1149 in its header and in `POINT:FRAMES`, and its data section holds 29 whole frames that
+//! end exactly at the end of the file. ezc3d reads the frames a file holds; so does this
+//! reader, with a warning, when the data ends on a frame boundary. Data that ends inside a
+//! frame was cut off, and the file is refused as truncated.
 
 /// The frame statements of one file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,6 +114,34 @@ impl FrameSources {
     }
 }
 
+impl ResolvedFrames {
+    /// The frames checked against a data section of `data_bytes` bytes (from its start to the
+    /// end of the file) with `frame_bytes` bytes per frame: as resolved when they fit; the
+    /// whole frames held, with a warning naming both counts, when fewer are there and the data
+    /// ends on a frame boundary; `None` (truncated) when it ends inside a frame.
+    pub fn fit_to_data(mut self, frame_bytes: usize, data_bytes: usize) -> Option<ResolvedFrames> {
+        let stated = self.frames;
+        if frame_bytes == 0
+            || stated
+                .checked_mul(frame_bytes)
+                .is_some_and(|n| n <= data_bytes)
+        {
+            return Some(self);
+        }
+        if data_bytes % frame_bytes != 0 {
+            return None;
+        }
+        self.frames = data_bytes / frame_bytes;
+        self.warnings.push(format!(
+            "{} states {stated} frames, but the data section holds {} whole frames and ends with the file; using {}, as ezc3d does",
+            describe(self.source),
+            self.frames,
+            self.frames
+        ));
+        Some(self)
+    }
+}
+
 fn describe(source: FrameSource) -> &'static str {
     match source {
         FrameSource::Header => "the header",
@@ -163,6 +196,30 @@ mod tests {
             "{w}"
         );
         assert!(w.contains("using POINT:FRAMES"), "{w}");
+    }
+
+    #[test]
+    fn fewer_whole_frames_than_stated_are_read_with_a_warning_a_partial_one_is_truncated() {
+        // The NDI export: 1149 frames stated, 29 frames of 864 bytes held.
+        let r = sources(1, 1149, Some(1149), None).resolve();
+        let fitted = r.clone().fit_to_data(864, 29 * 864).expect("whole frames");
+        assert_eq!(fitted.frames, 29);
+        let w = fitted.warnings.join(" ");
+        assert!(
+            w.contains("states 1149 frames") && w.contains("holds 29 whole frames"),
+            "{w}"
+        );
+        assert_eq!(
+            r.clone().fit_to_data(864, 29 * 864 + 100),
+            None,
+            "cut inside a frame"
+        );
+        let enough = r.fit_to_data(864, 1149 * 864 + 512).unwrap();
+        assert_eq!(
+            (enough.frames, enough.warnings.len()),
+            (1149, 0),
+            "padding is fine"
+        );
     }
 
     #[test]

@@ -1,10 +1,11 @@
 //! The mocap crate's C3D reader against ezc3d (PyPI `ezc3d`, installed into the project's
 //! `.venv` by `scripts/setup.sh`), the reader biomechanics labs rely on: on every `*.c3d` of the
-//! fixture folder (`$MOCAP_FIXTURE_DIR`, else `../shared/mocap/`) and on synthetic files that
+//! fixture folder (`$MOCAP_FIXTURE_DIR`, else `../shared/mocap/`), of the repository's own
+//! `tests/fixtures/c3d/` (other vendors' files, see its README) and on synthetic files that
 //! ezc3d writes (`tests/ezc3d_dump.py make`), both readings agree on labels, rate, first
 //! frame, frame count, units and every point coordinate, with missing samples in the same
-//! places. A file whose header states more frames than `POINT:FRAMES` and its data is read
-//! as ezc3d reads it, with a warning naming both counts; one whose data ends early is refused.
+//! places. A file that states more frames than its data holds whole is read as ezc3d reads
+//! it, with a warning naming both counts; one whose data ends inside a frame is refused.
 
 mod common;
 
@@ -122,18 +123,39 @@ fn agree(path: &Path) -> usize {
     compared
 }
 
+/// The repository's own C3D files (see the README beside them).
+fn repository_fixtures() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/c3d")
+}
+
 #[test]
 fn every_fixture_reads_as_ezc3d_reads_it() {
-    let files = c3d_files(&fixture_dir());
-    assert!(
-        !files.is_empty(),
-        "no C3D fixtures in {}",
-        fixture_dir().display()
-    );
-    for file in files {
+    for dir in [fixture_dir(), repository_fixtures()] {
+        assert!(
+            !c3d_files(&dir).is_empty(),
+            "no C3D fixtures in {}",
+            dir.display()
+        );
+    }
+    for file in [c3d_files(&fixture_dir()), c3d_files(&repository_fixtures())].concat() {
         let compared = agree(&file);
         assert!(compared > 0, "{}: no coordinates compared", file.display());
     }
+}
+
+#[test]
+fn the_ndi_export_that_states_1149_frames_reads_as_its_29_with_a_warning() {
+    let rec = read_recording(&repository_fixtures().join("ndi_optotrak_states_more_frames.c3d"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((rec.labels().len(), rec.frame_count()), (54, 29));
+    assert!((rec.rate_hz() - 30.0).abs() < 1e-9);
+    // Its header and POINT:FRAMES both state 1149; the data holds 29 whole frames.
+    let warnings = rec.warnings().join("\n");
+    assert!(
+        warnings.contains("POINT:FRAMES states 1149 frames")
+            && warnings.contains("holds 29 whole frames"),
+        "{warnings}"
+    );
 }
 
 #[test]

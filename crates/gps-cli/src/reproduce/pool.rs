@@ -62,6 +62,18 @@ fn spawn(exe: &PathBuf, layout: &Layout, plan: &Plan, index: usize) -> Result<Ch
         .map_err(|e| CliError::file(exe, format!("cannot start a reproduce worker: {e}")))
 }
 
+/// The binary the workers run: this very one. On Linux `/proc/self/exe` names the running
+/// file even after a rebuild has replaced it at its path, so a pool started before a `cargo
+/// build` does not hand its remaining jobs to the new binary.
+fn worker_binary() -> Result<PathBuf, CliError> {
+    let this = PathBuf::from("/proc/self/exe");
+    if cfg!(target_os = "linux") && this.exists() {
+        return Ok(this);
+    }
+    std::env::current_exe()
+        .map_err(|e| CliError::Usage(format!("cannot find the gps-cli binary: {e}")))
+}
+
 /// The worker's error message: the last `gps-cli: error:` line of its log, or its status.
 fn failure_message(layout: &Layout, job: &Job, status: std::process::ExitStatus) -> String {
     std::fs::read_to_string(layout.log(job))
@@ -131,8 +143,7 @@ pub fn run(
     workers: usize,
     quiet: bool,
 ) -> Result<BTreeMap<usize, Ended>, CliError> {
-    let exe = std::env::current_exe()
-        .map_err(|e| CliError::Usage(format!("cannot find the gps-cli binary: {e}")))?;
+    let exe = worker_binary()?;
     let bar = progress(quiet, plan.jobs.len(), already_done);
     let mut queue: VecDeque<usize> = pending.iter().copied().collect();
     let mut running: Vec<Running> = Vec::new();
@@ -173,7 +184,11 @@ pub fn run(
                 Ended::Finished => format!("{}: done in {seconds:.1} s", job.name()),
                 Ended::Failed(e) => format!("{}: FAILED after {seconds:.1} s: {e}", job.name()),
             };
-            if !quiet {
+            if quiet {
+            } else if bar.is_hidden() {
+                // Not a terminal (a log file, CI): the bar draws nothing, the lines still go out.
+                eprintln!("{line}");
+            } else {
                 bar.println(line);
             }
             bar.inc(1);
