@@ -132,6 +132,10 @@ enum Command {
         /// Training seeds, comma-separated.
         #[arg(long, value_delimiter = ',', default_values_t = reproduce::DEFAULT_SEEDS)]
         seeds: Vec<u64>,
+        /// Tasks, comma-separated (default: valve,abacus,bottle): the report then has
+        /// these tasks' tables and claims only.
+        #[arg(long, value_delimiter = ',')]
+        tasks: Vec<String>,
         /// Jobs (trainings and evaluations) run at once, each in its own process (default:
         /// the number of cores).
         #[arg(long)]
@@ -251,6 +255,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             force,
             seed,
             seeds,
+            tasks,
             jobs,
             job,
             quiet,
@@ -268,6 +273,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 force,
                 seed,
                 seeds,
+                tasks,
                 jobs,
                 quiet,
             })?;

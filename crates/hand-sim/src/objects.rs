@@ -16,9 +16,15 @@ use crate::task::Task;
 /// `red_cm`; bottle `success`, `height_m`).
 pub type Measures = BTreeMap<String, f64>;
 
-/// Valve lever half extents (m): 16 cm long, 1.2 cm thick, 4 cm tall so that a curling
-/// finger keeps contact while its tip rises.
-pub const LEVER_HALF_EXTENTS_M: [f64; 3] = [0.08, 0.006, 0.02];
+/// Valve lever half extents (m): 6 cm long, 1.2 cm thick, 4 cm tall so that a curling
+/// finger keeps contact while its tip rises. The lever is shorter than the fingers' span
+/// (9 cm between the index and little finger axes), so at any placement of the hand along it
+/// only one or two fingers reach it: a finger reaches when its axis is within the half
+/// length plus the finger radius (3.9 cm) of the valve axis, and a finger 4.5 cm out misses by
+/// 6 mm. Which finger motion turns the lever therefore changes with the wrist's position
+/// along it, the paper's "varying wrist positions along the lever require different finger
+/// motions to rotate it".
+pub const LEVER_HALF_EXTENTS_M: [f64; 3] = [0.03, 0.006, 0.02];
 /// Lever mass (kg): a light plastic lever.
 pub const LEVER_MASS_KG: f64 = 0.03;
 /// Dry friction torque of the valve axis (N m): a finger pushing with about 0.5 N at 4 cm
@@ -28,7 +34,7 @@ pub const VALVE_FRICTION_NM: f64 = 0.006;
 pub const VALVE_RANGE_RAD: f64 = 1.4;
 /// Marker positions on the lever (lever frame): `lever_a` at the +x end, `lever_b` at the -x
 /// end, on its top face.
-pub const VALVE_MARKERS: [[f64; 3]; 2] = [[0.075, 0.0, 0.02], [-0.075, 0.0, 0.02]];
+pub const VALVE_MARKERS: [[f64; 3]; 2] = [[0.025, 0.0, 0.02], [-0.025, 0.0, 0.02]];
 
 /// Bead block half extents (m): 2.2 cm square, 6 cm tall (a tall bead keeps contact with a
 /// curling finger whose tip rises as it bends).

@@ -125,7 +125,10 @@ fn bottle_placement(
 
 /// The placements of a task. Finger bases sit at mount x + {-0.045, -0.015, 0.015, 0.045}
 /// (index to little); a finger pressing the lever at x < 0 of its axis turns it clockwise
-/// (negative rotation), at x > 0 anticlockwise.
+/// (negative rotation), at x > 0 anticlockwise. The valve lever reaches 3 cm either side of
+/// its axis, and a finger touches it when its axis is within 3.9 cm: the valve placements step
+/// the wrist along the lever by half the finger pitch (1.5 cm), so that each calls for its own
+/// finger, and the training placements are the two ends and the middle of that range.
 pub fn placements(task: Task) -> Vec<Placement> {
     use Split::{Test, Train};
     match task {
@@ -134,54 +137,58 @@ pub fn placements(task: Task) -> Vec<Placement> {
                 "train_cw",
                 Train,
                 0.0,
-                -0.055,
-                "valve at its standard place, fingers at x = -0.1..-0.01 (index misses the \
-                 lever): they can only turn it clockwise; achievable demo: clockwise",
+                -0.06,
+                "valve at its standard place, fingers at x = -0.105..-0.015 of its axis: only \
+                 the little finger reaches the lever, clockwise; achievable demo: clockwise",
             ),
             valve_placement(
                 "train_ccw",
                 Train,
                 0.0,
-                0.055,
-                "valve at its standard place, fingers at x = 0.01..0.1: only anticlockwise; \
-                 achievable demo: anticlockwise at the standard place",
+                0.06,
+                "valve at its standard place, fingers at x = 0.015..0.105: only the index \
+                 reaches, anticlockwise; achievable demo: anticlockwise at the standard place",
             ),
             valve_placement(
                 "train_elsewhere",
                 Train,
                 0.04,
-                0.03,
-                "valve moved 4 cm along +x, fingers at x = -0.015..0.075 of its axis: \
-                 anticlockwise with ring and little; achievable demo: anticlockwise elsewhere",
+                0.0,
+                "valve moved 4 cm along +x, fingers at x = -0.045..0.045 of its axis: middle \
+                 (clockwise) and ring (anticlockwise) reach, index and little miss; achievable \
+                 demo: anticlockwise elsewhere, with the ring finger",
             ),
             valve_placement(
                 "test_a",
                 Test,
                 0.0,
-                -0.08,
-                "fingers at x = -0.125..-0.035: only ring and little reach, clockwise",
+                -0.045,
+                "fingers at x = -0.09..0: ring at -0.03 turns it clockwise, little presses on \
+                 the axis",
             ),
             valve_placement(
                 "test_b",
                 Test,
                 0.0,
-                -0.03,
-                "fingers at x = -0.075..0.015: index and middle clockwise; ring and little \
-                 straddle the axis and cancel",
+                -0.015,
+                "fingers at x = -0.06..0.03: middle clockwise, little anticlockwise, ring on the \
+                 axis, index misses",
             ),
             valve_placement(
                 "test_c",
                 Test,
                 0.0,
-                0.03,
-                "fingers at x = -0.015..0.075: ring and little anticlockwise",
+                0.015,
+                "fingers at x = -0.03..0.06: index clockwise, ring anticlockwise, middle on the \
+                 axis, little misses",
             ),
             valve_placement(
                 "test_d",
                 Test,
                 0.0,
-                0.08,
-                "fingers at x = 0.035..0.125: only index and middle reach, anticlockwise",
+                0.045,
+                "fingers at x = 0..0.09: middle at 0.03 turns it anticlockwise, index presses \
+                 on the axis",
             ),
         ],
         Task::Abacus => vec![

@@ -84,8 +84,9 @@ fn inflate_then_hold(task: Task, chambers: &[usize], inflate_steps: usize) -> Ve
 /// A task's open-loop sequence by name (actions [T][7], chamber order index, middle, ring,
 /// little, thumb abduction, thumb base, thumb distal):
 /// - valve `ring_little`: inflate ring and little fingers for 2 s and hold (designed at
-///   `train_ccw`; at `test_b` they straddle the axis and cancel); `index_middle`: the same
-///   with index and middle (designed at `train_cw`);
+///   `train_cw`, where the little finger alone reaches the lever; at `test_d` both miss it);
+///   `index_middle`: the same with index and middle (designed at `train_ccw`, where the
+///   index reaches; at `test_a` both miss);
 /// - abacus `index` / `middle`: push with that finger alone for 2.4 s and hold (designed at
 ///   `yellow_at_index` / `yellow_at_middle`);
 /// - bottle `grasp`: close all fingers and the thumb's flexion chambers for 2 s and hold

@@ -102,11 +102,11 @@ fn markers_at_follows_the_object_configuration() {
     let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
     let c = scene.condition_index("train_ccw").unwrap();
     let m0 = scene.markers_at(c, &[0.0]).unwrap();
-    assert!((m0[0][0] - 0.075).abs() < 1e-12 && (m0[1][0] + 0.075).abs() < 1e-12);
+    assert!((m0[0][0] - 0.025).abs() < 1e-12 && (m0[1][0] + 0.025).abs() < 1e-12);
     let m = scene.markers_at(c, &[std::f64::consts::FRAC_PI_2]).unwrap();
-    assert!((m[0][1] - 0.075).abs() < 1e-12, "{m:?}");
+    assert!((m[0][1] - 0.025).abs() < 1e-12, "{m:?}");
     let e = scene.condition_index("train_elsewhere").unwrap();
-    assert!((scene.markers_at(e, &[0.0]).unwrap()[0][0] - 0.115).abs() < 1e-12);
+    assert!((scene.markers_at(e, &[0.0]).unwrap()[0][0] - 0.065).abs() < 1e-12);
     assert!(scene.markers_at(c, &[0.0, 1.0]).is_err());
     assert!(scene.markers_at(c, &[f64::NAN]).is_err());
     // Measures read off a sample agree with the true ones up to mocap noise.

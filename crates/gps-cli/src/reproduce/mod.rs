@@ -62,6 +62,8 @@ pub struct ReproduceArgs {
     pub seed: u64,
     /// Training seeds.
     pub seeds: Vec<u64>,
+    /// Task names (`--tasks`); empty means every task.
+    pub tasks: Vec<String>,
     /// Jobs run at once.
     pub jobs: usize,
     pub quiet: bool,
@@ -177,8 +179,31 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
     if args.jobs == 0 {
         return Err(CliError::Usage("--jobs: expected at least 1".into()));
     }
+    let tasks = requested_tasks(&args.tasks)?;
     let iterations = args.quick.then_some(QUICK_ITERATIONS);
-    Ok(Plan::new(&args.seeds, samples, args.seed, iterations))
+    Ok(Plan::new(&tasks, &args.seeds, samples, args.seed, iterations))
+}
+
+/// The tasks `--tasks` names, in the paper's order; none named means every task.
+fn requested_tasks(names: &[String]) -> Result<Vec<hand_sim::Task>, CliError> {
+    if names.is_empty() {
+        return Ok(plan::TASKS.to_vec());
+    }
+    let mut tasks = Vec::new();
+    for name in names {
+        let task = hand_sim::Task::from_name(name)
+            .map_err(|e| CliError::Usage(format!("--tasks: {e}")))?;
+        if tasks.contains(&task) {
+            return Err(CliError::Usage(format!(
+                "--tasks: task `{name}` is given twice (expected distinct tasks)"
+            )));
+        }
+        tasks.push(task);
+    }
+    Ok(plan::TASKS
+        .into_iter()
+        .filter(|t| tasks.contains(t))
+        .collect())
 }
 
 /// Removes everything an earlier reproduce wrote into `layout.out`.
@@ -218,7 +243,7 @@ fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
         if plan::load(&path)? != *plan {
             return Err(CliError::file(
                 &path,
-                "the output folder holds a reproduce with other settings (seeds, samples, --seed or --quick); use the same settings to resume it, or --force to replace it",
+                "the output folder holds a reproduce with other settings (tasks, seeds, samples, --seed or --quick); use the same settings to resume it, or --force to replace it",
             ));
         }
         return Ok(());
@@ -228,7 +253,7 @@ fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
         std::fs::create_dir_all(&dir)
             .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
     }
-    for task in plan::TASKS {
+    for &task in &plan.tasks {
         for method in crate::baselines::methods(task) {
             if let MethodKind::Trained { variant } = method.kind {
                 if let Some(text) =
@@ -368,6 +393,10 @@ fn summarise(
         seeds.join(","),
         args.jobs
     );
+    if plan.tasks != plan::TASKS {
+        let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
+        command.push_str(&format!(" --tasks {}", tasks.join(",")));
+    }
     if args.quick {
         command.push_str(" --quick");
     }

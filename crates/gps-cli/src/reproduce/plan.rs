@@ -65,10 +65,17 @@ pub struct Plan {
     pub eval_seed: u64,
     /// Training iterations per run in quick mode; `None` runs each preset's own count.
     pub quick_iterations: Option<usize>,
+    /// The tasks, in the paper's order (a plan saved before `--tasks` existed has them all).
+    #[serde(default = "every_task")]
+    pub tasks: Vec<hand_sim::Task>,
     /// The training seeds, in the order given.
     pub seeds: Vec<u64>,
     /// The jobs in the order the pool starts them (see [`Plan::new`]).
     pub jobs: Vec<Job>,
+}
+
+fn every_task() -> Vec<hand_sim::Task> {
+    TASKS.to_vec()
 }
 
 /// Which placements each task is evaluated from: the valve at its test placements; the
@@ -94,16 +101,18 @@ fn cost_rank(task: hand_sim::Task, method: &Method) -> u32 {
 }
 
 impl Plan {
-    /// The jobs of every task, method and seed: longest first, and within one cost class in
-    /// the paper's task and method order, seed by seed.
+    /// The jobs of every task of `tasks` (in the paper's order), method and seed: longest
+    /// first, and within one cost class in the paper's task and method order, seed by seed.
     pub fn new(
+        tasks: &[hand_sim::Task],
         seeds: &[u64],
         samples: usize,
         eval_seed: u64,
         quick_iterations: Option<usize>,
     ) -> Plan {
         let mut ranked: Vec<(u32, Job)> = Vec::new();
-        for task in TASKS {
+        let tasks: Vec<hand_sim::Task> = TASKS.into_iter().filter(|t| tasks.contains(t)).collect();
+        for &task in &tasks {
             for method in methods(task) {
                 for &seed in seeds {
                     let job = Job {
@@ -122,6 +131,7 @@ impl Plan {
             samples,
             eval_seed,
             quick_iterations,
+            tasks,
             seeds: seeds.to_vec(),
             jobs: ranked.into_iter().map(|(_, job)| job).collect(),
         }
@@ -130,7 +140,7 @@ impl Plan {
     /// The jobs in report order: the paper's task and method order, then seed order.
     pub fn report_order(&self) -> Vec<&Job> {
         let mut order: Vec<&Job> = Vec::new();
-        for task in TASKS {
+        for &task in &self.tasks {
             for method in methods(task) {
                 for seed in &self.seeds {
                     if let Some(job) = self
@@ -202,7 +212,7 @@ mod tests {
 
     #[test]
     fn every_task_method_and_seed_is_one_job_longest_first() {
-        let plan = Plan::new(&[1, 2, 3], 10, 1000, None);
+        let plan = Plan::new(&TASKS, &[1, 2, 3], 10, 1000, None);
         let per_seed: usize = TASKS.iter().map(|&t| methods(t).len()).sum();
         assert_eq!(plan.jobs.len(), 3 * per_seed);
         let names: std::collections::BTreeSet<String> = plan.jobs.iter().map(Job::name).collect();
@@ -220,5 +230,23 @@ mod tests {
             ["valve_ours_seed1", "valve_ours_seed2", "valve_ours_seed3"]
         );
         assert_eq!(order.len(), plan.jobs.len());
+    }
+
+    #[test]
+    fn a_task_subset_plans_only_its_jobs() {
+        let plan = Plan::new(&[hand_sim::Task::Bottle, hand_sim::Task::Valve], &[1], 10, 1000, None);
+        assert_eq!(plan.tasks, [hand_sim::Task::Valve, hand_sim::Task::Bottle]);
+        let per_seed = methods(hand_sim::Task::Valve).len() + methods(hand_sim::Task::Bottle).len();
+        assert_eq!(plan.jobs.len(), per_seed);
+        assert!(plan.jobs.iter().all(|j| j.task != hand_sim::Task::Abacus));
+        assert_eq!(plan.report_order().len(), plan.jobs.len());
+    }
+
+    #[test]
+    fn a_plan_saved_before_tasks_existed_has_every_task() {
+        let mut json = serde_json::to_value(Plan::new(&TASKS, &[1], 10, 1000, None)).unwrap();
+        json.as_object_mut().unwrap().remove("tasks");
+        let plan: Plan = serde_json::from_value(json).unwrap();
+        assert_eq!(plan.tasks, TASKS);
     }
 }
