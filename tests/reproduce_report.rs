@@ -373,6 +373,53 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
         &["not empty", "--force"],
     );
     reproduce(&out, &["--seeds", "1,1"]).expect_error("a seed twice", &["--seeds", "twice"]);
+    reproduce(&out, &["--seeds", "1,2", "--tasks", "valve"]).expect_error(
+        "reproduce of fewer tasks into a reproduce folder",
+        &["plan.json", "other settings", "--force"],
+    );
+}
+
+#[test]
+fn a_reproduce_of_one_task_plans_reports_and_claims_that_task_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("abacus");
+    reproduce(&out, &["--seeds", "1", "--tasks", "kettle"]).expect_error(
+        "an unknown task",
+        &["--tasks", "kettle", "valve, abacus, bottle"],
+    );
+    reproduce(&out, &["--seeds", "1", "--tasks", "abacus,abacus"])
+        .expect_error("a task twice", &["--tasks", "twice"]);
+    reproduce(
+        &out,
+        &["--seeds", "1", "--tasks", "abacus", "--samples", "1"],
+    )
+    .expect_success("reproduce --tasks abacus");
+    let plan = read_json(&out.join("plan.json"));
+    assert_eq!(plan["tasks"], serde_json::json!(["abacus"]));
+    let jobs: Vec<&str> = plan["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["task"].as_str().unwrap())
+        .collect();
+    assert_eq!(jobs, vec!["abacus"; ABACUS_METHODS.len()]);
+    let results = read_json(&out.join("results.json"));
+    let claim_tasks: BTreeSet<&str> = results["claims"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["task"].as_str().unwrap())
+        .collect();
+    assert_eq!(claim_tasks, BTreeSet::from(["abacus"]));
+    assert!(
+        !out.join("valve_rotation.svg").exists(),
+        "no valve figure without the valve"
+    );
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("--tasks abacus"),
+        "the command names the task subset"
+    );
 }
 
 /// Waits until `n` jobs of the reproduce in `out` have finished.

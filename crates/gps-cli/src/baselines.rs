@@ -47,7 +47,7 @@ const VARIANTS: [(&str, &str, &str); 6] = [
 /// ring-and-little sequence (hand-sim documents the placements it was designed for); the
 /// abacus has one per finger, as in the paper.
 const HAND_DESIGNED: [(&str, &str, &str); 4] = [
-    ("valve", "hand_designed", "ring_little"),
+    ("valve", "hand_designed", "ring"),
     ("abacus", "hand_designed_1", "index"),
     ("abacus", "hand_designed_2", "middle"),
     ("bottle", "hand_designed", "grasp"),
@@ -279,8 +279,8 @@ mod tests {
             ("hand_designed_2".to_string(), "middle")
         );
         assert_eq!(
-            resolve_hand_designed(Task::Valve, "hand_designed", Some("index_middle")).unwrap(),
-            ("hand_designed_index_middle".to_string(), "index_middle")
+            resolve_hand_designed(Task::Valve, "hand_designed", Some("middle")).unwrap(),
+            ("hand_designed_middle".to_string(), "middle")
         );
         assert_eq!(
             resolve_hand_designed(Task::Abacus, "hand_designed", Some("index"))

@@ -87,8 +87,8 @@ enum Command {
         /// bottle), hand_designed_1 or hand_designed_2 (abacus: index or middle finger).
         #[arg(long)]
         method: Option<String>,
-        /// With --method: play this open-loop sequence of the task instead (valve ring_little,
-        /// index_middle; abacus index, middle; bottle grasp).
+        /// With --method: play this open-loop sequence of the task instead (valve ring,
+        /// middle; abacus index, middle; bottle grasp).
         #[arg(long, requires = "method")]
         sequence: Option<String>,
         /// Samples per placement, each with its own seed.

@@ -126,9 +126,10 @@ fn bottle_placement(
 /// The placements of a task. Finger bases sit at mount x + {-0.045, -0.015, 0.015, 0.045}
 /// (index to little); a finger pressing the lever at x < 0 of its axis turns it clockwise
 /// (negative rotation), at x > 0 anticlockwise. The valve lever reaches 3 cm either side of
-/// its axis, and a finger touches it when its axis is within 3.9 cm: the valve placements step
-/// the wrist along the lever by half the finger pitch (1.5 cm), so that each calls for its own
-/// finger, and the training placements are the two ends and the middle of that range.
+/// its axis and a finger touches it when its axis is within 3.9 cm, so at each valve
+/// placement only the fingers within that span can turn it. The placements step the wrist
+/// along the lever by half the finger pitch (1.5 cm): at the training placements the finger
+/// that turns the lever presses 3 cm from the axis; the test placements lie between them.
 pub fn placements(task: Task) -> Vec<Placement> {
     use Split::{Test, Train};
     match task {
@@ -137,58 +138,60 @@ pub fn placements(task: Task) -> Vec<Placement> {
                 "train_cw",
                 Train,
                 0.0,
-                -0.06,
-                "valve at its standard place, fingers at x = -0.105..-0.015 of its axis: only \
-                 the little finger reaches the lever, clockwise; achievable demo: clockwise",
+                -0.045,
+                "valve at its standard place, fingers at x = -0.09..0 of its axis: the ring \
+                 finger (-0.03) turns it clockwise, the little finger presses on the axis, \
+                 index and middle miss; achievable demo: clockwise",
             ),
             valve_placement(
                 "train_ccw",
                 Train,
                 0.0,
-                0.06,
-                "valve at its standard place, fingers at x = 0.015..0.105: only the index \
-                 reaches, anticlockwise; achievable demo: anticlockwise at the standard place",
+                0.045,
+                "valve at its standard place, fingers at x = 0..0.09: the middle finger (0.03) \
+                 turns it anticlockwise, the index presses on the axis; achievable demo: \
+                 anticlockwise at the standard place",
             ),
             valve_placement(
                 "train_elsewhere",
                 Train,
                 0.04,
-                0.0,
-                "valve moved 4 cm along +x, fingers at x = -0.045..0.045 of its axis: middle \
-                 (clockwise) and ring (anticlockwise) reach, index and little miss; achievable \
+                0.015,
+                "valve moved 4 cm along +x, fingers at x = -0.03..0.06 of its axis: index \
+                 clockwise, ring anticlockwise, middle on the axis, little misses; achievable \
                  demo: anticlockwise elsewhere, with the ring finger",
             ),
             valve_placement(
                 "test_a",
                 Test,
                 0.0,
-                -0.045,
-                "fingers at x = -0.09..0: ring at -0.03 turns it clockwise, little presses on \
-                 the axis",
+                -0.03,
+                "fingers at x = -0.075..0.015: ring (-0.015) clockwise, little (0.015) \
+                 anticlockwise; index and middle miss",
             ),
             valve_placement(
                 "test_b",
                 Test,
                 0.0,
                 -0.015,
-                "fingers at x = -0.06..0.03: middle clockwise, little anticlockwise, ring on the \
-                 axis, index misses",
+                "fingers at x = -0.06..0.03: middle (-0.03) clockwise, little (0.03) \
+                 anticlockwise, ring on the axis, index misses",
             ),
             valve_placement(
                 "test_c",
                 Test,
                 0.0,
-                0.015,
-                "fingers at x = -0.03..0.06: index clockwise, ring anticlockwise, middle on the \
-                 axis, little misses",
+                0.0,
+                "fingers at x = -0.045..0.045: middle (-0.015) clockwise, ring (0.015) \
+                 anticlockwise; index and little miss",
             ),
             valve_placement(
                 "test_d",
                 Test,
                 0.0,
-                0.045,
-                "fingers at x = 0..0.09: middle at 0.03 turns it anticlockwise, index presses \
-                 on the axis",
+                0.03,
+                "fingers at x = -0.015..0.075: index (-0.015) clockwise, middle (0.015) \
+                 anticlockwise; ring and little miss",
             ),
         ],
         Task::Abacus => vec![

@@ -60,7 +60,7 @@ impl Policy for OpenLoop {
 /// The named open-loop sequences of a task.
 pub fn sequence_names(task: Task) -> &'static [&'static str] {
     match task {
-        Task::Valve => &["ring_little", "index_middle"],
+        Task::Valve => &["ring", "middle"],
         Task::Abacus => &["index", "middle"],
         Task::Bottle => &["grasp"],
     }
@@ -83,10 +83,10 @@ fn inflate_then_hold(task: Task, chambers: &[usize], inflate_steps: usize) -> Ve
 
 /// A task's open-loop sequence by name (actions [T][7], chamber order index, middle, ring,
 /// little, thumb abduction, thumb base, thumb distal):
-/// - valve `ring_little`: inflate ring and little fingers for 2 s and hold (designed at
-///   `train_cw`, where the little finger alone reaches the lever; at `test_d` both miss it);
-///   `index_middle`: the same with index and middle (designed at `train_ccw`, where the
-///   index reaches; at `test_a` both miss);
+/// - valve `ring`: inflate the ring finger for 2 s and hold (designed at `train_cw`, where
+///   the ring finger presses the lever 3 cm from its axis; at `test_b` it presses on the axis
+///   and at `test_d` it misses); `middle`: the same with the middle finger (designed at
+///   `train_ccw`; at `test_a` it misses);
 /// - abacus `index` / `middle`: push with that finger alone for 2.4 s and hold (designed at
 ///   `yellow_at_index` / `yellow_at_middle`);
 /// - bottle `grasp`: close all fingers and the thumb's flexion chambers for 2 s and hold
@@ -95,8 +95,8 @@ fn inflate_then_hold(task: Task, chambers: &[usize], inflate_steps: usize) -> Ve
 ///   fingers tip it over).
 pub fn open_loop(task: Task, name: &str) -> Result<Vec<Vec<f64>>, SimError> {
     let seq = match (task, name) {
-        (Task::Valve, "ring_little") => inflate_then_hold(task, &[2, 3], 10),
-        (Task::Valve, "index_middle") => inflate_then_hold(task, &[0, 1], 10),
+        (Task::Valve, "ring") => inflate_then_hold(task, &[2], 10),
+        (Task::Valve, "middle") => inflate_then_hold(task, &[1], 10),
         (Task::Abacus, "index") => inflate_then_hold(task, &[0], 12),
         (Task::Abacus, "middle") => inflate_then_hold(task, &[1], 12),
         (Task::Bottle, "grasp") => inflate_then_hold(task, &[0, 1, 2, 3, 5, 6], 10),

@@ -110,8 +110,13 @@ fn markers_at_follows_the_object_configuration() {
     assert!(scene.markers_at(c, &[0.0, 1.0]).is_err());
     assert!(scene.markers_at(c, &[f64::NAN]).is_err());
     // Measures read off a sample agree with the true ones up to mocap noise.
-    let policy = OpenLoop::new(open_loop(Task::Valve, "ring_little").unwrap()).unwrap();
-    let (sample, truth) = scene.rollout_measured(c, &policy, 4).unwrap();
+    let policy = OpenLoop::new(open_loop(Task::Valve, "ring").unwrap()).unwrap();
+    let cw = scene.condition_index("train_cw").unwrap();
+    let (sample, truth) = scene.rollout_measured(cw, &policy, 4).unwrap();
+    assert!(
+        truth["rotation_deg"] < -20.0,
+        "the sequence turns the lever: {truth:?}"
+    );
     let seen = scene.measure(&sample).unwrap();
     assert!((seen["rotation_deg"] - truth["rotation_deg"]).abs() < 1.5);
     let abacus = Scene::new(Task::Abacus, HandParams::default()).unwrap();

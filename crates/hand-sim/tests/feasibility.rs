@@ -3,6 +3,7 @@
 
 use hand_sim::scripted::{open_loop_policy, sequence_names};
 use hand_sim::{HandParams, Scene, Task};
+use lfd_core::Environment;
 
 fn measure(task: Task, placement: &str, sequence: &str) -> hand_sim::Measures {
     let scene = Scene::new(task, HandParams::default()).unwrap();
@@ -11,34 +12,73 @@ fn measure(task: Task, placement: &str, sequence: &str) -> hand_sim::Measures {
     scene.rollout_measured(c, &policy, 11).unwrap().1
 }
 
+/// Inflate the given finger chambers (0 index .. 3 little) fully for 2 s and hold, as the
+/// scripted valve sequences do, and return the signed rotation (degrees) at `placement`.
+fn valve_rotation(scene: &Scene, placement: &str, fingers: &[usize], seed: u64) -> f64 {
+    let actions = (0..hand_sim::scene::horizon(Task::Valve))
+        .map(|t| {
+            let mut a = vec![0.0; hand_sim::CHAMBERS];
+            if t < 10 {
+                for &f in fingers {
+                    a[f] = hand_sim::scripted::OPEN;
+                }
+            }
+            a
+        })
+        .collect();
+    let policy = hand_sim::OpenLoop::new(actions).unwrap();
+    let c = scene.condition_index(placement).unwrap();
+    scene.rollout_measured(c, &policy, seed).unwrap().1["rotation_deg"]
+}
+
 #[test]
-fn valve_open_loop_works_at_its_placement_and_fails_where_fingers_straddle_the_axis() {
-    let designed = measure(Task::Valve, "train_ccw", "ring_little");
-    assert!(designed["rotation_deg"] > 20.0, "{designed:?}");
-    let straddling = measure(Task::Valve, "test_b", "ring_little");
-    assert!(straddling["rotation_deg"].abs() < 10.0, "{straddling:?}");
-    let beyond = measure(Task::Valve, "test_d", "ring_little");
+fn valve_open_loop_works_at_its_placement_and_fails_where_its_fingers_miss_the_lever() {
+    let designed = measure(Task::Valve, "train_cw", "ring");
+    assert!(designed["rotation_deg"] < -20.0, "{designed:?}");
+    let beyond = measure(Task::Valve, "test_d", "ring");
     assert!(beyond["rotation_deg"].abs() < 10.0, "{beyond:?}");
-    // Each test placement has fingers that can turn the lever at least 20 degrees.
-    for (placement, seq) in [
-        ("test_a", "ring_little"),
-        ("test_b", "index_middle"),
-        ("test_c", "ring_little"),
-        ("test_d", "index_middle"),
-    ] {
-        let m = measure(Task::Valve, placement, seq);
-        assert!(m["rotation_deg"].abs() > 20.0, "{placement} {seq}: {m:?}");
+    let designed = measure(Task::Valve, "train_ccw", "middle");
+    assert!(designed["rotation_deg"] > 20.0, "{designed:?}");
+    let beyond = measure(Task::Valve, "test_a", "middle");
+    assert!(beyond["rotation_deg"].abs() < 10.0, "{beyond:?}");
+    // Each test placement has a finger that turns the lever at least 20 degrees.
+    let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
+    for (placement, finger) in [("test_a", 2), ("test_b", 1), ("test_c", 2), ("test_d", 1)] {
+        let r = valve_rotation(&scene, placement, &[finger], 11);
+        assert!(r.abs() > 20.0, "{placement} finger {finger}: {r}");
     }
 }
 
 #[test]
 fn valve_training_placements_allow_only_one_direction() {
-    // train_cw turns clockwise whichever fingers press; train_ccw anticlockwise.
-    for seq in sequence_names(Task::Valve) {
-        let cw = measure(Task::Valve, "train_cw", seq);
-        assert!(cw["rotation_deg"] < -20.0, "train_cw {seq}: {cw:?}");
-        let ccw = measure(Task::Valve, "train_ccw", seq);
-        assert!(ccw["rotation_deg"] > 20.0, "train_ccw {seq}: {ccw:?}");
+    // Whichever fingers press, train_cw turns the lever clockwise or not at all, train_ccw
+    // anticlockwise or not at all.
+    let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
+    for mask in 1..16usize {
+        let fingers: Vec<usize> = (0..4).filter(|f| mask & (1 << f) != 0).collect();
+        let cw = valve_rotation(&scene, "train_cw", &fingers, 11);
+        assert!(cw < 2.0, "train_cw {fingers:?}: {cw}");
+        let ccw = valve_rotation(&scene, "train_ccw", &fingers, 11);
+        assert!(ccw > -2.0, "train_ccw {fingers:?}: {ccw}");
+    }
+}
+
+/// The paper's valve: "varying wrist positions along the lever require different finger
+/// motions to rotate it". No set of finger chambers, inflated open loop, turns the lever at
+/// least 20 degrees from every valve placement.
+#[test]
+fn no_finger_motion_turns_the_valve_from_every_placement() {
+    let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
+    let placements: Vec<String> = scene.conditions().iter().map(|c| c.name.clone()).collect();
+    for mask in 1..16usize {
+        let fingers: Vec<usize> = (0..4).filter(|f| mask & (1 << f) != 0).collect();
+        let fails_at = placements
+            .iter()
+            .find(|p| valve_rotation(&scene, p, &fingers, 11).abs() < 20.0);
+        assert!(
+            fails_at.is_some(),
+            "fingers {fingers:?} turn the lever everywhere"
+        );
     }
 }
 

@@ -118,10 +118,12 @@ fn blocked_finger_bends_around_the_object() {
 #[test]
 fn valve_turns_when_pushed_and_stays_when_not() {
     let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
-    let c = scene.condition_index("train_ccw").unwrap();
-    let push = open_loop_policy(Task::Valve, "ring_little").unwrap();
+    // At train_cw the ring finger presses the lever 3 cm on the clockwise side of its axis.
+    let c = scene.condition_index("train_cw").unwrap();
+    let push = open_loop_policy(Task::Valve, "ring").unwrap();
     let (_, pushed) = scene.rollout_measured(c, &push, 1).unwrap();
-    assert!(pushed["rotation_deg"] > 20.0, "{pushed:?}");
+    let turned = -pushed["rotation_deg"];
+    assert!(turned > 20.0, "{pushed:?}");
     let idle = constant([0.0; CHAMBERS], 25);
     let (_, still) = scene.rollout_measured(c, &idle, 1).unwrap();
     assert!(still["rotation_deg"].abs() < 0.5, "{still:?}");
@@ -134,10 +136,10 @@ fn valve_turns_when_pushed_and_stays_when_not() {
         .rollout_measured(c, &OpenLoop::new(seq).unwrap(), 1)
         .unwrap();
     assert!(
-        (released["rotation_deg"] - pushed["rotation_deg"]).abs() < 0.5 * pushed["rotation_deg"],
+        (released["rotation_deg"] - pushed["rotation_deg"]).abs() < 0.5 * turned,
         "{released:?} vs {pushed:?}"
     );
-    assert!(released["rotation_deg"] > 15.0, "{released:?}");
+    assert!(-released["rotation_deg"] > 15.0, "{released:?}");
 }
 
 #[test]

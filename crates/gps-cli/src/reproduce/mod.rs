@@ -181,7 +181,13 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
     }
     let tasks = requested_tasks(&args.tasks)?;
     let iterations = args.quick.then_some(QUICK_ITERATIONS);
-    Ok(Plan::new(&tasks, &args.seeds, samples, args.seed, iterations))
+    Ok(Plan::new(
+        &tasks,
+        &args.seeds,
+        samples,
+        args.seed,
+        iterations,
+    ))
 }
 
 /// The tasks `--tasks` names, in the paper's order; none named means every task.

@@ -234,7 +234,13 @@ mod tests {
 
     #[test]
     fn a_task_subset_plans_only_its_jobs() {
-        let plan = Plan::new(&[hand_sim::Task::Bottle, hand_sim::Task::Valve], &[1], 10, 1000, None);
+        let plan = Plan::new(
+            &[hand_sim::Task::Bottle, hand_sim::Task::Valve],
+            &[1],
+            10,
+            1000,
+            None,
+        );
         assert_eq!(plan.tasks, [hand_sim::Task::Valve, hand_sim::Task::Bottle]);
         let per_seed = methods(hand_sim::Task::Valve).len() + methods(hand_sim::Task::Bottle).len();
         assert_eq!(plan.jobs.len(), per_seed);
