@@ -67,7 +67,7 @@ fn independent_reader_accepts_the_run_log() {
         // Every sample's every step: 3 samples per condition (SHORT_CONFIG).
         let samples = counts[&format!("/samples/{c}")].as_u64().unwrap();
         assert!(
-            samples > 0 && samples % (3 * ITERATIONS as u64) == 0,
+            samples > 0 && samples.is_multiple_of(3 * ITERATIONS as u64),
             "{samples} sample messages"
         );
         assert!(counts[&format!("/scene/{c}")].as_u64().unwrap() >= ITERATIONS as u64);

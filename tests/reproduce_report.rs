@@ -288,6 +288,29 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
 
     // The Markdown report: provenance, claims over seeds, intervals, each seed's tables.
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    // It embeds every trained method's learning curves, written by each training.
+    assert!(
+        md.contains("## Learning curves"),
+        "no learning curves section"
+    );
+    let trained = ["ours", "single_demo_1", "single_demo_2", "oracle"];
+    for (task, methods) in [
+        ("valve", &trained[..]),
+        ("abacus", &trained[..]),
+        ("bottle", &["ours"][..]),
+    ] {
+        for method in methods {
+            for seed in SEEDS {
+                let link = format!("runs/{task}_{method}_seed{seed}/plots/learning_curves.svg");
+                assert!(md.contains(&format!("({link})")), "report links {link}");
+                assert!(out.join(&link).exists(), "{link} exists");
+            }
+        }
+    }
+    assert!(
+        !md.contains("runs/valve_hand_designed_seed1/plots"),
+        "no learning curves of an untrained method"
+    );
     for needle in [
         "total wall time",
         "training seeds: 1, 2",

@@ -17,6 +17,8 @@ mod libtorch_cpu;
 mod plots;
 mod policy;
 mod reproduce;
+mod run_lock;
+mod run_plots;
 mod runlog;
 mod stdout;
 mod train;
@@ -147,6 +149,12 @@ enum Command {
         /// No progress display.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Draw a training run's learning curves and correspondence weights (SVG) into
+    /// RUN/plots/ (also done at the end of every `train`).
+    Plot {
+        /// The run folder (as written by `train`).
+        run: PathBuf,
     },
     /// Turn a motion-capture recording (C3D or CSV) into a demonstration for a task.
     ImportDemo(import_demo::ImportArgs),
@@ -295,6 +303,12 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 summary.claims.len(),
                 report.display()
             ))?;
+            Ok(())
+        }
+        Command::Plot { run } => {
+            for path in run_plots::write_plots(&run)? {
+                stdout::write(&format!("{}\n", path.display()))?;
+            }
             Ok(())
         }
         Command::ImportDemo(args) => import_demo::run(&args),

@@ -555,7 +555,7 @@ impl Gmm {
 /// The number of points in `points` [N, dim]; fails unless N > 0, the size fits and every
 /// number is finite.
 fn check_points(points: &[f64], dim: usize) -> Result<usize> {
-    if dim == 0 || points.is_empty() || points.len() % dim != 0 {
+    if dim == 0 || points.is_empty() || !points.len().is_multiple_of(dim) {
         return Err(LfdError::shape(
             "mixture points",
             format!("a positive multiple of D = {dim} numbers"),

@@ -128,7 +128,7 @@ impl ResolvedFrames {
         {
             return Some(self);
         }
-        if data_bytes % frame_bytes != 0 {
+        if !data_bytes.is_multiple_of(frame_bytes) {
             return None;
         }
         self.frames = data_bytes / frame_bytes;

@@ -219,9 +219,62 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
         seed_claims(&mut s, &claims);
         seed_tables(&mut s, &reports);
     }
+    learning_curves(&mut s, summary);
     failures(&mut s, summary);
     timings(&mut s, summary);
     s
+}
+
+/// Each trained method's learning curves (`gps-cli plot`, written at the end of every
+/// training into the job's run folder): the first seed's embedded, every seed's linked.
+fn learning_curves(s: &mut String, summary: &ReproduceSummary) {
+    let mut trained: Vec<(&str, &str)> = Vec::new();
+    for r in &summary.reports {
+        let (task, method) = (r.report.task.as_str(), r.report.method.as_str());
+        let is_trained = hand_sim::Task::from_name(task).is_ok_and(|t| {
+            crate::baselines::methods(t).iter().any(|m| {
+                m.name == method && matches!(m.kind, crate::baselines::MethodKind::Trained { .. })
+            })
+        });
+        if is_trained && !trained.contains(&(task, method)) {
+            trained.push((task, method));
+        }
+    }
+    if trained.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "## Learning curves
+"
+    );
+    let path = |task: &str, method: &str, seed: u64| {
+        format!("runs/{task}_{method}_seed{seed}/plots/learning_curves.svg")
+    };
+    for (task, method) in trained {
+        let seeds: Vec<u64> = summary
+            .reports
+            .iter()
+            .filter(|r| r.report.task == task && r.report.method == method)
+            .map(|r| r.seed)
+            .collect();
+        let links: Vec<String> = seeds
+            .iter()
+            .map(|&seed| format!("[seed {seed}]({})", path(task, method, seed)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "### {task} {method}
+
+![{task} {method} seed {first}]({})
+
+{}
+",
+            path(task, method, seeds[0]),
+            links.join(" · "),
+            first = seeds[0]
+        );
+    }
 }
 
 fn header(s: &mut String, summary: &ReproduceSummary) {

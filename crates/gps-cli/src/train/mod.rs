@@ -21,6 +21,7 @@ use crate::config::{Observation, Selection, TrainConfig};
 use crate::demos::load_demos;
 use crate::error::CliError;
 use crate::policy::{HandRelative, PolicyNetwork};
+use crate::run_lock::RunLock;
 use crate::runlog;
 use iteration::{run_iteration, Problem, Timings};
 use seeds::{derive, Stream};
@@ -209,6 +210,18 @@ fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result
     Ok(())
 }
 
+/// Takes the output folder for this process ([`crate::run_lock`]) before anything in it is
+/// read or written; a fresh run creates the folder first. A resumed run whose folder does not
+/// exist takes no lock: it fails on the missing config without creating anything.
+fn lock_output(args: &TrainArgs) -> Result<Option<RunLock>, CliError> {
+    let out = &args.out;
+    if args.resume && !out.is_dir() {
+        return Ok(None);
+    }
+    std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+    RunLock::acquire(out).map(Some)
+}
+
 /// Prepares the output folder: a new run needs an absent or empty folder (or `--force`); a
 /// resumed run (checked by [`check_resumable`]) keeps its folder and saves the config, whose
 /// `iterations` may have been raised.
@@ -219,7 +232,7 @@ fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
         return write_atomic(&config_path, config_text.as_bytes());
     }
     let non_empty = std::fs::read_dir(out)
-        .map(|mut d| d.next().is_some())
+        .map(|mut d| d.any(|e| e.is_ok_and(|e| e.file_name() != crate::run_lock::LOCK_FILE)))
         .unwrap_or(false);
     if non_empty {
         if !args.force {
@@ -228,7 +241,9 @@ fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
                 "output folder exists and is not empty (use --force to overwrite or --resume to continue)",
             ));
         }
-        for sub in ["checkpoints", "log"] {
+        // Everything an earlier run or its evaluation wrote, so that nothing of it is taken
+        // for this run's.
+        for sub in ["checkpoints", "log", "eval", "plots"] {
             let p = out.join(sub);
             if p.exists() {
                 std::fs::remove_dir_all(&p).map_err(|e| CliError::file(&p, e))?;
@@ -286,6 +301,9 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         context: "demonstrations".into(),
         source,
     })?;
+    // Checked input first, so that bad input leaves no folder behind; then the lock, before
+    // the folder is read (a checkpoint to resume) or written.
+    let _lock = lock_output(args)?;
     let mut state = if args.resume {
         match TrainState::load_latest(&args.out)? {
             Some(s) => s,
@@ -365,6 +383,9 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     };
     let text = serde_json::to_vec_pretty(&summary).map_err(|e| CliError::Policy(e.to_string()))?;
     write_atomic(&args.out.join("summary.json"), &text)?;
+    if state.completed_iterations > 0 {
+        crate::run_plots::write_plots(&args.out)?;
+    }
     Ok(summary)
 }
 
