@@ -2,7 +2,8 @@
 """Checks a gps-cli run log (run.mcap) with an independent reader: the PyPI `mcap` package
 and the `jsonschema` validator (both installed into .venv by scripts/setup.sh).
 
-    check_mcap.py RUN.mcap --conditions train_cw,train_ccw,train_elsewhere --iterations N
+    check_mcap.py RUN.mcap --conditions train_cw,train_ccw,train_elsewhere --iterations N \
+        [--foxglove-schemas tests/foxglove/jsonschema]
 
 Checks:
 - the file reads both through its summary/index (CRCs validated) and as a plain record
@@ -13,6 +14,11 @@ Checks:
   gps.CorrespondenceWeights, gps.SampleTrajectory, foxglove.SceneUpdate, foxglove.Log),
   encoding `jsonschema`, and is itself a valid JSON Schema;
 - every message decodes as JSON and is valid against its channel's schema;
+- with --foxglove-schemas DIR (Foxglove's published JSON Schemas, one DIR/<name>.json per
+  schema, from the npm package @foxglove/schemas; scripts/setup.sh writes them to
+  tests/foxglove/jsonschema): every message on a channel whose schema is named foxglove.* is
+  also valid against Foxglove's own schema of that name, not only against the copy the log
+  carries;
 - /metrics, /log and each /correspondence/<c> hold one message per iteration, in order;
   /samples/<c> and /scene/<c> hold at least one message per iteration;
 - per channel, sequence numbers count up from 0 and log times never decrease.
@@ -82,7 +88,41 @@ def streamed(path):
     return schemas, channels, messages
 
 
-def check(path, conditions, iterations):
+def foxglove_validators(folder, names):
+    """A validator of Foxglove's published schema for each foxglove.* name in `names`.
+
+    Foxglove's generated schemas name no $schema draft and use only keywords that mean the same
+    in draft 7 and 2020-12 (type, properties, required, items, oneOf, const, minimum,
+    maximum); they are self-contained (no $ref). They are checked and applied as 2020-12."""
+    try:
+        version = open(f"{folder}/VERSION").read().strip()
+    except OSError as e:
+        raise CheckFailed(f"Foxglove's schemas: {e} (run scripts/setup.sh)")
+    out = {}
+    for name in sorted(n for n in names if n.startswith("foxglove.")):
+        file = f"{folder}/{name}.json"
+        try:
+            with open(file) as f:
+                document = json.load(f)
+        except (OSError, ValueError) as e:
+            raise CheckFailed(f"Foxglove's schema {name} ({file}): {e}")
+        if document.get("title") != name:
+            raise CheckFailed(f"{file}: title {document.get('title')!r}, expected {name!r}")
+        cls = jsonschema.validators.validator_for(document, default=jsonschema.Draft202012Validator)
+        try:
+            cls.check_schema(document)
+        except jsonschema.SchemaError as e:
+            raise CheckFailed(f"Foxglove's schema {name}: not a valid JSON Schema: {e.message}")
+        out[name] = cls(document)
+    return version, out
+
+
+def first_error(validator, body):
+    errors = sorted(validator.iter_errors(body), key=lambda e: list(e.path))
+    return errors[0] if errors else None
+
+
+def check(path, conditions, iterations, foxglove_schemas=None):
     summary, messages = indexed_messages(path)
     schemas, channels, stream_messages = streamed(path)
     if sorted(messages) != sorted(stream_messages):
@@ -121,6 +161,17 @@ def check(path, conditions, iterations):
         except jsonschema.SchemaError as e:
             raise CheckFailed(f"schema {schema.name}: not a valid JSON Schema: {e.message}")
         validators[ch.topic] = cls(document)
+    # Foxglove's own schema of each foxglove.* channel, by topic.
+    foxglove = {}
+    foxglove_version = None
+    if foxglove_schemas is not None:
+        names = {schemas[ch.schema_id].name for ch in channels.values()}
+        foxglove_version, by_name = foxglove_validators(foxglove_schemas, names)
+        foxglove = {
+            ch.topic: by_name[schemas[ch.schema_id].name]
+            for ch in channels.values()
+            if schemas[ch.schema_id].name in by_name
+        }
 
     counts = {t: 0 for t in sorted(topics)}
     last = {}
@@ -131,10 +182,16 @@ def check(path, conditions, iterations):
             body = json.loads(data)
         except ValueError as e:
             raise CheckFailed(f"{where}: not JSON: {e}")
-        errors = sorted(validators[topic].iter_errors(body), key=lambda e: list(e.path))
-        if errors:
-            e = errors[0]
+        e = first_error(validators[topic], body)
+        if e is not None:
             raise CheckFailed(f"{where}: does not match its schema at {list(e.path)}: {e.message}")
+        if topic in foxglove:
+            e = first_error(foxglove[topic], body)
+            if e is not None:
+                raise CheckFailed(
+                    f"{where}: does not match Foxglove's published schema "
+                    f"(@foxglove/schemas {foxglove_version}) at {list(e.path)}: {e.message}"
+                )
         expected_sequence, previous_time = last.get(topic, (0, 0))
         if sequence != expected_sequence:
             raise CheckFailed(f"{where}: sequence {sequence}, expected {expected_sequence}")
@@ -155,7 +212,7 @@ def check(path, conditions, iterations):
             raise CheckFailed(f"{topic}: {counts[topic]} messages, expected one per iteration ({iterations})")
         if topic.startswith("/scene/") and counts[topic] < iterations:
             raise CheckFailed(f"{topic}: {counts[topic]} messages, expected at least {iterations}")
-    return counts
+    return counts, foxglove_version, sorted(set(foxglove) & topics)
 
 
 def main():
@@ -163,16 +220,26 @@ def main():
     parser.add_argument("mcap")
     parser.add_argument("--conditions", required=True, help="comma-separated training conditions")
     parser.add_argument("--iterations", required=True, type=int)
+    parser.add_argument(
+        "--foxglove-schemas",
+        metavar="DIR",
+        help="also validate foxglove.* messages against Foxglove's published schemas in DIR",
+    )
     args = parser.parse_args()
     try:
-        counts = check(args.mcap, [c for c in args.conditions.split(",") if c], args.iterations)
+        counts, foxglove_version, foxglove_topics = check(
+            args.mcap, [c for c in args.conditions.split(",") if c], args.iterations, args.foxglove_schemas
+        )
     except CheckFailed as e:
         print(f"check_mcap: {args.mcap}: {e}", file=sys.stderr)
         sys.exit(1)
     except Exception as e:  # the reader's own errors: truncated or corrupt files
         print(f"check_mcap: {args.mcap}: unreadable: {type(e).__name__}: {e}", file=sys.stderr)
         sys.exit(1)
-    print(json.dumps({"file": args.mcap, "messages": counts}))
+    report = {"file": args.mcap, "messages": counts}
+    if args.foxglove_schemas is not None:
+        report["foxglove_schemas"] = {"version": foxglove_version, "topics": foxglove_topics}
+    print(json.dumps(report))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,8 @@
 //! The run log is valid MCAP for an independent reader: tests/check_mcap.py reads run.mcap
 //! with the PyPI `mcap` package and validates every message against its JSON Schema
-//! (`jsonschema`), both installed in .venv by scripts/setup.sh.
+//! (`jsonschema`), both installed in .venv by scripts/setup.sh, and the foxglove.* messages
+//! also against Foxglove's own published JSON Schemas (npm `@foxglove/schemas`, which
+//! scripts/setup.sh writes to tests/foxglove/jsonschema).
 
 mod common;
 
@@ -21,13 +23,27 @@ fn python() -> PathBuf {
     python
 }
 
-/// Runs the checker on `mcap` for the valve's training conditions.
+/// Foxglove's published JSON Schemas, one file per schema (scripts/setup.sh writes them).
+fn foxglove_schemas() -> PathBuf {
+    let dir = project_root().join("tests/foxglove/jsonschema");
+    assert!(
+        dir.join("VERSION").exists() && dir.join("foxglove.SceneUpdate.json").exists(),
+        "Foxglove's JSON Schemas are missing from {}: run `bash scripts/setup.sh` first \
+         (it installs the npm package @foxglove/schemas pinned by tests/foxglove/package-lock.json)",
+        dir.display()
+    );
+    dir
+}
+
+/// Runs the checker on `mcap` for the valve's training conditions, with Foxglove's schemas.
 fn check_mcap(mcap: &Path) -> Run {
     let output = Command::new(python())
         .arg(project_root().join("tests/check_mcap.py"))
         .arg(mcap)
         .args(["--conditions", &VALVE_TRAIN.join(",")])
         .args(["--iterations", &ITERATIONS.to_string()])
+        .arg("--foxglove-schemas")
+        .arg(foxglove_schemas())
         .output()
         .expect("python runs");
     Run {
@@ -72,6 +88,14 @@ fn independent_reader_accepts_the_run_log() {
         );
         assert!(counts[&format!("/scene/{c}")].as_u64().unwrap() >= ITERATIONS as u64);
     }
+    // The foxglove.* channels were also held to Foxglove's own schemas.
+    let foxglove = &report["foxglove_schemas"];
+    let pinned = std::fs::read_to_string(foxglove_schemas().join("VERSION")).unwrap();
+    assert_eq!(foxglove["version"], pinned.trim());
+    let mut want: Vec<String> = VALVE_TRAIN.iter().map(|c| format!("/scene/{c}")).collect();
+    want.push("/log".into());
+    want.sort();
+    assert_eq!(foxglove["topics"], serde_json::json!(want));
 }
 
 #[test]
@@ -171,6 +195,26 @@ fn independent_reader_rejects_schema_violations() {
     let r = check_mcap(&renamed);
     assert!(!r.status.success());
     assert!(r.stderr.contains("foxglove.Log"), "{}", r.stderr);
+
+    // A SceneUpdate deletion without its `type` and `timestamp`: the log's own schema (the
+    // subset of foxglove.SceneUpdate that gps-cli writes) accepts any deletion object, while
+    // Foxglove's published schema requires both, so only the second check catches it.
+    let bad_deletion = rewrite("bad_deletion.mcap", &|m| {
+        let mut m = m.clone();
+        if m.topic == "/scene/train_cw" && m.sequence == 1 {
+            m.body["deletions"] = serde_json::json!([{"id": "train_cw"}]);
+        }
+        Some(m)
+    });
+    let r = check_mcap(&bad_deletion);
+    assert!(!r.status.success(), "{}", r.stdout);
+    assert!(
+        r.stderr.contains("/scene/train_cw message 1")
+            && r.stderr.contains("Foxglove's published schema")
+            && r.stderr.contains("deletions"),
+        "{}",
+        r.stderr
+    );
 
     let missing = rewrite("missing.mcap", &|m| {
         (m.topic != "/scene/train_ccw").then(|| m.clone())
