@@ -223,3 +223,236 @@ fn independent_reader_rejects_schema_violations() {
     assert!(!r.status.success());
     assert!(r.stderr.contains("/scene/train_ccw"), "{}", r.stderr);
 }
+
+/// The panel ids at the leaves of a Foxglove layout tree (`{first, second, direction}` splits,
+/// or a panel id string).
+fn layout_panels(node: &serde_json::Value, out: &mut Vec<String>) -> Result<(), String> {
+    match node {
+        serde_json::Value::String(id) => out.push(id.clone()),
+        serde_json::Value::Object(split) => {
+            for side in ["first", "second"] {
+                layout_panels(
+                    split
+                        .get(side)
+                        .ok_or_else(|| format!("a layout split without `{side}`: {node}"))?,
+                    out,
+                )?;
+            }
+        }
+        other => {
+            return Err(format!(
+                "a layout node that is neither a panel id nor a split: {other}"
+            ))
+        }
+    }
+    Ok(())
+}
+
+/// The values a Foxglove message path (the part after its topic) picks from `message`. The
+/// subset of the syntax the layout uses: `.field`, `[:]`, `[N]` and `{field==literal}` filters.
+fn message_path_values<'a>(
+    message: &'a serde_json::Value,
+    rest: &str,
+) -> Result<Vec<&'a serde_json::Value>, String> {
+    let mut values = vec![message];
+    let mut s = rest;
+    while !s.is_empty() {
+        if let Some(tail) = s.strip_prefix('.') {
+            let end = tail.find(['.', '[', '{']).unwrap_or(tail.len());
+            let field = &tail[..end];
+            values = values
+                .into_iter()
+                .map(|v| {
+                    v.get(field)
+                        .ok_or_else(|| format!("no field `{field}` in {v}"))
+                })
+                .collect::<Result<_, _>>()?;
+            s = &tail[end..];
+        } else if let Some(tail) = s.strip_prefix('[') {
+            let end = tail.find(']').ok_or("an unclosed `[`")?;
+            let index = &tail[..end];
+            let mut next = Vec::new();
+            for v in values {
+                let items = v.as_array().ok_or_else(|| format!("`[{index}]` on {v}"))?;
+                if index == ":" {
+                    next.extend(items);
+                } else {
+                    let i: usize = index.parse().map_err(|_| format!("index `{index}`"))?;
+                    next.push(items.get(i).ok_or_else(|| format!("no item {i} in {v}"))?);
+                }
+            }
+            values = next;
+            s = &tail[end + 1..];
+        } else if let Some(tail) = s.strip_prefix('{') {
+            let end = tail.find('}').ok_or("an unclosed `{`")?;
+            let (field, literal) = tail[..end]
+                .split_once("==")
+                .ok_or_else(|| format!("a filter that is not `field==value`: {}", &tail[..end]))?;
+            let want: serde_json::Value = serde_json::from_str(literal)
+                .map_err(|_| format!("a filter value that is not a JSON literal: {literal}"))?;
+            values.retain(|v| v.get(field) == Some(&want));
+            s = &tail[end + 1..];
+        } else {
+            return Err(format!("unsupported message path syntax at `{s}`"));
+        }
+    }
+    Ok(values)
+}
+
+/// Checks a Foxglove layout against a run log: every panel of the layout tree has its config
+/// (and every config a place in the tree); the 3D panel's topics are SceneUpdates, the Log
+/// panel's a foxglove.Log; every Plot path names a topic of the log and picks exactly one
+/// number from each of its messages.
+fn check_layout(layout: &serde_json::Value, log: &[LogMessage]) -> Result<(), String> {
+    let configs = layout["configById"]
+        .as_object()
+        .ok_or("no `configById` object")?;
+    for key in ["globalVariables", "userNodes"] {
+        if !layout[key].is_object() {
+            return Err(format!("no `{key}` object"));
+        }
+    }
+    let mut panels = Vec::new();
+    layout_panels(&layout["layout"], &mut panels)?;
+    for id in &panels {
+        if !configs.contains_key(id) {
+            return Err(format!(
+                "panel {id} of the layout tree has no config in configById"
+            ));
+        }
+    }
+    for id in configs.keys() {
+        if !panels.contains(id) {
+            return Err(format!("config {id} is not in the layout tree"));
+        }
+    }
+    let schema_of = |topic: &str| -> Result<String, String> {
+        log.iter()
+            .find(|m| m.topic == topic)
+            .map(|m| m.schema_name.clone())
+            .ok_or_else(|| format!("topic {topic} is not in the run log"))
+    };
+    let mut kinds = std::collections::BTreeSet::new();
+    for (id, config) in configs {
+        let kind = id
+            .split_once('!')
+            .ok_or_else(|| format!("panel id {id} without `!`"))?
+            .0;
+        kinds.insert(kind);
+        match kind {
+            "3D" => {
+                let topics = config["topics"]
+                    .as_object()
+                    .ok_or_else(|| format!("{id}: no topics"))?;
+                for (topic, settings) in topics {
+                    let schema = schema_of(topic)?;
+                    if schema != "foxglove.SceneUpdate" {
+                        return Err(format!("{id}: {topic} is a {schema}, not a SceneUpdate"));
+                    }
+                    if settings["visible"] != true {
+                        return Err(format!("{id}: {topic} is not visible"));
+                    }
+                }
+                let follow = config["followTf"].to_string();
+                let frames: std::collections::BTreeSet<_> = log
+                    .iter()
+                    .filter(|m| topics.contains_key(&m.topic))
+                    .flat_map(|m| m.body["entities"].as_array().cloned().unwrap_or_default())
+                    .map(|e| e["frame_id"].to_string())
+                    .collect();
+                if frames.is_empty() || frames.iter().any(|f| *f != follow) {
+                    return Err(format!(
+                        "{id}: follows {}, the scene's frames are {frames:?}",
+                        config["followTf"]
+                    ));
+                }
+            }
+            "Plot" => {
+                let paths = config["paths"]
+                    .as_array()
+                    .ok_or_else(|| format!("{id}: no paths"))?;
+                if paths.is_empty() {
+                    return Err(format!("{id}: no paths"));
+                }
+                for p in paths {
+                    let path = p["value"]
+                        .as_str()
+                        .ok_or_else(|| format!("{id}: a path without value"))?;
+                    let end = path.find(['.', '[', '{']).unwrap_or(path.len());
+                    let (topic, rest) = path.split_at(end);
+                    schema_of(topic)?;
+                    for m in log.iter().filter(|m| m.topic == topic) {
+                        let values = message_path_values(&m.body, rest).map_err(|e| {
+                            format!("{id}: {path} on {topic} message {}: {e}", m.sequence)
+                        })?;
+                        if values.len() != 1 || !values[0].is_number() {
+                            return Err(format!(
+                                "{id}: {path} picks {values:?} from {topic} message {}, not one number",
+                                m.sequence
+                            ));
+                        }
+                    }
+                }
+            }
+            "RosOut" => {
+                let topic = config["topicToRender"]
+                    .as_str()
+                    .ok_or_else(|| format!("{id}: no topicToRender"))?;
+                let schema = schema_of(topic)?;
+                if schema != "foxglove.Log" {
+                    return Err(format!("{id}: {topic} is a {schema}, not a foxglove.Log"));
+                }
+            }
+            other => {
+                return Err(format!(
+                    "{id}: a panel type ({other}) this check does not know"
+                ))
+            }
+        }
+    }
+    for kind in ["3D", "Plot", "RosOut"] {
+        if !kinds.contains(kind) {
+            return Err(format!("no {kind} panel"));
+        }
+    }
+    Ok(())
+}
+
+/// docs/foxglove-layout.json fits the log a valve run writes, and the check of it fails on a
+/// panel without its config, a topic the log lacks and a misspelt plot field.
+#[test]
+fn foxglove_layout_fits_the_run_log() {
+    let path = project_root().join("docs/foxglove-layout.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let layout: serde_json::Value =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: not JSON: {e}", path.display()));
+    let log = read_log(&run().join("run.mcap"));
+    check_layout(&layout, &log).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+
+    let mut no_config = layout.clone();
+    no_config["configById"]
+        .as_object_mut()
+        .unwrap()
+        .remove("Plot!kl");
+    let e = check_layout(&no_config, &log).unwrap_err();
+    assert!(e.contains("Plot!kl") && e.contains("no config"), "{e}");
+
+    let mut other_topic = layout.clone();
+    let topics = other_topic["configById"]["3D!scene"]["topics"]
+        .as_object_mut()
+        .unwrap();
+    topics.insert(
+        "/scene/test_cw".into(),
+        serde_json::json!({"visible": true}),
+    );
+    let e = check_layout(&other_topic, &log).unwrap_err();
+    assert!(
+        e.contains("/scene/test_cw") && e.contains("not in the run log"),
+        "{e}"
+    );
+
+    let misspelt = text.replace("}.mean_cost", "}.mean_costs");
+    assert_ne!(misspelt, text);
+    let e = check_layout(&serde_json::from_str(&misspelt).unwrap(), &log).unwrap_err();
+    assert!(e.contains("mean_costs"), "{e}");
+}
