@@ -1,7 +1,7 @@
 //! The scenes make the paper's claims testable: scripted open-loop sequences that do the job
 //! at one placement and visibly fail at another, measured by the task's success measure.
 
-use hand_sim::scripted::{open_loop_policy, sequence_names};
+use hand_sim::scripted::open_loop_policy;
 use hand_sim::{HandParams, Scene, Task};
 use lfd_core::Environment;
 
