@@ -1,5 +1,6 @@
 //! Plain-data recordings of a rollout for a person to look at: per control step the pose of
-//! every hand link and object and the chamber pressures. gps-cli writes them to MCAP.
+//! every hand link and object, the chamber pressures and the object's markers. gps-cli writes
+//! them to MCAP and draws them in `eval --trace`'s HTML pages.
 
 use serde::{Deserialize, Serialize};
 
@@ -43,12 +44,14 @@ pub struct BodyPose {
 }
 
 /// One recorded instant: simulated time (s), every body's pose in `RolloutRecording::bodies`
-/// order, and the true chamber gauge pressures (kPa).
+/// order, the true chamber gauge pressures (kPa) and the true (noise-free) marker positions
+/// (m, task frame, in `objects::marker_names` order).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RecordedFrame {
     pub time_s: f64,
     pub poses: Vec<BodyPose>,
     pub gauge_pressures_kpa: Vec<f64>,
+    pub markers_m: Vec<[f64; 3]>,
 }
 
 /// A rollout as plain data: the bodies, then T + 1 frames (the initial one and one after each

@@ -663,6 +663,7 @@ fn frame(sim: &SimWorld, bodies: &[(RigidBodyHandle, RecordedBody)], time_s: f64
         time_s,
         poses,
         gauge_pressures_kpa: (0..CHAMBERS).map(|c| sim.pneumatics.gauge_kpa(c)).collect(),
+        markers_m: sim.objects.marker_positions(&sim.world),
     }
 }
 
