@@ -125,7 +125,8 @@ fn eval_all_placements_includes_the_training_ones() {
 }
 
 /// `--trace` writes one file per sample whose steps are the rollout's, whose signed simulator
-/// rotation has the reported absolute rotation as its size, and leaves the report unchanged.
+/// rotation has the reported absolute rotation as its size, and leaves the report unchanged;
+/// an HTML page per sample beside it.
 #[test]
 fn eval_trace_writes_each_rollout() {
     let dir = tempfile::tempdir().unwrap();
@@ -167,7 +168,13 @@ fn eval_trace_writes_each_rollout() {
         }
     }
     assert_eq!(count, 4 * SAMPLES);
-    assert_eq!(std::fs::read_dir(&traces).unwrap().count(), count);
+    // Beside each JSON trace its HTML page (tests/e2e_trace_html.rs), whose ghosts are the
+    // run's configured demonstrations.
+    assert_eq!(std::fs::read_dir(&traces).unwrap().count(), 2 * count);
+    let page = std::fs::read_to_string(traces.join("test_a_0.html")).unwrap();
+    for demo in ["clockwise", "anticlockwise", "anticlockwise_elsewhere"] {
+        assert!(page.contains(&format!(r#"{{"name":"{demo}","positions""#)));
+    }
     let written: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(written, report, "the report JSON carries no traces");

@@ -162,16 +162,23 @@ pub fn hand_designed_run(sequence: &str) -> String {
 
 /// Evaluates a hand-designed baseline: plays its open-loop sequence from every chosen
 /// placement, `samples` times with per-sample seeds (placement jitter and sensor noise vary;
-/// the actions do not), and writes `report.json` and `report.md`.
+/// the actions do not), and writes `report.json` and `report.md`, and with `--trace` the
+/// traces, whose pages ghost the task's shipped demonstrations (a baseline has no run).
 pub fn run_hand_designed(args: &HandDesignedArgs) -> Result<EvalReport, CliError> {
     let task = hand_sim::Task::from_name(&args.task).map_err(|e| CliError::Usage(e.to_string()))?;
     let (method, sequence) = resolve_hand_designed(task, &args.method, args.sequence.as_deref())?;
+    let ghosts = if args.settings.trace {
+        let preset = crate::config::TrainConfig::load(&args.task, None)?;
+        crate::eval::ghost_demos(&args.task, &preset.demos.files)?
+    } else {
+        Vec::new()
+    };
     let report = evaluate_hand_designed(task, &method, sequence, &args.settings)?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs/eval").join(format!("{}_{method}", args.task)));
-    write_report(&report, &out)?;
+    write_report(&report, &out, &ghosts)?;
     Ok(report)
 }
 

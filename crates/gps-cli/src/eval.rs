@@ -56,6 +56,10 @@ pub struct RolloutTrace {
     pub chamber_names: Vec<String>,
     pub marker_names: Vec<String>,
     pub steps: Vec<TraceStep>,
+    /// The simulator's recording of the rollout (every body's pose, the true pressures and
+    /// markers per frame) that the trace's HTML page plays; never part of the JSON trace.
+    #[serde(skip)]
+    pub recording: Option<hand_sim::RolloutRecording>,
 }
 
 /// One control step of a [`RolloutTrace`]: the observation at its start and the action.
@@ -76,6 +80,7 @@ impl RolloutTrace {
         sample_index: usize,
         sample: &lfd_core::Sample,
         simulator_measures: &hand_sim::Measures,
+        recording: hand_sim::RolloutRecording,
     ) -> RolloutTrace {
         let layout = scene.layout();
         let block = |kind| layout.block(kind).unwrap_or(0..0);
@@ -116,6 +121,7 @@ impl RolloutTrace {
                 .map(String::from)
                 .collect(),
             steps,
+            recording: Some(recording),
         }
     }
 }
@@ -193,10 +199,33 @@ pub fn method_name(config: &crate::config::TrainConfig) -> String {
 /// Runs `gps-cli eval --run DIR`: evaluates a trained run's `policy.json`, and writes
 /// `report.json` and `report.md` into the report folder (default `RUN/eval`).
 pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
+    // The ghosts first: a missing demonstration fails before the rollouts, not after.
+    let ghosts = if args.trace {
+        let config = crate::train::saved_config(&args.run)?;
+        ghost_demos(&args.task, &config.demos.files)?
+    } else {
+        Vec::new()
+    };
     let report = evaluate_run(args)?;
     let out = args.out.clone().unwrap_or_else(|| args.run.join("eval"));
-    write_report(&report, &out)?;
+    write_report(&report, &out, &ghosts)?;
     Ok(report)
+}
+
+/// The demonstrations that `eval --trace`'s HTML pages draw as ghosts: all of `files` (a
+/// trained run's configured demonstrations, or for a hand-designed baseline, which has no run,
+/// the task's shipped ones), each in its own colour.
+///
+/// All of them rather than "the tracked one": the correspondence weights that say which
+/// demonstration a rollout tracks exist only for training placements, change from step to
+/// step, and live only in the run's log, while the default evaluation is at test placements,
+/// which have none. Showing every demonstration lets a reader see which one the rollout
+/// follows at any placement, trained or not, and for the baselines alike.
+pub fn ghost_demos(task: &str, files: &[String]) -> Result<Vec<lfd_core::Demo>, CliError> {
+    let task_kind = hand_sim::Task::from_name(task).map_err(|e| CliError::Usage(e.to_string()))?;
+    let scene = hand_sim::Scene::new(task_kind, hand_sim::HandParams::default())
+        .map_err(|e| CliError::Simulator(e.to_string()))?;
+    crate::demos::load_demos(files, task, scene.layout(), scene.horizon())
 }
 
 /// The report of a trained run's `policy.json` (method name from its saved config).
@@ -303,15 +332,19 @@ pub fn evaluate(
         .par_iter()
         .map(|&(c, n)| {
             let seed = derive(settings.seed, Stream::Evaluation, c as u64, n as u64, 0);
-            let (sample, raw) = scene
-                .rollout_measured(c, policy, seed)
-                .map_err(|e| CliError::Simulator(e.to_string()))?;
+            let sim = |e: hand_sim::SimError| CliError::Simulator(e.to_string());
+            // Recording draws no randomness: a traced rollout equals an untraced one.
+            let (sample, recording, raw) = if settings.trace {
+                let (s, r, m) = scene.rollout_recorded(c, policy, seed).map_err(sim)?;
+                (s, Some(r), m)
+            } else {
+                let (s, m) = scene.rollout_measured(c, policy, seed).map_err(sim)?;
+                (s, None, m)
+            };
             Ok(SampleReport {
                 seed,
                 measures: reported_measures(task, &raw),
-                trace: settings
-                    .trace
-                    .then(|| RolloutTrace::new(scene, c, n, &sample, &raw)),
+                trace: recording.map(|r| RolloutTrace::new(scene, c, n, &sample, &raw, r)),
             })
         })
         .collect();
@@ -342,8 +375,13 @@ pub fn evaluate(
 }
 
 /// Writes `report.json` and `report.md` of `report` into the folder `out` (created if needed),
-/// and the samples' traces, if kept, as `out/traces/<placement>_<sample>.json`.
-pub fn write_report(report: &EvalReport, out: &Path) -> Result<(), CliError> {
+/// and the samples' traces, if kept, as `out/traces/<placement>_<sample>.json` and `.html`
+/// (the page of [`crate::trace_html`], with `ghosts` drawn as ghosts).
+pub fn write_report(
+    report: &EvalReport,
+    out: &Path,
+    ghosts: &[lfd_core::Demo],
+) -> Result<(), CliError> {
     std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
     let traces: Vec<&RolloutTrace> = report
         .placements
@@ -351,18 +389,37 @@ pub fn write_report(report: &EvalReport, out: &Path) -> Result<(), CliError> {
         .flat_map(|p| p.samples.iter().filter_map(|s| s.trace.as_ref()))
         .collect();
     if !traces.is_empty() {
-        let dir = out.join("traces");
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
-        for trace in traces {
-            let json = serde_json::to_vec(trace).map_err(|e| CliError::Usage(e.to_string()))?;
-            let name = format!("{}_{}.json", trace.placement, trace.sample);
-            write_atomic(&dir.join(name), &json)?;
-        }
+        write_traces(report, &traces, &out.join("traces"), ghosts)?;
     }
     let json = serde_json::to_vec_pretty(report).map_err(|e| CliError::Usage(e.to_string()))?;
     write_atomic(&out.join("report.json"), &json)?;
     write_atomic(&out.join("report.md"), markdown(report).as_bytes())
+}
+
+/// Writes each trace's JSON file and, when it holds its recording, its HTML page into `dir`.
+fn write_traces(
+    report: &EvalReport,
+    traces: &[&RolloutTrace],
+    dir: &Path,
+    ghosts: &[lfd_core::Demo],
+) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| CliError::file(dir, format!("cannot create: {e}")))?;
+    for trace in traces {
+        let stem = format!("{}_{}", trace.placement, trace.sample);
+        let json = serde_json::to_vec(trace).map_err(|e| CliError::Usage(e.to_string()))?;
+        write_atomic(&dir.join(format!("{stem}.json")), &json)?;
+        if let Some(recording) = &trace.recording {
+            let page = crate::trace_html::render(&crate::trace_html::Page {
+                task: &report.task,
+                method: &report.method,
+                trace,
+                recording,
+                ghosts,
+            })?;
+            write_atomic(&dir.join(format!("{stem}.html")), page.as_bytes())?;
+        }
+    }
+    Ok(())
 }
 
 /// The report as a Markdown table: one row per placement, mean ± std of each measure.

@@ -19,6 +19,7 @@ mod policy;
 mod reproduce;
 mod runlog;
 mod stdout;
+mod trace_html;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -106,7 +107,8 @@ enum Command {
         #[arg(long, default_value_t = 1000)]
         seed: u64,
         /// Also write each rollout's actions, observed pressures and marker positions per
-        /// step, and the simulator's signed measures, to OUT/traces/<placement>_<sample>.json.
+        /// step, and the simulator's signed measures, to OUT/traces/<placement>_<sample>.json,
+        /// and a self-contained page that plays the rollout in 3D beside it (.html).
         #[arg(long)]
         trace: bool,
     },
