@@ -303,7 +303,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     })?;
     // Checked input first, so that bad input leaves no folder behind; then the lock, before
     // the folder is read (a checkpoint to resume) or written.
-    let _lock = lock_output(args)?;
+    let lock = lock_output(args)?;
     let mut state = if args.resume {
         match TrainState::load_latest(&args.out)? {
             Some(s) => s,
@@ -322,6 +322,9 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         ));
     }
     prepare_output(args, &config.to_toml())?;
+    if let Some(lock) = &lock {
+        lock.record_holder(&args.out)?;
+    }
     state.config.iterations = config.iterations;
     let mut network = PolicyNetwork::from_snapshot(&state.policy, &config.policy.device)?;
     let problem = Problem {
