@@ -108,17 +108,23 @@ def foxglove_validators(folder, names):
             raise CheckFailed(f"Foxglove's schema {name} ({file}): {e}")
         if document.get("title") != name:
             raise CheckFailed(f"{file}: title {document.get('title')!r}, expected {name!r}")
-        cls = jsonschema.validators.validator_for(document, default=jsonschema.Draft202012Validator)
-        try:
-            cls.check_schema(document)
-        except jsonschema.SchemaError as e:
-            raise CheckFailed(f"Foxglove's schema {name}: not a valid JSON Schema: {e.message}")
-        out[name] = cls(document)
+        out[name] = validator(document, f"Foxglove's schema {name}")
     return version, out
 
 
-def first_error(validator, body):
-    errors = sorted(validator.iter_errors(body), key=lambda e: list(e.path))
+def validator(document, what):
+    """A validator of the JSON Schema `document` (draft 2020-12 unless it names its draft),
+    after checking that the document is itself a valid schema."""
+    cls = jsonschema.validators.validator_for(document, default=jsonschema.Draft202012Validator)
+    try:
+        cls.check_schema(document)
+    except jsonschema.SchemaError as e:
+        raise CheckFailed(f"{what}: not a valid JSON Schema: {e.message}")
+    return cls(document)
+
+
+def first_error(v, body):
+    errors = sorted(v.iter_errors(body), key=lambda e: list(e.path))
     return errors[0] if errors else None
 
 
@@ -155,12 +161,7 @@ def check(path, conditions, iterations, foxglove_schemas=None):
             document = json.loads(schema.data)
         except ValueError as e:
             raise CheckFailed(f"schema {schema.name}: not JSON: {e}")
-        cls = jsonschema.validators.validator_for(document, default=jsonschema.Draft202012Validator)
-        try:
-            cls.check_schema(document)
-        except jsonschema.SchemaError as e:
-            raise CheckFailed(f"schema {schema.name}: not a valid JSON Schema: {e.message}")
-        validators[ch.topic] = cls(document)
+        validators[ch.topic] = validator(document, f"schema {schema.name}")
     # Foxglove's own schema of each foxglove.* channel, by topic.
     foxglove = {}
     foxglove_version = None
