@@ -1,4 +1,4 @@
-//! The shipped demonstrations (DESIGN.md section 6), made the way a person makes them: the
+//! The shipped demonstrations (docs/design.md 6), made the way a person makes them: the
 //! object is moved kinematically along a minimum-jerk path in its hand-sim scene, its markers
 //! are captured at [`CAPTURE_RATE_HZ`] with the scene's motion-capture noise (independent
 //! N(0, σ²) per coordinate, σ = `Scene::mocap_noise_m`, from a ChaCha8 generator seeded per

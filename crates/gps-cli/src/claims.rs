@@ -1,4 +1,4 @@
-//! The paper's claims as issue 6 states them, checked against evaluation reports: each check
+//! The paper's claims (docs/design.md 10), checked against evaluation reports: each check
 //! is computed from the per-placement means (or success counts) and reports the numbers it
 //! used, whether it holds or not.
 

@@ -47,7 +47,7 @@ pub struct HandParams {
     pub thumb_abduction_stiffness_scale: f64,
     /// Viscous damping of every hand joint (N m s/rad). 0.004: with k ~ 0.3 N m/rad this is a
     /// 13 ms joint time constant, silicone being heavily damped; rapier's default (0.1) would
-    /// make 5 g links respond in about 1 s (DESIGN.md 5).
+    /// make 5 g links respond in about 1 s (docs/design.md 5.1).
     pub joint_damping_nms_per_rad: f64,
     /// Armature (reflected inertia, kg m^2) added to every hand joint. 1e-5, a tenth of a
     /// finger's inertia about its base: the silicone's own distributed mass, which the rigid
@@ -87,7 +87,7 @@ pub struct HandParams {
     /// the implicit joint springs, and twice as fast as 0.002 s.
     pub physics_dt_s: f64,
     /// Solver iterations per physics step. 2: measured twice as fast as 4 with no visible
-    /// difference on the hand (DESIGN.md 5).
+    /// difference on the hand (docs/design.md 5.1).
     pub solver_iterations: usize,
 }
 

@@ -10,7 +10,7 @@
 //! `median_s` is the median wall time of one call, `median_cpu_s` the median CPU time of the
 //! calling thread over the same calls (null where the platform gives none; on a shared,
 //! loaded machine it is the steadier figure), `reference_s` the Python reference's time for
-//! the same operation on the project's 2-core development machine (issue 2) and
+//! the same operation on the project's 2-core development machine and
 //! `speedup = reference_s / median_s`.
 
 use std::path::Path;
@@ -21,10 +21,10 @@ use lfd_core::{LinearDynamics, LinearGaussianController, QuadraticCost};
 use serde_json::Value;
 
 /// The Python reference's time (seconds) for the full η search (`TrajOptLQRPython.update`)
-/// on `lqr_dgd_realistic.json`, measured on the project's 2-core machine (issue 2).
+/// on `lqr_dgd_realistic.json`, measured on the project's 2-core machine.
 const REFERENCE_S_LQR_DGD: f64 = 0.065;
 /// The Python reference's time (seconds) for `DynamicsLRPrior.fit` given the fitted prior on
-/// `dynamics_fit_realistic.json`, measured on the same machine (issue 2).
+/// `dynamics_fit_realistic.json`, measured on the same machine.
 const REFERENCE_S_DYNAMICS_FIT: f64 = 0.019;
 
 /// Repetitions and median wall and CPU times of one timed operation.

@@ -1,5 +1,5 @@
 //! Per-time-step correspondence weights between C controllers and D demonstrations
-//! (DESIGN.md 4.1): the Hershey-Olsen variational upper bound on the KL divergence between
+//! (docs/design.md 4.1): the Hershey-Olsen variational upper bound on the KL divergence between
 //! the controller mixture p = Σ_j w_j p_j and the demonstration mixture d = Σ_i v_i d_i,
 //!
 //! ```text

@@ -20,7 +20,7 @@ pub struct Provenance {
     pub details: serde_json::Map<String, serde_json::Value>,
 }
 
-/// One demonstration (DESIGN.md section 3): marker positions and velocities in the task frame
+/// One demonstration (docs/design.md 3): marker positions and velocities in the task frame
 /// at the control rate, and the tracking covariance Σ of x̄ (how closely the robot must follow
 /// it; x̄ = [positions of all markers, velocities of all markers]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,4 +1,4 @@
-//! The LfD cost of one controller (DESIGN.md 4.2): with normalised correspondence weights
+//! The LfD cost of one controller (docs/design.md 4.2): with normalised correspondence weights
 //! ω_it (Σ_i ω_it = 1) and precisions P_i = Σ_i⁻¹,
 //!
 //! ```text

@@ -2,7 +2,7 @@
 //! demonstrations (Gupta, Eppner, Levine, Abbeel, IROS 2016), and the types every crate of
 //! the workspace shares.
 //!
-//! Conventions (the same as the public GPS code, see `../shared/reference/gps/README.md`):
+//! Conventions (the same as the public GPS code, docs/design.md 2):
 //! f64 everywhere; time-major arrays stored flat in row-major order (`a[t][i][j]` is
 //! `a[(t * rows + i) * cols + j]`); state-action vectors are `y = [x; u]`.
 

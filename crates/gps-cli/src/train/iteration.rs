@@ -1,12 +1,12 @@
 //! One outer iteration of guided policy search with demonstration selection (the paper's
-//! Algorithm 1, DESIGN.md 4.6), as a function of the training state:
+//! Algorithm 1, docs/design.md 7), as a function of the training state:
 //!
 //! 1. N samples of every local controller on the environment (parallel, seeded); beyond the
 //!    paper, noise-free rollouts of the policy (they join its regression data) and one of
 //!    every controller (logged only);
 //! 2. correspondence weights a_ijt between controllers and demonstrations (4.1), from the
 //!    samples' object-centric Gaussians, and each controller's LfD cost (4.2);
-//! 3. dynamics fit per condition with the GMM prior (4.3); step-size update (4.4);
+//! 3. dynamics fit per condition with the GMM prior (4.3); step-size update (4.5);
 //! 4. n BADMM inner iterations (4.5): policy update, policy linearisation, dual step, and
 //!    the KL-constrained LQG of every controller on the BADMM-augmented cost.
 

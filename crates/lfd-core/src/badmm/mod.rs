@@ -1,7 +1,7 @@
 //! The BADMM pieces of guided policy search beyond the cost augmentation
 //! ([`crate::lqg::BadmmAugmentation`]): the dual variables and their step, the policy
 //! weight update, the sample estimate of the policy-controller KL, and the Laplace
-//! estimates and multiplier update of the step-size rule (DESIGN.md 4.5).
+//! estimates and multiplier update of the step-size rule (docs/design.md 4.5).
 
 pub mod duals;
 pub mod policy_kl;

@@ -1,4 +1,4 @@
-//! Per-step dynamics fitting (DESIGN.md 4.3): for each t < T-1, the N tuples
+//! Per-step dynamics fitting (docs/design.md 4.3): for each t < T-1, the N tuples
 //! y_n = [x_t, u_t, x_{t+1}] of one condition's samples, with weights 1/N, give
 //! x_{t+1} ~ N(F_t [x_t; u_t] + f_t, Σ_t) by the joint Gaussian fit of
 //! [`crate::joint_gaussian_fit`], conditioned on the (x, u) block:

@@ -1,6 +1,6 @@
 //! The KL-constrained LQG of guided policy search: forward pass (state-action marginals),
 //! cost augmentation, backward pass with the η increase on a non-positive-definite Q_uu,
-//! the trajectory KL, and the dual gradient descent on η (DESIGN.md 4.4).
+//! the trajectory KL, and the dual gradient descent on η (docs/design.md 4.4).
 
 pub mod augment;
 pub mod backward;
