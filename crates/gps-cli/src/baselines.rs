@@ -44,7 +44,7 @@ const VARIANTS: [(&str, &str, &str); 6] = [
 ];
 
 /// The hand-designed baselines: (task, method, hand-sim sequence). The valve's is the
-/// ring-and-little sequence (hand-sim documents the placements it was designed for); the
+/// ring-finger sequence (hand-sim documents the placements it was designed for); the
 /// abacus has one per finger, as in the paper.
 const HAND_DESIGNED: [(&str, &str, &str); 4] = [
     ("valve", "hand_designed", "ring"),
