@@ -189,10 +189,10 @@ pub fn evaluate_hand_designed(
     sequence: &str,
     settings: &EvalSettings,
 ) -> Result<EvalReport, CliError> {
-    let policy = hand_sim::scripted::open_loop_policy(task, sequence)
-        .map_err(|e| CliError::Simulator(e.to_string()))?;
-    let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
-        .map_err(|e| CliError::Simulator(e.to_string()))?;
+    let policy =
+        hand_sim::scripted::open_loop_policy(task, sequence).map_err(CliError::simulator)?;
+    let scene =
+        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
     evaluate(
         &scene,
         &policy,

@@ -283,6 +283,46 @@ pub struct BadmmConfig {
     pub policy_weight_step: f64,
 }
 
+impl TrainConfig {
+    /// The numbers the GPS loop runs with.
+    pub fn gps_settings(&self) -> gps::GpsSettings {
+        gps::GpsSettings {
+            seed: self.seed,
+            selection: match self.demos.selection {
+                Selection::MixtureKl => gps::DemoSelection::MixtureKl,
+                Selection::Oracle => gps::DemoSelection::Oracle {
+                    demo_of_controller: self.demos.oracle_assignment.clone(),
+                },
+                Selection::Single => gps::DemoSelection::Single,
+            },
+            samples: gps::SampleSettings {
+                per_condition: self.samples.per_condition,
+                policy_rollouts: self.samples.policy_rollouts,
+                noise_smoothing: self.controller.noise_smoothing(),
+            },
+            trajectory: gps::TrajectorySettings {
+                base_kl_step: self.trajectory.base_kl_step,
+                min_step_multiplier: self.trajectory.min_step_multiplier,
+                max_step_multiplier: self.trajectory.max_step_multiplier,
+                inner_iterations: self.trajectory.inner_iterations,
+                action_penalty: self.trajectory.action_penalty,
+                max_entropy_weight: self.trajectory.max_entropy_weight,
+            },
+            dynamics_regularization: self.dynamics.regularization,
+            badmm: gps::BadmmSettings {
+                lagrange_step: self.badmm.lagrange_step,
+                policy_weight_step: self.badmm.policy_weight_step,
+            },
+            policy: gps::PolicyFitSettings {
+                epochs: self.policy.epochs,
+                batch_size: self.policy.batch_size,
+                learning_rate: self.policy.learning_rate,
+                weight_decay: self.policy.weight_decay,
+            },
+        }
+    }
+}
+
 /// The shipped preset of a task, as TOML text.
 pub fn preset_text(task: &str) -> Result<&'static str, CliError> {
     PRESETS

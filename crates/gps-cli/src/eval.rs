@@ -11,7 +11,7 @@ use crate::atomic::write_atomic;
 use crate::config::Selection;
 use crate::error::CliError;
 use crate::policy::{MeanPolicy, PolicySnapshot};
-use crate::train::seeds::{derive, Stream};
+use gps::seeds::{derive, Stream};
 
 /// Which placements to evaluate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -224,7 +224,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
 pub fn ghost_demos(task: &str, files: &[String]) -> Result<Vec<lfd_core::Demo>, CliError> {
     let task_kind = hand_sim::Task::from_name(task).map_err(|e| CliError::Usage(e.to_string()))?;
     let scene = hand_sim::Scene::new(task_kind, hand_sim::HandParams::default())
-        .map_err(|e| CliError::Simulator(e.to_string()))?;
+        .map_err(CliError::simulator)?;
     crate::demos::load_demos(files, task, scene.layout(), scene.horizon())
 }
 
@@ -249,8 +249,8 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
         .validate()
         .map_err(|e| CliError::file(&policy_path, e))?;
     let task = hand_sim::Task::from_name(&args.task).map_err(|e| CliError::Usage(e.to_string()))?;
-    let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
-        .map_err(|e| CliError::Simulator(e.to_string()))?;
+    let scene =
+        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
     if policy.state_dim != scene.layout().state_dim()
         || policy.action_dim != scene.layout().action_dim()
     {
@@ -332,7 +332,7 @@ pub fn evaluate(
         .par_iter()
         .map(|&(c, n)| {
             let seed = derive(settings.seed, Stream::Evaluation, c as u64, n as u64, 0);
-            let sim = |e: hand_sim::SimError| CliError::Simulator(e.to_string());
+            let sim = CliError::simulator;
             // Recording draws no randomness: a traced rollout equals an untraced one.
             let (sample, recording, raw) = if settings.trace {
                 let (s, r, m) = scene.rollout_recorded(c, policy, seed).map_err(sim)?;
@@ -391,7 +391,8 @@ pub fn write_report(
     if !traces.is_empty() {
         write_traces(report, &traces, &out.join("traces"), ghosts)?;
     }
-    let json = serde_json::to_vec_pretty(report).map_err(|e| CliError::Usage(e.to_string()))?;
+    let json =
+        serde_json::to_vec_pretty(report).map_err(CliError::json("the evaluation report"))?;
     write_atomic(&out.join("report.json"), &json)?;
     write_atomic(&out.join("report.md"), markdown(report).as_bytes())
 }
@@ -406,7 +407,7 @@ fn write_traces(
     std::fs::create_dir_all(dir).map_err(|e| CliError::file(dir, format!("cannot create: {e}")))?;
     for trace in traces {
         let stem = format!("{}_{}", trace.placement, trace.sample);
-        let json = serde_json::to_vec(trace).map_err(|e| CliError::Usage(e.to_string()))?;
+        let json = serde_json::to_vec(trace).map_err(CliError::json("a trace"))?;
         write_atomic(&dir.join(format!("{stem}.json")), &json)?;
         if let Some(recording) = &trace.recording {
             let page = crate::trace_html::render(&crate::trace_html::Page {

@@ -64,8 +64,8 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
     }
     let task_name = args.task.as_deref().unwrap_or_default();
     let task = hand_sim::Task::from_name(task_name).map_err(|e| CliError::Usage(e.to_string()))?;
-    let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
-        .map_err(|e| CliError::Simulator(e.to_string()))?;
+    let scene =
+        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
     let mut config = mocap::ImportConfig::new(task.name(), scene.layout().marker_names().to_vec());
     config.horizon = Some(scene.horizon());
     config.rate_hz = scene.control_rate_hz();

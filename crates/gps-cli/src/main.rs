@@ -196,7 +196,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
             if json {
                 stdout::write(&format!(
                     "{}\n",
-                    serde_json::to_string(&summary).map_err(|e| CliError::Usage(e.to_string()))?
+                    serde_json::to_string(&summary)
+                        .map_err(CliError::json("the training summary"))?
                 ))?;
             } else if !quiet {
                 stdout::write(&format!(
@@ -251,7 +252,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
             if json {
                 stdout::write(&format!(
                     "{}\n",
-                    serde_json::to_string(&report).map_err(|e| CliError::Usage(e.to_string()))?
+                    serde_json::to_string(&report)
+                        .map_err(CliError::json("the evaluation report"))?
                 ))?;
             } else {
                 stdout::write(&eval::markdown(&report))?;

@@ -11,7 +11,22 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
-use crate::error::CliError;
+use gps::{FitSettings, GlobalPolicy, PolicyLearner, RegressionBatch};
+
+/// Why the policy network could not be built, restored or trained.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    /// The network or its data are not what was expected.
+    #[error("{0}")]
+    Invalid(String),
+    /// libtorch failed.
+    #[error("{context}: {source}")]
+    Torch {
+        context: &'static str,
+        #[source]
+        source: tch::TchError,
+    },
+}
 
 /// The saved policy format version.
 pub const POLICY_FORMAT_VERSION: u32 = 1;
@@ -164,45 +179,24 @@ impl lfd_core::Policy for MeanPolicy<'_> {
     }
 }
 
-/// The data of one supervised policy update (BADMM step 2), N rows:
-/// minimise Σ_n w_n (μ_θ(x_n) - u_n)ᵀ P_n (μ_θ(x_n) - u_n) / Σ_n w_n.
-pub struct RegressionBatch {
-    /// x_n, [N, dX].
-    pub states: Vec<f64>,
-    /// u_n, the targets, [N, dU].
-    pub targets: Vec<f64>,
-    /// P_n, the precisions, [N, dU, dU].
-    pub precisions: Vec<f64>,
-    /// w_n ≥ 0.
-    pub weights: Vec<f64>,
-}
-
-/// Training settings of one policy update.
-pub struct TrainSettings {
-    pub epochs: usize,
-    pub batch_size: usize,
-    pub learning_rate: f64,
-    pub weight_decay: f64,
-    /// Seeds the minibatch order.
-    pub shuffle_seed: u64,
-}
-
 /// The trainable network: a libtorch MLP plus the normalisation it was built with.
 pub struct PolicyNetwork {
     vars: nn::VarStore,
     mlp: nn::Sequential,
     hidden: Vec<usize>,
     snapshot: PolicySnapshot,
+    /// Whether the normalisation has been fitted (at the first update).
+    normalised: bool,
 }
 
-fn device_from_name(name: &str) -> Result<Device, CliError> {
+fn device_from_name(name: &str) -> Result<Device, PolicyError> {
     match name {
         "cpu" => Ok(Device::Cpu),
         "cuda" if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
-        "cuda" => Err(CliError::Policy(
+        "cuda" => Err(PolicyError::Invalid(
             "policy.device = \"cuda\" but no CUDA device is available to libtorch".into(),
         )),
-        other => Err(CliError::Policy(format!("unknown device `{other}`"))),
+        other => Err(PolicyError::Invalid(format!("unknown device `{other}`"))),
     }
 }
 
@@ -266,7 +260,7 @@ impl PolicyNetwork {
         seed: u64,
         device: &str,
         hand_relative: Option<HandRelative>,
-    ) -> Result<PolicyNetwork, CliError> {
+    ) -> Result<PolicyNetwork, PolicyError> {
         let device = device_from_name(device)?;
         let vars = nn::VarStore::new(device);
         let mlp = build_mlp(&vars.root(), state_dim, action_dim, hidden);
@@ -274,6 +268,7 @@ impl PolicyNetwork {
             vars,
             mlp,
             hidden: hidden.to_vec(),
+            normalised: false,
             snapshot: PolicySnapshot {
                 format_version: POLICY_FORMAT_VERSION,
                 state_dim,
@@ -293,9 +288,14 @@ impl PolicyNetwork {
         Ok(net)
     }
 
-    /// A network holding exactly the weights of `snapshot` (for resuming training).
-    pub fn from_snapshot(snapshot: &PolicySnapshot, device: &str) -> Result<Self, CliError> {
-        snapshot.validate().map_err(CliError::Policy)?;
+    /// A network holding exactly the weights of `snapshot` (for resuming training), whose
+    /// normalisation was fitted if `normalised`.
+    pub fn from_snapshot(
+        snapshot: &PolicySnapshot,
+        device: &str,
+        normalised: bool,
+    ) -> Result<Self, PolicyError> {
+        snapshot.validate().map_err(PolicyError::Invalid)?;
         let hidden: Vec<usize> = snapshot.layers[..snapshot.layers.len() - 1]
             .iter()
             .map(|l| l.outputs)
@@ -310,6 +310,7 @@ impl PolicyNetwork {
         )?;
         net.write_layers(&snapshot.layers)?;
         net.snapshot = snapshot.clone();
+        net.normalised = normalised;
         Ok(net)
     }
 
@@ -325,7 +326,7 @@ impl PolicyNetwork {
             .collect()
     }
 
-    fn read_layers(&self) -> Result<Vec<DenseLayer>, CliError> {
+    fn read_layers(&self) -> Result<Vec<DenseLayer>, PolicyError> {
         let vars = self.vars.variables();
         self.layer_names()
             .iter()
@@ -333,9 +334,13 @@ impl PolicyNetwork {
                 let w = &vars[&format!("{name}.weight")];
                 let b = &vars[&format!("{name}.bias")];
                 let size = w.size();
-                let to_vec = |t: &Tensor| -> Result<Vec<f32>, CliError> {
-                    Vec::<f32>::try_from(t.to_device(Device::Cpu).flatten(0, -1))
-                        .map_err(|e| CliError::Policy(e.to_string()))
+                let to_vec = |t: &Tensor| -> Result<Vec<f32>, PolicyError> {
+                    Vec::<f32>::try_from(t.to_device(Device::Cpu).flatten(0, -1)).map_err(
+                        |source| PolicyError::Torch {
+                            context: "reading the weights",
+                            source,
+                        },
+                    )
                 };
                 Ok(DenseLayer {
                     inputs: size[1] as usize,
@@ -347,20 +352,20 @@ impl PolicyNetwork {
             .collect()
     }
 
-    fn write_layers(&mut self, layers: &[DenseLayer]) -> Result<(), CliError> {
+    fn write_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError> {
         let mut vars = self.vars.variables();
         let device = self.vars.device();
         for (name, layer) in self.layer_names().iter().zip(layers) {
             let w = vars
                 .get_mut(&format!("{name}.weight"))
-                .ok_or_else(|| CliError::Policy(format!("network has no layer `{name}`")))?;
+                .ok_or_else(|| PolicyError::Invalid(format!("network has no layer `{name}`")))?;
             let src = Tensor::from_slice(&layer.weight)
                 .reshape([layer.outputs as i64, layer.inputs as i64])
                 .to_device(device);
             tch::no_grad(|| w.copy_(&src));
             let b = vars
                 .get_mut(&format!("{name}.bias"))
-                .ok_or_else(|| CliError::Policy(format!("network has no layer `{name}`")))?;
+                .ok_or_else(|| PolicyError::Invalid(format!("network has no layer `{name}`")))?;
             let src = Tensor::from_slice(&layer.bias).to_device(device);
             tch::no_grad(|| b.copy_(&src));
         }
@@ -398,6 +403,12 @@ impl PolicyNetwork {
         self.snapshot.state_std = ss;
         self.snapshot.action_offset = am;
         self.snapshot.action_scale = asd;
+        self.normalised = true;
+    }
+
+    /// Whether [`PolicyNetwork::fit_normalisation`] has run.
+    pub fn is_normalised(&self) -> bool {
+        self.normalised
     }
 
     /// One supervised update (BADMM step 2) with a fresh Adam optimiser; returns the final
@@ -406,8 +417,8 @@ impl PolicyNetwork {
     pub fn train(
         &mut self,
         batch: &RegressionBatch,
-        settings: &TrainSettings,
-    ) -> Result<f64, CliError> {
+        settings: &FitSettings,
+    ) -> Result<f64, PolicyError> {
         use rand::seq::SliceRandom;
         use rand::SeedableRng;
         let (dx, du) = (self.snapshot.state_dim, self.snapshot.action_dim);
@@ -417,14 +428,16 @@ impl PolicyNetwork {
             || batch.targets.len() != n * du
             || batch.precisions.len() != n * du * du
         {
-            return Err(CliError::Policy(
+            return Err(PolicyError::Invalid(
                 "regression batch has inconsistent sizes".into(),
             ));
         }
         let device = self.vars.device();
         let total_weight: f64 = batch.weights.iter().sum();
         if total_weight.is_nan() || total_weight <= 0.0 {
-            return Err(CliError::Policy("regression weights sum to zero".into()));
+            return Err(PolicyError::Invalid(
+                "regression weights sum to zero".into(),
+            ));
         }
         // Normalised inputs, and weights scaled so that they average to one.
         let z: Vec<f32> = batch
@@ -467,7 +480,10 @@ impl PolicyNetwork {
             ..Default::default()
         }
         .build(&self.vars, settings.learning_rate)
-        .map_err(|e| CliError::Policy(e.to_string()))?;
+        .map_err(|source| PolicyError::Torch {
+            context: "building the optimiser",
+            source,
+        })?;
         let mut order: Vec<i64> = (0..n as i64).collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.shuffle_seed);
         let mut last_loss = f64::NAN;
@@ -501,11 +517,46 @@ impl PolicyNetwork {
         self.snapshot.action_variance = mean_precision.iter().map(|p| 1.0 / p).collect();
         self.snapshot.layers = self.read_layers()?;
         if !last_loss.is_finite() {
-            return Err(CliError::Policy(format!(
+            return Err(PolicyError::Invalid(format!(
                 "training diverged (loss {last_loss})"
             )));
         }
         Ok(last_loss)
+    }
+}
+
+impl GlobalPolicy for PolicySnapshot {
+    fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+
+    fn mean_action(&self, state: &[f64], action: &mut [f64]) {
+        PolicySnapshot::mean_action(self, state, action);
+    }
+
+    fn action_variance(&self) -> &[f64] {
+        &self.action_variance
+    }
+}
+
+impl PolicyLearner for PolicyNetwork {
+    type Error = PolicyError;
+    type Policy = PolicySnapshot;
+
+    fn policy(&self) -> &PolicySnapshot {
+        &self.snapshot
+    }
+
+    fn is_normalised(&self) -> bool {
+        self.normalised
+    }
+
+    fn fit_normalisation(&mut self, batch: &RegressionBatch) {
+        PolicyNetwork::fit_normalisation(self, batch);
+    }
+
+    fn fit(&mut self, batch: &RegressionBatch, settings: &FitSettings) -> Result<f64, PolicyError> {
+        self.train(batch, settings)
     }
 }
 
@@ -542,7 +593,7 @@ mod tests {
         };
         let mut net = PolicyNetwork::new(dx, du, &[32, 32], 7, "cpu", None).unwrap();
         net.fit_normalisation(&batch);
-        let settings = TrainSettings {
+        let settings = FitSettings {
             epochs: 200,
             batch_size: 32,
             learning_rate: 3e-3,
@@ -558,7 +609,7 @@ mod tests {
         snap.mean_action(&batch.states[..3], &mut u);
         assert!((u[0] - batch.targets[0]).abs() < 0.1, "{u:?}");
         // Restoring the snapshot gives a network with the same weights.
-        let restored = PolicyNetwork::from_snapshot(&snap, "cpu").unwrap();
+        let restored = PolicyNetwork::from_snapshot(&snap, "cpu", true).unwrap();
         assert_eq!(restored.snapshot(), &snap);
         assert_eq!(restored.read_layers().unwrap(), snap.layers);
     }
@@ -607,7 +658,7 @@ mod tests {
             precisions: vec![1.0; 20],
             weights: vec![1.0; 20],
         };
-        let settings = TrainSettings {
+        let settings = FitSettings {
             epochs: 5,
             batch_size: 8,
             learning_rate: 1e-3,

@@ -19,6 +19,6 @@ pub use objects::Measures;
 pub use params::HandParams;
 pub use pneumatics::{CHAMBERS, CHAMBER_NAMES};
 pub use recording::{BodyPose, BodyShape, RecordedBody, RecordedFrame, RolloutRecording};
-pub use scene::{Placement, Scene};
+pub use scene::{EpisodeReport, Placement, Scene};
 pub use scripted::OpenLoop;
 pub use task::Task;

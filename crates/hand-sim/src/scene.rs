@@ -667,8 +667,18 @@ fn frame(sim: &SimWorld, bodies: &[(RigidBodyHandle, RecordedBody)], time_s: f64
     }
 }
 
+/// What the simulator reports of an episode besides its sample.
+#[derive(Debug, Clone)]
+pub struct EpisodeReport {
+    /// The success measures of the true final object state.
+    pub measures: Measures,
+    /// Every body's pose and the pressures per control step, when asked for.
+    pub recording: Option<RolloutRecording>,
+}
+
 impl Environment for Scene {
     type Error = SimError;
+    type Report = EpisodeReport;
 
     fn layout(&self) -> &StateLayout {
         &self.layout
@@ -693,5 +703,23 @@ impl Environment for Scene {
         seed: u64,
     ) -> Result<Sample, SimError> {
         self.run(condition, policy, seed, false).map(|(s, _, _)| s)
+    }
+
+    fn rollout_reported(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        seed: u64,
+        record: bool,
+    ) -> Result<(Sample, EpisodeReport), SimError> {
+        let (sample, recording, measures) = self.run(condition, policy, seed, record)?;
+        let recording = record.then_some(recording);
+        Ok((
+            sample,
+            EpisodeReport {
+                measures,
+                recording,
+            },
+        ))
     }
 }

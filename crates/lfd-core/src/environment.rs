@@ -41,6 +41,10 @@ impl Policy for crate::controller::LinearGaussianController {
 /// `Send + Sync`, so rollouts can run in parallel with the same results as serial ones.
 pub trait Environment: Send + Sync {
     type Error: std::error::Error + Send + Sync + 'static;
+    /// What an episode reports besides its sample: for a simulator, the task's success
+    /// measures of the true final state, which the learner never sees, and on request a
+    /// recording for the logs.
+    type Report: Send;
 
     /// The layout of the state vector.
     fn layout(&self) -> &StateLayout;
@@ -57,4 +61,13 @@ pub trait Environment: Send + Sync {
         policy: &dyn Policy,
         seed: u64,
     ) -> Result<Sample, Self::Error>;
+    /// Like [`Environment::rollout`] (the same sample for the same arguments), with the
+    /// episode's report; `record` asks for a recording of the whole episode.
+    fn rollout_reported(
+        &self,
+        condition: usize,
+        policy: &dyn Policy,
+        seed: u64,
+        record: bool,
+    ) -> Result<(Sample, Self::Report), Self::Error>;
 }

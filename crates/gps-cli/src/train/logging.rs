@@ -8,14 +8,19 @@ use hand_sim::{BodyShape, RolloutRecording};
 use lfd_core::{BlockKind, Environment};
 use serde_json::{json, Value};
 
-use super::iteration::{IterationOutcome, Problem, Timings, UpdateRejection};
+use gps::{Timings, UpdateRejection};
+use hand_sim::{EpisodeReport, Scene};
+
 use super::state::TrainState;
 use crate::runlog::{log_line, timestamp, LogRecord, Schema};
 
 const NS: f64 = 1e9;
 
-fn iteration_start_ns(problem: &Problem, k: usize) -> u64 {
-    let episode = problem.scene.horizon() as f64 / problem.scene.control_rate_hz();
+/// What one iteration on the simulated hand produced.
+pub type IterationOutcome = gps::IterationOutcome<EpisodeReport>;
+
+fn iteration_start_ns(scene: &Scene, k: usize) -> u64 {
+    let episode = scene.horizon() as f64 / scene.control_rate_hz();
     ((episode + 1.0) * NS) as u64 * k as u64
 }
 
@@ -95,11 +100,12 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
 }
 
 /// The mean of each success measure over some rollouts (an empty map for none).
-fn mean_measures(rollouts: &[hand_sim::Measures]) -> serde_json::Map<String, Value> {
+fn mean_measures(rollouts: &[EpisodeReport]) -> serde_json::Map<String, Value> {
     let mut means = serde_json::Map::new();
     if let Some(first) = rollouts.first() {
-        for name in first.keys() {
-            let mean = rollouts.iter().map(|m| m[name]).sum::<f64>() / rollouts.len() as f64;
+        for name in first.measures.keys() {
+            let total: f64 = rollouts.iter().map(|r| r.measures[name]).sum();
+            let mean = total / rollouts.len() as f64;
             means.insert(name.clone(), json!(mean));
         }
     }
@@ -108,15 +114,15 @@ fn mean_measures(rollouts: &[hand_sim::Measures]) -> serde_json::Map<String, Val
 
 /// Every record of iteration `k`.
 pub fn iteration_records(
-    problem: &Problem,
+    scene: &Scene,
     state: &TrainState,
     outcome: &IterationOutcome,
     k: usize,
     demo_names: &[String],
 ) -> Vec<LogRecord> {
-    let start = iteration_start_ns(problem, k);
-    let dt_ns = (NS / problem.scene.control_rate_hz()) as u64;
-    let layout = problem.layout;
+    let start = iteration_start_ns(scene, k);
+    let dt_ns = (NS / scene.control_rate_hz()) as u64;
+    let layout = scene.layout();
     let markers = layout.marker_names();
     let pos = layout.block(BlockKind::MarkerPositions).unwrap_or(0..0);
     let pressures = layout.block(BlockKind::Pressures).unwrap_or(0..0);
@@ -124,21 +130,21 @@ pub fn iteration_records(
     let conditions: Vec<Value> = state
         .conditions
         .iter()
-        .enumerate()
-        .map(|(c, cond)| {
+        .zip(&outcome.conditions)
+        .map(|(cond, done)| {
             json!({
                 "name": cond.name,
-                "mean_cost": outcome.mean_cost[c],
-                "kl": outcome.update_kl[c],
-                "kl_budget": outcome.kl_budget[c],
-                "update_rejected": outcome.rejections[c].is_some(),
-                "rejection": outcome.rejections[c],
-                "eta": outcome.kl_multiplier[c],
+                "mean_cost": done.mean_cost,
+                "kl": done.update_kl,
+                "kl_budget": done.kl_budget,
+                "update_rejected": done.rejection.is_some(),
+                "rejection": done.rejection,
+                "eta": done.kl_multiplier,
                 "step_multiplier": cond.step_multiplier,
-                "policy_kl": outcome.policy_kl[c],
-                "measures": mean_measures(&outcome.measures[c]),
-                "policy_measures": mean_measures(&outcome.policy_measures[c]),
-                "controller_mean_measures": outcome.controller_mean_measures[c],
+                "policy_kl": done.policy_kl,
+                "measures": mean_measures(&done.sample_reports),
+                "policy_measures": mean_measures(&done.policy_reports),
+                "controller_mean_measures": done.controller_mean.measures,
             })
         })
         .collect();
@@ -159,9 +165,9 @@ pub fn iteration_records(
             },
         }),
     });
-    let horizon = problem.scene.horizon();
-    for (c, cond) in state.conditions.iter().enumerate() {
-        let w = &outcome.correspondence[c];
+    let horizon = scene.horizon();
+    for (cond, done) in state.conditions.iter().zip(&outcome.conditions) {
+        let w = &done.correspondence;
         let d = demo_names.len();
         let rows: Vec<Vec<f64>> = (0..horizon)
             .map(|t| w[t * d..(t + 1) * d].to_vec())
@@ -181,7 +187,7 @@ pub fn iteration_records(
                 "mean_weights": mean,
             }),
         });
-        for (n, s) in outcome.samples[c].iter().enumerate() {
+        for (n, s) in done.samples.iter().enumerate() {
             for step in 0..s.horizon() {
                 let x = s.state(step);
                 let mut marker_map = serde_json::Map::new();
@@ -206,7 +212,11 @@ pub fn iteration_records(
                 });
             }
         }
-        if let Some(recording) = outcome.recordings.get(c) {
+        let recording = done
+            .sample_reports
+            .first()
+            .and_then(|r| r.recording.as_ref());
+        if let Some(recording) = recording {
             for frame in 0..recording.frames.len() {
                 let time = start + (recording.frames[frame].time_s * NS) as u64;
                 records.push(LogRecord {
@@ -237,8 +247,8 @@ fn summary_text(
     let costs: Vec<String> = state
         .conditions
         .iter()
-        .zip(&outcome.mean_cost)
-        .map(|(c, v)| format!("{}={:.3e}", c.name, v))
+        .zip(&outcome.conditions)
+        .map(|(c, done)| format!("{}={:.3e}", c.name, done.mean_cost))
         .collect();
     let mut line = format!(
         "iteration {label}: cost {} | policy loss {:.3e}",
@@ -252,13 +262,12 @@ fn summary_text(
         );
     }
     let names: Vec<&str> = state.conditions.iter().map(|c| c.name.as_str()).collect();
-    for warning in rejection_warnings(
-        &names,
-        &outcome.rejections,
-        &outcome.update_kl,
-        &outcome.kl_budget,
-        &outcome.kl_multiplier,
-    ) {
+    let done = &outcome.conditions;
+    let rejections: Vec<_> = done.iter().map(|c| c.rejection).collect();
+    let kl: Vec<f64> = done.iter().map(|c| c.update_kl).collect();
+    let budget: Vec<f64> = done.iter().map(|c| c.kl_budget).collect();
+    let eta: Vec<f64> = done.iter().map(|c| c.kl_multiplier).collect();
+    for warning in rejection_warnings(&names, &rejections, &kl, &budget, &eta) {
         line += &format!(" | {warning}");
     }
     line
@@ -323,7 +332,7 @@ pub fn summary_line(
 #[cfg(test)]
 mod tests {
     use super::rejection_warnings;
-    use crate::train::iteration::{within_trust_region, UpdateRejection};
+    use gps::{within_trust_region, UpdateRejection};
 
     #[test]
     fn rejection_warnings_name_only_the_rejected_conditions_by_kind() {

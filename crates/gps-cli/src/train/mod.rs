@@ -1,18 +1,16 @@
 //! `gps-cli train`: guided policy search with demonstration selection on the simulated hand.
 
-mod iteration;
 mod logging;
-pub mod seeds;
 pub mod state;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use gps::seeds::{derive, Stream};
+use gps::{ConditionState, Timings};
 use indicatif::{ProgressBar, ProgressStyle};
-use lfd_core::badmm::BadmmDuals;
 use lfd_core::demo_targets::DemoTargets;
-use lfd_core::dynamics_fit::{DynamicsPriorGmm, GmmPriorConfig};
-use lfd_core::policy_linearisation::PolicyPriorGmm;
+use lfd_core::dynamics_fit::GmmPriorConfig;
 use lfd_core::{BlockKind, Environment, LinearGaussianController};
 use serde::Serialize;
 
@@ -23,9 +21,7 @@ use crate::error::CliError;
 use crate::policy::{HandRelative, PolicyNetwork};
 use crate::run_lock::RunLock;
 use crate::runlog;
-use iteration::{run_iteration, Problem, Timings};
-use seeds::{derive, Stream};
-use state::{ConditionState, TrainState, CHECKPOINT_FORMAT_VERSION};
+use state::{TrainState, CHECKPOINT_FORMAT_VERSION};
 
 /// The parsed `train` arguments.
 pub struct TrainArgs {
@@ -114,22 +110,12 @@ fn initial_state(
     let conditions = train_conditions
         .iter()
         .map(|&c| {
-            Ok(ConditionState {
-                condition: c,
-                name: scene.conditions()[c].name.clone(),
-                controller: LinearGaussianController::open_loop_per_step(dx, &means, &variances)
-                    .map_err(numerics("initial controller"))?,
-                kl_multiplier: 1.0,
-                step_multiplier: 1.0,
-                duals: BadmmDuals::new(horizon, dx, du, config.badmm.initial_policy_weight)
-                    .map_err(numerics("BADMM duals"))?,
-                dynamics_prior: DynamicsPriorGmm::new(prior_config.clone())
-                    .map_err(numerics("dynamics prior"))?,
-                policy_prior: PolicyPriorGmm::new(prior_config.clone())
-                    .map_err(numerics("policy prior"))?,
-                previous_policy_kl: None,
-                previous: None,
-            })
+            let controller = LinearGaussianController::open_loop_per_step(dx, &means, &variances)
+                .map_err(numerics("initial controller"))?;
+            let name = scene.conditions()[c].name.clone();
+            let weight = config.badmm.initial_policy_weight;
+            ConditionState::new(c, name, controller, weight, &prior_config)
+                .map_err(numerics("initial condition state"))
         })
         .collect::<Result<Vec<_>, CliError>>()?;
     let hand_relative = match config.policy.observation {
@@ -282,8 +268,8 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     let config = effective_config(args)?;
     let task =
         hand_sim::Task::from_name(&config.task).map_err(|e| CliError::Usage(e.to_string()))?;
-    let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
-        .map_err(|e| CliError::Simulator(e.to_string()))?;
+    let scene =
+        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
     let train_conditions = crate::conditions::scene_indices(&scene, &config.conditions)?;
     let files: Vec<String> = match config.demos.selection {
         Selection::Single => vec![config.demos.files[config.demos.single_demo].clone()],
@@ -326,12 +312,16 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         lock.record_holder(&args.out)?;
     }
     state.config.iterations = config.iterations;
-    let mut network = PolicyNetwork::from_snapshot(&state.policy, &config.policy.device)?;
-    let problem = Problem {
-        scene: &scene,
-        layout: scene.layout(),
+    let mut network = PolicyNetwork::from_snapshot(
+        &state.policy,
+        &config.policy.device,
+        state.policy_normalised,
+    )?;
+    let settings = config.gps_settings();
+    let problem = gps::Problem {
+        environment: &scene,
         targets: &targets,
-        config: &config,
+        settings: &settings,
     };
     let demo_names: Vec<String> = demos.iter().map(|d| d.name.clone()).collect();
     let bar = progress_bar(args.quiet, config.iterations, state.completed_iterations);
@@ -342,21 +332,24 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
             break;
         }
         let k = state.completed_iterations;
-        let (next, outcome) = run_iteration(&problem, state, &mut network, |stage| {
-            bar.set_message(format!(
-                "{stage}, {} conditions x {} samples",
-                train_conditions.len(),
-                config.samples.per_condition
-            ));
-        })?;
-        state = next;
-        let records = logging::iteration_records(&problem, &state, &outcome, k, &demo_names);
+        let outcome =
+            gps::run_iteration(&problem, &mut state.conditions, &mut network, k, |phase| {
+                bar.set_message(format!(
+                    "{phase}, {} conditions x {} samples",
+                    train_conditions.len(),
+                    config.samples.per_condition
+                ));
+            })?;
+        state.policy = network.snapshot().clone();
+        state.policy_normalised = network.is_normalised();
+        state.completed_iterations = k + 1;
+        let records = logging::iteration_records(&scene, &state, &outcome, k, &demo_names);
         runlog::write_segment(&args.out, k, &records)?;
         state.save(&args.out)?;
         let all = runlog::read_segments(&args.out, state.completed_iterations)?;
         runlog::write_mcap(&args.out.join("run.mcap"), &all)?;
-        let policy_text = serde_json::to_vec_pretty(&state.policy)
-            .map_err(|e| CliError::Policy(e.to_string()))?;
+        let policy_text =
+            serde_json::to_vec_pretty(&state.policy).map_err(CliError::json("the policy"))?;
         write_atomic(&args.out.join("policy.json"), &policy_text)?;
         let line = logging::summary_line(&state, &outcome, k, config.iterations);
         bar.inc(1);
@@ -368,7 +361,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         }
         summaries.push(IterationSummary {
             iteration: k,
-            mean_cost: outcome.mean_cost.clone(),
+            mean_cost: outcome.conditions.iter().map(|c| c.mean_cost).collect(),
             policy_loss: outcome.policy_loss,
             seconds: outcome.seconds,
         });
@@ -384,7 +377,8 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         peak_memory_bytes: peak_memory_bytes(),
         iterations: summaries,
     };
-    let text = serde_json::to_vec_pretty(&summary).map_err(|e| CliError::Policy(e.to_string()))?;
+    let text =
+        serde_json::to_vec_pretty(&summary).map_err(CliError::json("the training summary"))?;
     write_atomic(&args.out.join("summary.json"), &text)?;
     if state.completed_iterations > 0 {
         crate::run_plots::write_plots(&args.out)?;

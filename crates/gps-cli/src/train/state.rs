@@ -1,10 +1,7 @@
 //! Everything a training run carries from one outer iteration to the next: the checkpoint
 //! written after every iteration, from which `--resume` continues bit for bit.
 
-use lfd_core::badmm::BadmmDuals;
-use lfd_core::dynamics_fit::DynamicsPriorGmm;
-use lfd_core::policy_linearisation::PolicyPriorGmm;
-use lfd_core::{LinearDynamics, LinearGaussianController, QuadraticCost};
+use gps::ConditionState;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -15,46 +12,6 @@ use crate::policy::PolicySnapshot;
 
 /// The checkpoint format version.
 pub const CHECKPOINT_FORMAT_VERSION: u32 = 2;
-
-/// What the step-size rule needs of the previous iteration for one condition: the
-/// controller that drew its samples and the dynamics, initial state, cost, policy
-/// linearisation and policy weights estimated from them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PreviousIteration {
-    pub controller: LinearGaussianController,
-    pub dynamics: LinearDynamics,
-    pub initial_mean: Vec<f64>,
-    pub initial_covariance: Vec<f64>,
-    pub cost: QuadraticCost,
-    pub policy_linearisation: LinearGaussianController,
-    pub policy_weight: Vec<f64>,
-    /// KL of the controller update made at that iteration.
-    pub update_kl: f64,
-}
-
-/// The per-condition part of the training state.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ConditionState {
-    /// The condition's index in the scene.
-    pub condition: usize,
-    pub name: String,
-    /// The local controller that samples this iteration.
-    pub controller: LinearGaussianController,
-    /// η, the KL multiplier the next η search starts from.
-    pub kl_multiplier: f64,
-    /// The step-size multiplier of the KL bound.
-    pub step_multiplier: f64,
-    /// BADMM's Lagrange multipliers and policy weights ν_t.
-    pub duals: BadmmDuals,
-    /// The GMM prior of this condition's dynamics fit, over its own samples (as in the
-    /// reference, where each condition has its own).
-    pub dynamics_prior: DynamicsPriorGmm,
-    /// The GMM prior of the policy linearisation.
-    pub policy_prior: PolicyPriorGmm,
-    /// The previous iteration's policy-controller KL per step, for the ν rule.
-    pub previous_policy_kl: Option<Vec<f64>>,
-    pub previous: Option<PreviousIteration>,
-}
 
 /// The whole training state after `completed_iterations` outer iterations.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,0 +1,77 @@
+//! The numbers Algorithm 1 runs with, as typed values: the binary builds them from its
+//! configuration file; the loop reads nothing else.
+
+use lfd_core::exploration_noise::NoiseSmoothing;
+
+/// How local controllers are matched to demonstrations (docs/design.md 4.1).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DemoSelection {
+    /// The paper's method: soft correspondence weights from the variational bound on the
+    /// mixture KL divergence.
+    MixtureKl,
+    /// A fixed assignment: controller c follows demonstration `demo_of_controller[c]`.
+    Oracle { demo_of_controller: Vec<usize> },
+    /// Every controller follows the one demonstration the targets hold.
+    Single,
+}
+
+/// Sampling (Algorithm 1, step 1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleSettings {
+    /// N, rollouts of each controller per iteration.
+    pub per_condition: usize,
+    /// Noise-free rollouts of the policy per condition and iteration from the second on; their
+    /// states join the policy's regression data, labelled with the controller's action.
+    pub policy_rollouts: usize,
+    /// Temporally smoothed exploration noise of the controllers' samples; None draws the
+    /// environment's per-step noise.
+    pub noise_smoothing: Option<NoiseSmoothing>,
+}
+
+/// The KL-constrained trajectory optimisation and its step size (docs/design.md 4.4, 4.5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajectorySettings {
+    /// ε per time step of the KL constraint, before the step multiplier.
+    pub base_kl_step: f64,
+    pub min_step_multiplier: f64,
+    pub max_step_multiplier: f64,
+    /// n, BADMM inner iterations per outer iteration.
+    pub inner_iterations: usize,
+    /// R = action_penalty · I in the LfD cost.
+    pub action_penalty: f64,
+    /// Entropy bonus weight of the maximum-entropy LQG (0 = none).
+    pub max_entropy_weight: f64,
+}
+
+/// BADMM's dual updates (docs/design.md 4.5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BadmmSettings {
+    /// Step of the Lagrange multipliers' dual ascent.
+    pub lagrange_step: f64,
+    /// Step s of the policy-weight update ν_t ← max(ν_t + s·KL_t, 0).
+    pub policy_weight_step: f64,
+}
+
+/// The optimiser of the policy step; its shuffle seed is derived per update.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyFitSettings {
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub weight_decay: f64,
+}
+
+/// Everything the outer iteration depends on besides the environment, the demonstrations and
+/// the training state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GpsSettings {
+    /// The run's seed: every draw is derived from it ([`crate::seeds`]).
+    pub seed: u64,
+    pub selection: DemoSelection,
+    pub samples: SampleSettings,
+    pub trajectory: TrajectorySettings,
+    /// Ridge regulariser of the dynamics fit.
+    pub dynamics_regularization: f64,
+    pub badmm: BadmmSettings,
+    pub policy: PolicyFitSettings,
+}
