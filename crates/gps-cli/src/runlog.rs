@@ -118,59 +118,97 @@ pub fn read_segments(run_dir: &Path, iterations: usize) -> Result<Vec<LogRecord>
     Ok(all)
 }
 
-/// Writes `records` as an MCAP file at `path` (atomically): one schema per message type used,
-/// one channel per topic, JSON message encoding, zstd-compressed chunks.
-pub fn write_mcap(path: &Path, records: &[LogRecord]) -> Result<(), CliError> {
-    let err = |e: mcap::McapError| CliError::file(path, format!("MCAP: {e}"));
-    let mut buffer = std::io::Cursor::new(Vec::new());
-    {
-        let mut writer = mcap::WriteOptions::new()
-            .profile("")
-            .library("gps-cli")
-            .create(&mut buffer)
-            .map_err(err)?;
-        let mut schema_ids = BTreeMap::new();
-        for schema in Schema::ALL {
-            if records.iter().any(|r| r.schema == schema) {
-                let id = writer
-                    .add_schema(schema.name(), "jsonschema", schema.json_schema().as_bytes())
-                    .map_err(err)?;
-                schema_ids.insert(schema, id);
-            }
-        }
-        let mut channels: BTreeMap<&str, (u16, u32)> = BTreeMap::new();
-        for record in records {
-            if !channels.contains_key(record.topic.as_str()) {
-                let id = writer
-                    .add_channel(
-                        schema_ids[&record.schema],
-                        &record.topic,
-                        "json",
-                        &BTreeMap::new(),
-                    )
-                    .map_err(err)?;
-                channels.insert(&record.topic, (id, 0));
-            }
-            let entry = channels
-                .get_mut(record.topic.as_str())
-                .expect("channel added above");
-            let data = serde_json::to_vec(&record.message).map_err(|e| CliError::file(path, e))?;
-            writer
-                .write_to_known_channel(
-                    &mcap::records::MessageHeader {
-                        channel_id: entry.0,
-                        sequence: entry.1,
-                        log_time: record.log_time_ns,
-                        publish_time: record.log_time_ns,
-                    },
-                    &data,
-                )
-                .map_err(err)?;
-            entry.1 += 1;
-        }
-        writer.finish().map_err(err)?;
+/// One log record with its message already encoded as JSON.
+struct EncodedRecord {
+    topic: String,
+    schema: Schema,
+    log_time_ns: u64,
+    data: Vec<u8>,
+}
+
+/// A run's whole log with every message encoded once. Training rewrites `run.mcap` from it
+/// after every iteration (so a killed run leaves a valid log of its complete iterations)
+/// without re-reading or re-encoding the earlier iterations' segments.
+#[derive(Default)]
+pub struct McapLog {
+    records: Vec<EncodedRecord>,
+}
+
+impl McapLog {
+    /// The log of a run folder's first `iterations` iterations, from their segments.
+    pub fn from_segments(run_dir: &Path, iterations: usize) -> Result<McapLog, CliError> {
+        let mut log = McapLog::default();
+        log.extend(&read_segments(run_dir, iterations)?)?;
+        Ok(log)
     }
-    write_atomic(path, &buffer.into_inner())
+
+    /// Appends `records`, encoding their messages.
+    pub fn extend(&mut self, records: &[LogRecord]) -> Result<(), CliError> {
+        for record in records {
+            let data =
+                serde_json::to_vec(&record.message).map_err(CliError::json("a log message"))?;
+            self.records.push(EncodedRecord {
+                topic: record.topic.clone(),
+                schema: record.schema,
+                log_time_ns: record.log_time_ns,
+                data,
+            });
+        }
+        Ok(())
+    }
+
+    /// Writes the log as an MCAP file at `path` (atomically): one schema per message type
+    /// used, one channel per topic in order of first use, JSON message encoding,
+    /// zstd-compressed chunks.
+    pub fn write(&self, path: &Path) -> Result<(), CliError> {
+        let err = |e: mcap::McapError| CliError::file(path, format!("MCAP: {e}"));
+        let mut buffer = std::io::Cursor::new(Vec::new());
+        {
+            let mut writer = mcap::WriteOptions::new()
+                .profile("")
+                .library("gps-cli")
+                .create(&mut buffer)
+                .map_err(err)?;
+            let mut schema_ids = BTreeMap::new();
+            for schema in Schema::ALL {
+                if self.records.iter().any(|r| r.schema == schema) {
+                    let id = writer
+                        .add_schema(schema.name(), "jsonschema", schema.json_schema().as_bytes())
+                        .map_err(err)?;
+                    schema_ids.insert(schema, id);
+                }
+            }
+            let mut channels: BTreeMap<&str, (u16, u32)> = BTreeMap::new();
+            for record in &self.records {
+                if !channels.contains_key(record.topic.as_str()) {
+                    let id = writer
+                        .add_channel(
+                            schema_ids[&record.schema],
+                            &record.topic,
+                            "json",
+                            &BTreeMap::new(),
+                        )
+                        .map_err(err)?;
+                    channels.insert(&record.topic, (id, 0));
+                }
+                let entry = channels
+                    .get_mut(record.topic.as_str())
+                    .expect("channel added above");
+                let header = mcap::records::MessageHeader {
+                    channel_id: entry.0,
+                    sequence: entry.1,
+                    log_time: record.log_time_ns,
+                    publish_time: record.log_time_ns,
+                };
+                writer
+                    .write_to_known_channel(&header, &record.data)
+                    .map_err(err)?;
+                entry.1 += 1;
+            }
+            writer.finish().map_err(err)?;
+        }
+        write_atomic(path, &buffer.into_inner())
+    }
 }
 
 #[cfg(test)]
@@ -191,7 +229,9 @@ mod tests {
                 message: serde_json::json!({"iteration": 0}),
             },
         ];
-        write_mcap(&path, &records).unwrap();
+        let mut log = McapLog::default();
+        log.extend(&records).unwrap();
+        log.write(&path).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let messages: Vec<_> = mcap::MessageStream::new(&bytes)
             .unwrap()

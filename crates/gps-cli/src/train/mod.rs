@@ -327,6 +327,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     let bar = progress_bar(args.quiet, config.iterations, state.completed_iterations);
     let mut summaries = Vec::new();
     let mut ran = 0;
+    let mut log = runlog::McapLog::from_segments(&args.out, state.completed_iterations)?;
     while state.completed_iterations < config.iterations {
         if args.stop_after.is_some_and(|s| ran >= s) {
             break;
@@ -346,8 +347,8 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         let records = logging::iteration_records(&scene, &state, &outcome, k, &demo_names);
         runlog::write_segment(&args.out, k, &records)?;
         state.save(&args.out)?;
-        let all = runlog::read_segments(&args.out, state.completed_iterations)?;
-        runlog::write_mcap(&args.out.join("run.mcap"), &all)?;
+        log.extend(&records)?;
+        log.write(&args.out.join("run.mcap"))?;
         let policy_text =
             serde_json::to_vec_pretty(&state.policy).map_err(CliError::json("the policy"))?;
         write_atomic(&args.out.join("policy.json"), &policy_text)?;
