@@ -2,10 +2,15 @@
 //! Algorithm 1 (docs/design.md 7), in the paper's order:
 //!
 //! 1. sample every local controller ([`crate::sampling`]);
-//! 2. correspondence weights and LfD costs ([`crate::demo_selection`]);
-//! 3. fit the dynamics ([`crate::dynamics`]);
+//! 2. fit the dynamics ([`crate::dynamics`]);
+//! 3. correspondence weights and LfD costs ([`crate::demo_selection`]);
 //! 4. n BADMM inner iterations ([`badmm_inner_loop`]): policy update, policy linearisation,
-//!    dual update, the step-size update (once, at the first), and the trajectory update.
+//!    dual update, and the trajectory update; the step-size update runs once, at the first
+//!    inner iteration, between the dual and the trajectory update, because it compares the
+//!    objective under the policy's new linearisation with the previous iteration's estimate.
+//!
+//! Steps 2 and 3 are independent (each draws from its own seeds), so their order does not
+//! change a number.
 
 use std::time::Instant;
 
@@ -71,8 +76,17 @@ pub fn run_iteration<E: Environment, L: PolicyLearner>(
     let rollouts = collect_rollouts(problem, conditions, learner, iteration)?;
     seconds.sampling = clock.elapsed().as_secs_f64();
 
+    progress(Phase::Dynamics);
     let clock = Instant::now();
     let samples: Vec<&[Sample]> = rollouts.iter().map(|r| r.samples.as_slice()).collect();
+    let regularization = settings.dynamics_regularization;
+    let models = fit_dynamics(
+        conditions,
+        &samples,
+        settings.seed,
+        iteration,
+        regularization,
+    )?;
     let names: Vec<&str> = conditions.iter().map(|c| c.name.as_str()).collect();
     let layout = problem.environment.layout();
     let penalty = settings.trajectory.action_penalty;
@@ -83,15 +97,6 @@ pub fn run_iteration<E: Environment, L: PolicyLearner>(
         penalty,
         &samples,
         &names,
-    )?;
-    progress(Phase::Dynamics);
-    let regularization = settings.dynamics_regularization;
-    let models = fit_dynamics(
-        conditions,
-        &samples,
-        settings.seed,
-        iteration,
-        regularization,
     )?;
     seconds.dynamics_fit = clock.elapsed().as_secs_f64();
 

@@ -3,7 +3,7 @@
 //! ([`lfd_core::Environment`]) and over the global policy's learner ([`PolicyLearner`]).
 //!
 //! One module per step of the algorithm, in the order [`run_iteration`] calls them:
-//! [`sampling`], [`demo_selection`], [`dynamics`], then BADMM's [`policy_step`],
+//! [`sampling`], [`dynamics`], [`demo_selection`], then BADMM's [`policy_step`],
 //! [`dual_step`], [`step_size`] and [`trajectory_step`]. The numerics of each step live in
 //! lfd-core; this crate decides which data each step sees, in which order, with which seed.
 //! Everything a run carries between iterations is [`ConditionState`] (one per training

@@ -47,6 +47,7 @@ pub fn rejection_of(
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Timings {
     pub sampling: f64,
+    /// The dynamics fit, the correspondence weights and the LfD costs.
     pub dynamics_fit: f64,
     pub trajectory_optimisation: f64,
     pub policy_training: f64,
