@@ -11,6 +11,7 @@
 
 use hand_sim::scene::horizon;
 use hand_sim::scripted::{OpenLoop, OPEN};
+use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, Task, CHAMBERS};
 use lfd_core::Environment;
 use serde_json::json;
@@ -44,7 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut sum = 0.0;
             for seed in 0..SEEDS {
                 let (_, measures) = scene.rollout_measured(c, &policy, seed)?;
-                sum += measures["rotation_deg"];
+                sum += measures[Measure::RotationDeg.name()];
             }
             let mean = sum / SEEDS as f64;
             everywhere &= mean.abs() >= TURNED_DEG;

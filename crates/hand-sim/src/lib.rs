@@ -6,6 +6,7 @@
 
 pub mod error;
 pub mod hand;
+pub mod measure;
 pub mod objects;
 pub mod params;
 pub mod pneumatics;
@@ -15,6 +16,7 @@ pub mod scripted;
 pub mod task;
 
 pub use error::SimError;
+pub use measure::Measure;
 pub use objects::Measures;
 pub use params::HandParams;
 pub use pneumatics::{CHAMBERS, CHAMBER_NAMES};

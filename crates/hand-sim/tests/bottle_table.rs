@@ -7,6 +7,7 @@
 //! by at most 1 mm).
 
 use hand_sim::objects::{BOTTLE_HALF_HEIGHT_M, BOTTLE_RADIUS_M};
+use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, Task};
 use lfd_core::{Environment, Policy};
 use rayon::prelude::*;
@@ -69,7 +70,8 @@ fn bang_bang_commands_never_take_the_bottle_below_the_table_top() {
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .unwrap();
-            (lowest < -PENETRATION_TOLERANCE_M || measures["height_m"] < -PENETRATION_TOLERANCE_M)
+            (lowest < -PENETRATION_TOLERANCE_M
+                || measures[Measure::HeightM.name()] < -PENETRATION_TOLERANCE_M)
                 .then(|| {
                     format!(
                         "{} seed {seed}: lowest point {lowest:.4} m at frame {step}, bottle centre \

@@ -2,6 +2,7 @@
 //! error with a clear message.
 
 use hand_sim::scripted::{open_loop, OpenLoop};
+use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, SimError, Task, CHAMBERS};
 use lfd_core::{Environment, Policy};
 use rayon::prelude::*;
@@ -114,11 +115,11 @@ fn markers_at_follows_the_object_configuration() {
     let cw = scene.condition_index("train_cw").unwrap();
     let (sample, truth) = scene.rollout_measured(cw, &policy, 4).unwrap();
     assert!(
-        truth["rotation_deg"] < -20.0,
+        truth[Measure::RotationDeg.name()] < -20.0,
         "the sequence turns the lever: {truth:?}"
     );
     let seen = scene.measure(&sample).unwrap();
-    assert!((seen["rotation_deg"] - truth["rotation_deg"]).abs() < 1.5);
+    assert!((seen[Measure::RotationDeg.name()] - truth[Measure::RotationDeg.name()]).abs() < 1.5);
     let abacus = Scene::new(Task::Abacus, HandParams::default()).unwrap();
     assert_eq!(abacus.object_dofs(), vec!["yellow_m", "orange_m", "red_m"]);
     let beads = abacus.markers_at(0, &[0.05, 0.0, 0.0]).unwrap();

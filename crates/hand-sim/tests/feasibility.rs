@@ -2,6 +2,7 @@
 //! at one placement and visibly fail at another, measured by the task's success measure.
 
 use hand_sim::scripted::open_loop_policy;
+use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, Task};
 use lfd_core::Environment;
 
@@ -28,19 +29,28 @@ fn valve_rotation(scene: &Scene, placement: &str, fingers: &[usize], seed: u64) 
         .collect();
     let policy = hand_sim::OpenLoop::new(actions).unwrap();
     let c = scene.condition_index(placement).unwrap();
-    scene.rollout_measured(c, &policy, seed).unwrap().1["rotation_deg"]
+    scene.rollout_measured(c, &policy, seed).unwrap().1[Measure::RotationDeg.name()]
 }
 
 #[test]
 fn valve_open_loop_works_at_its_placement_and_fails_where_its_fingers_miss_the_lever() {
     let designed = measure(Task::Valve, "train_cw", "ring");
-    assert!(designed["rotation_deg"] < -20.0, "{designed:?}");
+    assert!(
+        designed[Measure::RotationDeg.name()] < -20.0,
+        "{designed:?}"
+    );
     let beyond = measure(Task::Valve, "test_d", "ring");
-    assert!(beyond["rotation_deg"].abs() < 10.0, "{beyond:?}");
+    assert!(
+        beyond[Measure::RotationDeg.name()].abs() < 10.0,
+        "{beyond:?}"
+    );
     let designed = measure(Task::Valve, "train_ccw", "middle");
-    assert!(designed["rotation_deg"] > 20.0, "{designed:?}");
+    assert!(designed[Measure::RotationDeg.name()] > 20.0, "{designed:?}");
     let beyond = measure(Task::Valve, "test_a", "middle");
-    assert!(beyond["rotation_deg"].abs() < 10.0, "{beyond:?}");
+    assert!(
+        beyond[Measure::RotationDeg.name()].abs() < 10.0,
+        "{beyond:?}"
+    );
     // Each test placement has a finger that turns the lever at least 20 degrees.
     let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
     for (placement, finger) in [("test_a", 2), ("test_b", 1), ("test_c", 2), ("test_d", 1)] {
@@ -85,18 +95,29 @@ fn no_finger_motion_turns_the_valve_from_every_placement() {
 #[test]
 fn abacus_sequences_aim_at_different_fingers() {
     let pushes_only_yellow = |m: &hand_sim::Measures| {
-        m["yellow_cm"] >= 7.0 && m["orange_cm"].abs() < 1.5 && m["red_cm"].abs() < 1.5
+        m[Measure::YellowCm.name()] >= 7.0
+            && m[Measure::OrangeCm.name()].abs() < 1.5
+            && m[Measure::RedCm.name()].abs() < 1.5
     };
     let index_here = measure(Task::Abacus, "yellow_at_index", "index");
     assert!(pushes_only_yellow(&index_here), "{index_here:?}");
     // At yellow_at_middle the index faces the orange bead: the wrong bead moves.
     let index_there = measure(Task::Abacus, "yellow_at_middle", "index");
-    assert!(index_there["yellow_cm"].abs() < 1.0, "{index_there:?}");
-    assert!(index_there["orange_cm"] > 3.0, "{index_there:?}");
+    assert!(
+        index_there[Measure::YellowCm.name()].abs() < 1.0,
+        "{index_there:?}"
+    );
+    assert!(
+        index_there[Measure::OrangeCm.name()] > 3.0,
+        "{index_there:?}"
+    );
     let middle_here = measure(Task::Abacus, "yellow_at_middle", "middle");
     assert!(pushes_only_yellow(&middle_here), "{middle_here:?}");
     let middle_there = measure(Task::Abacus, "yellow_at_ring", "middle");
-    assert!(middle_there["yellow_cm"].abs() < 1.0, "{middle_there:?}");
+    assert!(
+        middle_there[Measure::YellowCm.name()].abs() < 1.0,
+        "{middle_there:?}"
+    );
     assert!(!pushes_only_yellow(&measure(
         Task::Abacus,
         "yellow_at_index",
@@ -127,9 +148,12 @@ fn abacus_yellow_bead_can_be_pushed_far_enough_at_every_placement() {
         let c = scene.condition_index(placement).unwrap();
         for seed in 0..3 {
             let m = scene.rollout_measured(c, &policy, seed).unwrap().1;
-            assert!(m["yellow_cm"] >= 7.0, "{placement} seed {seed}: {m:?}");
             assert!(
-                m["orange_cm"].abs() < 1.5 && m["red_cm"].abs() < 1.5,
+                m[Measure::YellowCm.name()] >= 7.0,
+                "{placement} seed {seed}: {m:?}"
+            );
+            assert!(
+                m[Measure::OrangeCm.name()].abs() < 1.5 && m[Measure::RedCm.name()].abs() < 1.5,
                 "{placement} seed {seed}: {m:?}"
             );
         }
@@ -146,12 +170,15 @@ fn bottle_grasp_holds_through_the_lift_at_the_centre_and_misses_the_offset_bottl
         let mut n = 0;
         for seed in 0..5 {
             let m = scene.rollout_measured(c, &policy, seed).unwrap().1;
-            if m["success"] == 1.0 {
+            if m[Measure::Success.name()] == 1.0 {
                 n += 1;
                 // Held at the arm's final height: the base rose by about the 0.1 m lift.
-                assert!((m["height_m"] - 0.1).abs() < 0.03, "{placement}: {m:?}");
+                assert!(
+                    (m[Measure::HeightM.name()] - 0.1).abs() < 0.03,
+                    "{placement}: {m:?}"
+                );
             }
-            heights.push(m["height_m"]);
+            heights.push(m[Measure::HeightM.name()]);
         }
         (n, heights)
     };
@@ -173,7 +200,7 @@ fn abacus_push_grows_with_the_inflation() {
         let mut actions = vec![vec![0.0; hand_sim::CHAMBERS]; 25];
         actions[0][0] = action;
         let policy = hand_sim::OpenLoop::new(actions).unwrap();
-        scene.rollout_measured(c, &policy, 5).unwrap().1["yellow_cm"]
+        scene.rollout_measured(c, &policy, 5).unwrap().1[Measure::YellowCm.name()]
     };
     let (short, long) = (push(0.4), push(1.0));
     assert!(short > 1.0, "short push {short} cm");

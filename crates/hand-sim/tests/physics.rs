@@ -1,6 +1,7 @@
 //! Physical behaviour of the simulated hand and objects.
 
 use hand_sim::scripted::{open_loop_policy, OpenLoop, OPEN};
+use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, Task, CHAMBERS};
 use lfd_core::{BlockKind, Environment, Policy};
 
@@ -122,11 +123,11 @@ fn valve_turns_when_pushed_and_stays_when_not() {
     let c = scene.condition_index("train_cw").unwrap();
     let push = open_loop_policy(Task::Valve, "ring").unwrap();
     let (_, pushed) = scene.rollout_measured(c, &push, 1).unwrap();
-    let turned = -pushed["rotation_deg"];
+    let turned = -pushed[Measure::RotationDeg.name()];
     assert!(turned > 20.0, "{pushed:?}");
     let idle = constant([0.0; CHAMBERS], 25);
     let (_, still) = scene.rollout_measured(c, &idle, 1).unwrap();
-    assert!(still["rotation_deg"].abs() < 0.5, "{still:?}");
+    assert!(still[Measure::RotationDeg.name()].abs() < 0.5, "{still:?}");
     // Pushed and then released: the lever keeps its angle (friction holds it).
     let mut seq = push.actions().to_vec();
     for a in seq.iter_mut().skip(12) {
@@ -136,10 +137,14 @@ fn valve_turns_when_pushed_and_stays_when_not() {
         .rollout_measured(c, &OpenLoop::new(seq).unwrap(), 1)
         .unwrap();
     assert!(
-        (released["rotation_deg"] - pushed["rotation_deg"]).abs() < 0.5 * turned,
+        (released[Measure::RotationDeg.name()] - pushed[Measure::RotationDeg.name()]).abs()
+            < 0.5 * turned,
         "{released:?} vs {pushed:?}"
     );
-    assert!(-released["rotation_deg"] > 15.0, "{released:?}");
+    assert!(
+        -released[Measure::RotationDeg.name()] > 15.0,
+        "{released:?}"
+    );
 }
 
 #[test]
@@ -153,9 +158,9 @@ fn beads_move_only_when_pushed() {
     }
     let push = open_loop_policy(Task::Abacus, "index").unwrap();
     let (_, pushed) = scene.rollout_measured(c, &push, 3).unwrap();
-    assert!(pushed["yellow_cm"] > 3.0, "{pushed:?}");
+    assert!(pushed[Measure::YellowCm.name()] > 3.0, "{pushed:?}");
     assert!(
-        pushed["orange_cm"].abs() < 0.1 && pushed["red_cm"].abs() < 0.1,
+        pushed[Measure::OrangeCm.name()].abs() < 0.1 && pushed[Measure::RedCm.name()].abs() < 0.1,
         "{pushed:?}"
     );
 }
@@ -166,8 +171,8 @@ fn bottle_falls_when_not_held() {
     let c = scene.condition_index("train_centre").unwrap();
     let idle = constant([0.0; CHAMBERS], 60);
     let (sample, recording, measures) = scene.rollout_recorded(c, &idle, 2).unwrap();
-    assert_eq!(measures["success"], 0.0, "{measures:?}");
-    assert!(measures["height_m"] < 0.01, "{measures:?}");
+    assert_eq!(measures[Measure::Success.name()], 0.0, "{measures:?}");
+    assert!(measures[Measure::HeightM.name()] < 0.01, "{measures:?}");
     // The hand itself was lifted: the mount block of the state rises by the lift.
     let mount = scene.layout().block(BlockKind::Mount).unwrap();
     let z0 = sample.state(0)[mount.start + 2];
