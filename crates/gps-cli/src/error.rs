@@ -45,9 +45,48 @@ pub enum CliError {
         #[source]
         source: serde_json::Error,
     },
+    /// A step of the command failed that is none of the above: drawing a figure, writing to
+    /// standard output, starting or waiting for a worker process.
+    #[error("{0}")]
+    Failed(String),
+    /// A reproduce finished with failed jobs; the report names each job's error.
+    #[error("{0}")]
+    JobsFailed(String),
+}
+
+/// The process exit codes, one per kind of failure (README, "Exit codes").
+pub mod exit_code {
+    /// The command did what was asked.
+    pub const SUCCESS: u8 = 0;
+    /// Bad input the user can fix, named in the message: a value on the command line, a
+    /// config key, a file or folder, a recording; also a reproduce whose failed jobs the
+    /// report names (started again, it retries them).
+    pub const BAD_INPUT: u8 = 1;
+    /// The command line does not parse (clap's own code, before anything runs).
+    pub const USAGE: u8 = 2;
+    /// A failure while running on valid input: the simulator, the numerics, the policy
+    /// network (libtorch), writing JSON, drawing a figure, a worker process.
+    pub const RUNTIME: u8 = 3;
 }
 
 impl CliError {
+    /// The exit code of the process that ends with this error: the one place that maps errors
+    /// to [`exit_code`]s, so that scripts can tell input to fix from a run that broke down.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Config { .. }
+            | CliError::File { .. }
+            | CliError::Usage(_)
+            | CliError::Import(_)
+            | CliError::JobsFailed(_) => exit_code::BAD_INPUT,
+            CliError::Numerics { .. }
+            | CliError::Simulator { .. }
+            | CliError::Policy(_)
+            | CliError::Json { .. }
+            | CliError::Failed(_) => exit_code::RUNTIME,
+        }
+    }
+
     /// An error about the file or folder at `path`: `cause` is the error met there (I/O,
     /// JSON, TOML) or a message saying what was wrong and what was expected.
     pub fn file(path: impl Into<PathBuf>, cause: impl Into<Cause>) -> Self {

@@ -292,7 +292,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             let report = out.join("report.md");
             if !summary.failed_jobs.is_empty() {
                 let names: Vec<&str> = summary.failed_jobs.iter().map(|f| f.job.as_str()).collect();
-                return Err(CliError::Usage(format!(
+                return Err(CliError::JobsFailed(format!(
                     "{} of {} jobs failed ({}); the report at {} marks their cells and names the errors; run the same command again to retry them",
                     names.len(),
                     summary.reports.len() + names.len(),
@@ -322,11 +322,22 @@ fn run(cli: Cli) -> Result<(), CliError> {
 fn main() -> ExitCode {
     libtorch_cpu::pin();
     tch::set_num_threads(1);
-    match run(Cli::parse()) {
+    let cli = Cli::try_parse().unwrap_or_else(|e| {
+        // --help and --version print and exit 0; a command line that does not parse exits
+        // with clap's usage code.
+        let code = if e.use_stderr() {
+            error::exit_code::USAGE
+        } else {
+            error::exit_code::SUCCESS
+        };
+        let _ = e.print();
+        std::process::exit(code.into())
+    });
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("gps-cli: error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.exit_code())
         }
     }
 }

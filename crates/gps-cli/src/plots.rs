@@ -96,7 +96,7 @@ pub fn grouped_box_plot_svg(
     series: &[BoxSeries],
     y_floor: f64,
 ) -> Result<String, CliError> {
-    let err = |e: String| CliError::Usage(format!("plotting `{title}`: {e}"));
+    let err = |e: String| CliError::Failed(format!("plotting `{title}`: {e}"));
     if groups.is_empty() || series.is_empty() {
         return Err(err("no groups or no series to plot".into()));
     }

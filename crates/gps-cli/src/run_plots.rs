@@ -376,7 +376,7 @@ pub fn learning_curves_svg(history: &RunHistory) -> Result<String, CliError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (1200, 330 * rows as u32)).into_drawing_area();
-        let err = |e: String| CliError::Usage(format!("plotting learning curves: {e}"));
+        let err = |e: String| CliError::Failed(format!("plotting learning curves: {e}"));
         root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
         let areas = root.split_evenly((rows, 2));
         for ((title, y_desc, lines, log_y), area) in panels.iter().zip(&areas) {
@@ -399,7 +399,7 @@ pub fn correspondence_svg(
     condition: &str,
     messages: &[Correspondence],
 ) -> Result<String, CliError> {
-    let err = |e: String| CliError::Usage(format!("plotting correspondence of {condition}: {e}"));
+    let err = |e: String| CliError::Failed(format!("plotting correspondence of {condition}: {e}"));
     let last = messages.last().ok_or_else(|| err("no messages".into()))?;
     let (steps, demos) = (last.weights.len(), last.demos.len());
     let mut svg = String::new();

@@ -10,7 +10,7 @@ pub fn write(text: &str) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
         Err(e) if e.kind() != ErrorKind::BrokenPipe => {
-            Err(CliError::Usage(format!("writing to standard output: {e}")))
+            Err(CliError::Failed(format!("writing to standard output: {e}")))
         }
         _ => Ok(()),
     }

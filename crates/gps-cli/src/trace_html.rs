@@ -119,7 +119,7 @@ pub fn render(page: &Page) -> Result<String, CliError> {
             .collect(),
     };
     let json = serde_json::to_string(&data)
-        .map_err(|e| CliError::Usage(format!("trace page of {title}: {e}")))?
+        .map_err(|e| CliError::Failed(format!("trace page of {title}: {e}")))?
         .replace('<', "\\u003c");
     Ok(TEMPLATE
         .replacen("__TITLE__", &escape_html(&title), 1)

@@ -150,7 +150,7 @@ fn cpu_model() -> String {
 }
 
 pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, CliError> {
-    serde_json::to_vec_pretty(value).map_err(|e| CliError::Usage(e.to_string()))
+    serde_json::to_vec_pretty(value).map_err(|e| CliError::Failed(e.to_string()))
 }
 
 /// The plan these arguments ask for, after checking them.

@@ -202,7 +202,7 @@ pub fn load(path: &Path) -> Result<Plan, CliError> {
 
 /// Saves `plan` to `path` atomically.
 pub fn save(path: &Path, plan: &Plan) -> Result<(), CliError> {
-    let text = serde_json::to_vec_pretty(plan).map_err(|e| CliError::Usage(e.to_string()))?;
+    let text = serde_json::to_vec_pretty(plan).map_err(|e| CliError::Failed(e.to_string()))?;
     write_atomic(path, &text)
 }
 

@@ -71,7 +71,7 @@ fn worker_binary() -> Result<PathBuf, CliError> {
         return Ok(this);
     }
     std::env::current_exe()
-        .map_err(|e| CliError::Usage(format!("cannot find the gps-cli binary: {e}")))
+        .map_err(|e| CliError::Failed(format!("cannot find the gps-cli binary: {e}")))
 }
 
 /// The worker's error message: the last `gps-cli: error:` line of its log, or its status.
@@ -167,7 +167,7 @@ pub fn run(
             let status = r
                 .child
                 .try_wait()
-                .map_err(|e| CliError::Usage(format!("waiting for a reproduce worker: {e}")))?;
+                .map_err(|e| CliError::Failed(format!("waiting for a reproduce worker: {e}")))?;
             let Some(status) = status else {
                 still.push(r);
                 continue;

@@ -129,7 +129,7 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Cli
         .filter(|((task, _), _)| task == "valve")
         .collect();
     let Some((_, first)) = valve.first() else {
-        return Err(CliError::Usage("no valve reports to plot".into()));
+        return Err(CliError::Failed("no valve reports to plot".into()));
     };
     let placements: Vec<String> = first[0]
         .report
