@@ -224,20 +224,12 @@ pub struct TrajectoryConfig {
     pub max_entropy_weight: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum DynamicsPrior {
-    /// Normal-inverse-Wishart prior from a Gaussian mixture over (x, u, x') tuples.
-    Gmm,
-    /// Plain ridge regression per time step.
-    None,
-}
-
+/// The per-step dynamics fit, always under each condition's Normal-inverse-Wishart prior from
+/// a Gaussian mixture over (x, u, x') tuples (the paper's and the public GPS code's fit).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DynamicsConfig {
     pub regularization: f64,
-    pub prior: DynamicsPrior,
     pub max_clusters: usize,
     pub min_samples_per_cluster: usize,
     /// Bounded history of each condition's prior (the reference's `max_samples`): it keeps
