@@ -5,40 +5,43 @@
 
 use std::path::PathBuf;
 
+use hand_sim::Task;
+
 use crate::error::CliError;
 use crate::eval::{evaluate, write_report, EvalReport, EvalSettings};
+use crate::method::Method;
 
 /// The training-config overrides of the trained baselines, shipped with the binary:
 /// (task, method, TOML overlay applied on top of the task's preset).
-const VARIANTS: [(&str, &str, &str); 6] = [
+const VARIANTS: [(Task, Method, &str); 6] = [
     (
-        "valve",
-        "single_demo_1",
+        Task::Valve,
+        Method::SingleDemo(1),
         include_str!("../presets/variants/valve_single_demo_1.toml"),
     ),
     (
-        "valve",
-        "single_demo_2",
+        Task::Valve,
+        Method::SingleDemo(2),
         include_str!("../presets/variants/valve_single_demo_2.toml"),
     ),
     (
-        "valve",
-        "oracle",
+        Task::Valve,
+        Method::Oracle,
         include_str!("../presets/variants/valve_oracle.toml"),
     ),
     (
-        "abacus",
-        "single_demo_1",
+        Task::Abacus,
+        Method::SingleDemo(1),
         include_str!("../presets/variants/abacus_single_demo_1.toml"),
     ),
     (
-        "abacus",
-        "single_demo_2",
+        Task::Abacus,
+        Method::SingleDemo(2),
         include_str!("../presets/variants/abacus_single_demo_2.toml"),
     ),
     (
-        "abacus",
-        "oracle",
+        Task::Abacus,
+        Method::Oracle,
         include_str!("../presets/variants/abacus_oracle.toml"),
     ),
 ];
@@ -46,11 +49,11 @@ const VARIANTS: [(&str, &str, &str); 6] = [
 /// The hand-designed baselines: (task, method, hand-sim sequence). The valve's is the
 /// ring-finger sequence (hand-sim documents the placements it was designed for); the
 /// abacus has one per finger, as in the paper.
-const HAND_DESIGNED: [(&str, &str, &str); 4] = [
-    ("valve", "hand_designed", "ring"),
-    ("abacus", "hand_designed_1", "index"),
-    ("abacus", "hand_designed_2", "middle"),
-    ("bottle", "hand_designed", "grasp"),
+const HAND_DESIGNED: [(Task, Method, &str); 4] = [
+    (Task::Valve, Method::HandDesigned, "ring"),
+    (Task::Abacus, Method::HandDesignedN(1), "index"),
+    (Task::Abacus, Method::HandDesignedN(2), "middle"),
+    (Task::Bottle, Method::HandDesigned, "grasp"),
 ];
 
 /// How a method's policy comes about.
@@ -62,83 +65,75 @@ pub enum MethodKind {
     HandDesigned { sequence: &'static str },
 }
 
-/// One method of one task's experiment.
+/// One method of one task's experiment and how its policy comes about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Method {
-    /// The report's method name (`ours`, `oracle`, `single_demo_1`, `hand_designed_2`, ...).
-    pub name: &'static str,
+pub struct MethodSpec {
+    pub method: Method,
     pub kind: MethodKind,
 }
 
 /// The methods of a task's experiment in the paper's order: ours, single demonstration 1
 /// and 2, oracle, hand-designed (valve and abacus); ours and hand-designed (bottle, which has
 /// one demonstration, so its single-demonstration and oracle variants equal ours).
-pub fn methods(task: hand_sim::Task) -> Vec<Method> {
-    let name = task.name();
-    let mut list = vec![Method {
-        name: "ours",
+pub fn methods(task: Task) -> Vec<MethodSpec> {
+    let mut list = vec![MethodSpec {
+        method: Method::Ours,
         kind: MethodKind::Trained { variant: None },
     }];
     list.extend(
         VARIANTS
             .iter()
-            .filter(|(t, _, _)| *t == name)
-            .map(|&(_, m, toml)| Method {
-                name: m,
+            .filter(|(t, _, _)| *t == task)
+            .map(|&(_, method, toml)| MethodSpec {
+                method,
                 kind: MethodKind::Trained {
                     variant: Some(toml),
                 },
             }),
     );
-    list.extend(
-        HAND_DESIGNED
-            .iter()
-            .filter(|(t, _, _)| *t == name)
-            .map(|&(_, m, s)| Method {
-                name: m,
-                kind: MethodKind::HandDesigned { sequence: s },
-            }),
-    );
+    list.extend(HAND_DESIGNED.iter().filter(|(t, _, _)| *t == task).map(
+        |&(_, method, sequence)| MethodSpec {
+            method,
+            kind: MethodKind::HandDesigned { sequence },
+        },
+    ));
     list
 }
 
-/// The (method name, sequence) of a hand-designed evaluation: `sequence` (any of hand-sim's
-/// sequences of the task) wins over `method`; a sequence without a baseline name is reported
-/// as `hand_designed_<sequence>`.
+/// The (method, sequence) of a hand-designed evaluation: `sequence` (any of hand-sim's
+/// sequences of the task) wins over `method`; a sequence without a baseline of its own is
+/// reported as [`Method::Sequence`] (`hand_designed_<sequence>`).
 pub fn resolve_hand_designed(
-    task: hand_sim::Task,
-    method: &str,
+    task: Task,
+    method: Method,
     sequence: Option<&str>,
-) -> Result<(String, &'static str), CliError> {
-    let ours: Vec<&(&str, &str, &str)> = HAND_DESIGNED
+) -> Result<(Method, &'static str), CliError> {
+    let ours: Vec<&(Task, Method, &str)> = HAND_DESIGNED
         .iter()
-        .filter(|(t, _, _)| *t == task.name())
+        .filter(|(t, _, _)| *t == task)
         .collect();
     if let Some(seq) = sequence {
         let known = hand_sim::scripted::sequence_names(task);
         let Some(&seq) = known.iter().find(|s| **s == seq) else {
             return Err(CliError::Usage(format!(
-                "--sequence: task `{}` has no open-loop sequence `{seq}`; expected one of: {}",
-                task.name(),
+                "--sequence: task `{task}` has no open-loop sequence `{seq}`; expected one of: {}",
                 known.join(", ")
             )));
         };
-        let name = ours
+        let method = ours
             .iter()
             .find(|(_, _, s)| *s == seq)
-            .map(|(_, m, _)| m.to_string())
-            .unwrap_or_else(|| format!("hand_designed_{seq}"));
-        return Ok((name, seq));
+            .map_or(Method::Sequence(seq), |(_, m, _)| *m);
+        return Ok((method, seq));
     }
     ours.iter()
         .find(|(_, m, _)| *m == method)
-        .map(|(_, m, s)| (m.to_string(), *s))
+        .map(|(_, m, s)| (*m, *s))
         .ok_or_else(|| {
             CliError::Usage(format!(
-                "--method: task `{}` has no hand-designed baseline `{method}`; expected one of: {}",
-                task.name(),
+                "--method: task `{task}` has no hand-designed baseline `{method}`; expected one of: {}",
                 ours.iter()
-                    .map(|(_, m, _)| *m)
+                    .map(|(_, m, _)| m.name())
                     .collect::<Vec<_>>()
                     .join(", ")
             ))
@@ -147,8 +142,8 @@ pub fn resolve_hand_designed(
 
 /// The parsed `eval --method hand_designed...` arguments.
 pub struct HandDesignedArgs {
-    pub task: String,
-    pub method: String,
+    pub task: Task,
+    pub method: Method,
     pub sequence: Option<String>,
     pub settings: EvalSettings,
     /// Report folder (default `runs/eval/<task>_<method>`).
@@ -165,27 +160,27 @@ pub fn hand_designed_run(sequence: &str) -> String {
 /// the actions do not), and writes `report.json` and `report.md`, and with `--trace` the
 /// traces, whose pages ghost the task's shipped demonstrations (a baseline has no run).
 pub fn run_hand_designed(args: &HandDesignedArgs) -> Result<EvalReport, CliError> {
-    let task = hand_sim::Task::from_name(&args.task).map_err(|e| CliError::Usage(e.to_string()))?;
-    let (method, sequence) = resolve_hand_designed(task, &args.method, args.sequence.as_deref())?;
+    let task = args.task;
+    let (method, sequence) = resolve_hand_designed(task, args.method, args.sequence.as_deref())?;
     let ghosts = if args.settings.trace {
-        let preset = crate::config::TrainConfig::load(&args.task, None)?;
-        crate::eval::ghost_demos(&args.task, &preset.demos.files)?
+        let preset = crate::config::TrainConfig::load(task, None)?;
+        crate::eval::ghost_demos(task, &preset.demos.files)?
     } else {
         Vec::new()
     };
-    let report = evaluate_hand_designed(task, &method, sequence, &args.settings)?;
+    let report = evaluate_hand_designed(task, method, sequence, &args.settings)?;
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from("runs/eval").join(format!("{}_{method}", args.task)));
+        .unwrap_or_else(|| PathBuf::from("runs/eval").join(format!("{task}_{method}")));
     write_report(&report, &out, &ghosts)?;
     Ok(report)
 }
 
 /// The report of `sequence` on `task`, named `method`.
 pub fn evaluate_hand_designed(
-    task: hand_sim::Task,
-    method: &str,
+    task: Task,
+    method: Method,
     sequence: &str,
     settings: &EvalSettings,
 ) -> Result<EvalReport, CliError> {
@@ -205,12 +200,16 @@ pub fn evaluate_hand_designed(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hand_sim::Task;
     use std::path::Path;
 
     #[test]
     fn methods_follow_the_paper() {
-        let names = |t| methods(t).iter().map(|m| m.name).collect::<Vec<_>>();
+        let names = |t| {
+            methods(t)
+                .iter()
+                .map(|m| m.method.name())
+                .collect::<Vec<_>>()
+        };
         assert_eq!(
             names(Task::Valve),
             [
@@ -237,19 +236,19 @@ mod tests {
 
     #[test]
     fn variants_are_valid_overrides_with_distinct_demos() {
-        for task in ["valve", "abacus"] {
+        for task in [Task::Valve, Task::Abacus] {
             let mut singles = Vec::new();
             for (t, method, toml_text) in VARIANTS.iter().filter(|(t, _, _)| *t == task) {
                 let dir = tempfile::tempdir().unwrap();
                 let path = dir.path().join(format!("{t}_{method}.toml"));
                 std::fs::write(&path, toml_text).unwrap();
-                let config = crate::config::TrainConfig::load(t, Some(&path)).unwrap();
-                assert_eq!(crate::eval::method_name(&config), *method);
-                if config.demos.selection == crate::config::Selection::Single {
-                    singles.push(config.demos.single_demo);
+                let config = crate::config::TrainConfig::load(*t, Some(&path)).unwrap();
+                assert_eq!(crate::eval::method_of(&config), *method);
+                if let crate::config::Selection::Single { demo } = config.demos.selection {
+                    singles.push(demo);
                     // The paper's single-demo baseline: one controller, at the placement
                     // where its demonstration was recorded (the demo's provenance).
-                    let file = &config.demos.files[config.demos.single_demo];
+                    let file = &config.demos.files[demo];
                     let demo: serde_json::Value = serde_json::from_slice(
                         &std::fs::read(
                             Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -282,24 +281,24 @@ mod tests {
     #[test]
     fn hand_designed_names_resolve() {
         assert_eq!(
-            resolve_hand_designed(Task::Abacus, "hand_designed_2", None).unwrap(),
-            ("hand_designed_2".to_string(), "middle")
+            resolve_hand_designed(Task::Abacus, Method::HandDesignedN(2), None).unwrap(),
+            (Method::HandDesignedN(2), "middle")
         );
         assert_eq!(
-            resolve_hand_designed(Task::Valve, "hand_designed", Some("middle")).unwrap(),
-            ("hand_designed_middle".to_string(), "middle")
+            resolve_hand_designed(Task::Valve, Method::HandDesigned, Some("middle")).unwrap(),
+            (Method::Sequence("middle"), "middle")
         );
         assert_eq!(
-            resolve_hand_designed(Task::Abacus, "hand_designed", Some("index"))
+            resolve_hand_designed(Task::Abacus, Method::HandDesigned, Some("index"))
                 .unwrap()
                 .0,
-            "hand_designed_1"
+            Method::HandDesignedN(1)
         );
-        let err = resolve_hand_designed(Task::Abacus, "hand_designed", None)
+        let err = resolve_hand_designed(Task::Abacus, Method::HandDesigned, None)
             .unwrap_err()
             .to_string();
         assert!(err.contains("hand_designed_1, hand_designed_2"), "{err}");
-        let err = resolve_hand_designed(Task::Bottle, "hand_designed", Some("twist"))
+        let err = resolve_hand_designed(Task::Bottle, Method::HandDesigned, Some("twist"))
             .unwrap_err()
             .to_string();
         assert!(err.contains("`twist`") && err.contains("grasp"), "{err}");

@@ -4,9 +4,11 @@
 
 use serde::Serialize;
 
+use hand_sim::{Measure, Task};
 use lfd_core::Split;
 
 use crate::eval::{EvalReport, PlacementReport};
+use crate::method::Method;
 
 /// Valve: ours rotates at least this far from centre on average at every test placement (deg).
 pub const VALVE_OURS_MIN_DEG: f64 = 20.0;
@@ -24,7 +26,7 @@ pub const BOTTLE_MIN_SUCCESS_FRACTION: f64 = 0.9;
 /// The outcome of one claim.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ClaimCheck {
-    pub task: String,
+    pub task: Task,
     /// The claim in words, with its thresholds.
     pub claim: String,
     pub holds: bool,
@@ -32,19 +34,19 @@ pub struct ClaimCheck {
     pub evidence: String,
 }
 
-fn find<'a>(reports: &'a [EvalReport], task: &str, method: &str) -> Option<&'a EvalReport> {
+fn find(reports: &[EvalReport], task: Task, method: Method) -> Option<&EvalReport> {
     reports
         .iter()
         .find(|r| r.task == task && r.method == method)
 }
 
-fn mean_of(p: &PlacementReport, key: &str) -> f64 {
-    p.mean.get(key).copied().unwrap_or(f64::NAN)
+fn mean_of(p: &PlacementReport, measure: Measure) -> f64 {
+    p.mean.get(measure.name()).copied().unwrap_or(f64::NAN)
 }
 
-fn missing(task: &str, claim: String, method: &str) -> ClaimCheck {
+fn missing(task: Task, claim: String, method: Method) -> ClaimCheck {
     ClaimCheck {
-        task: task.into(),
+        task,
         claim,
         holds: false,
         evidence: format!("method `{method}` was not evaluated"),
@@ -52,7 +54,7 @@ fn missing(task: &str, claim: String, method: &str) -> ClaimCheck {
 }
 
 /// "name mean" for every placement, e.g. `test_a 23.1, test_b 4.2`.
-fn listing(report: &EvalReport, key: &str, unit: &str) -> String {
+fn listing(report: &EvalReport, key: Measure, unit: &str) -> String {
     report
         .placements
         .iter()
@@ -64,15 +66,16 @@ fn listing(report: &EvalReport, key: &str, unit: &str) -> String {
 /// Valve: ours ≥ 20° at every placement; each single-demo baseline and the hand-designed one
 /// below 10° at one or more; the oracle's average within 25 % of ours.
 fn valve_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
-    let key = "rotation_deg";
+    let key = Measure::RotationDeg;
+    let valve = Task::Valve;
     let mut out = Vec::new();
     let claim = format!(
         "ours rotates the valve at least {VALVE_OURS_MIN_DEG}° on average at every test placement"
     );
-    out.push(match find(reports, "valve", "ours") {
-        None => missing("valve", claim, "ours"),
+    out.push(match find(reports, valve, Method::Ours) {
+        None => missing(valve, claim, Method::Ours),
         Some(r) => ClaimCheck {
-            task: "valve".into(),
+            task: valve,
             holds: !r.placements.is_empty()
                 && r.placements
                     .iter()
@@ -81,12 +84,16 @@ fn valve_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
             claim,
         },
     });
-    for method in ["single_demo_1", "single_demo_2", "hand_designed"] {
+    for method in [
+        Method::SingleDemo(1),
+        Method::SingleDemo(2),
+        Method::HandDesigned,
+    ] {
         let claim = format!("{method} falls below {VALVE_BASELINE_FAIL_DEG}° on average at one or more test placements");
-        out.push(match find(reports, "valve", method) {
-            None => missing("valve", claim, method),
+        out.push(match find(reports, valve, method) {
+            None => missing(valve, claim, method),
             Some(r) => ClaimCheck {
-                task: "valve".into(),
+                task: valve,
                 holds: r
                     .placements
                     .iter()
@@ -100,15 +107,15 @@ fn valve_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
         "the oracle's average rotation over the test placements is within {:.0}% of ours",
         100.0 * VALVE_ORACLE_TOLERANCE
     );
-    out.push(match (find(reports, "valve", "ours"), find(reports, "valve", "oracle")) {
-        (None, _) => missing("valve", claim, "ours"),
-        (_, None) => missing("valve", claim, "oracle"),
+    out.push(match (find(reports, valve, Method::Ours), find(reports, valve, Method::Oracle)) {
+        (None, _) => missing(valve, claim, Method::Ours),
+        (_, None) => missing(valve, claim, Method::Oracle),
         (Some(ours), Some(oracle)) => {
             let average = |r: &EvalReport| r.placements.iter().map(|p| mean_of(p, key)).sum::<f64>() / r.placements.len().max(1) as f64;
             let (a_ours, a_oracle) = (average(ours), average(oracle));
             let relative = (a_oracle - a_ours).abs() / a_ours;
             ClaimCheck {
-                task: "valve".into(),
+                task: valve,
                 holds: relative <= VALVE_ORACLE_TOLERANCE,
                 evidence: format!(
                     "average over placements: ours {a_ours:.1}°, oracle {a_oracle:.1}° (difference {:.0}% of ours)",
@@ -123,9 +130,9 @@ fn valve_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
 
 /// Whether a placement's averages push the yellow bead ≥ 6 cm and each other bead < 1.5 cm.
 pub fn abacus_yellow_only(p: &PlacementReport) -> bool {
-    mean_of(p, "yellow_cm") >= ABACUS_YELLOW_MIN_CM
-        && mean_of(p, "orange_cm") < ABACUS_OTHER_MAX_CM
-        && mean_of(p, "red_cm") < ABACUS_OTHER_MAX_CM
+    mean_of(p, Measure::YellowCm) >= ABACUS_YELLOW_MIN_CM
+        && mean_of(p, Measure::OrangeCm) < ABACUS_OTHER_MAX_CM
+        && mean_of(p, Measure::RedCm) < ABACUS_OTHER_MAX_CM
 }
 
 fn abacus_listing(r: &EvalReport) -> String {
@@ -135,9 +142,9 @@ fn abacus_listing(r: &EvalReport) -> String {
             format!(
                 "{} yellow {:.1}/orange {:.1}/red {:.1} cm ({})",
                 p.name,
-                mean_of(p, "yellow_cm"),
-                mean_of(p, "orange_cm"),
-                mean_of(p, "red_cm"),
+                mean_of(p, Measure::YellowCm),
+                mean_of(p, Measure::OrangeCm),
+                mean_of(p, Measure::RedCm),
                 if abacus_yellow_only(p) { "ok" } else { "fails" }
             )
         })
@@ -151,30 +158,31 @@ fn abacus_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
     let task_rule = format!(
         "moves the yellow bead at least {ABACUS_YELLOW_MIN_CM} cm on average while each other bead moves less than {ABACUS_OTHER_MAX_CM} cm"
     );
+    let abacus = Task::Abacus;
     let mut out = Vec::new();
     let claim = format!("at every placement ours {task_rule}");
-    out.push(match find(reports, "abacus", "ours") {
-        None => missing("abacus", claim, "ours"),
+    out.push(match find(reports, abacus, Method::Ours) {
+        None => missing(abacus, claim, Method::Ours),
         Some(r) => ClaimCheck {
-            task: "abacus".into(),
+            task: abacus,
             holds: !r.placements.is_empty() && r.placements.iter().all(abacus_yellow_only),
             evidence: format!("ours: {}", abacus_listing(r)),
             claim,
         },
     });
     for method in [
-        "single_demo_1",
-        "single_demo_2",
-        "hand_designed_1",
-        "hand_designed_2",
+        Method::SingleDemo(1),
+        Method::SingleDemo(2),
+        Method::HandDesignedN(1),
+        Method::HandDesignedN(2),
     ] {
         let claim = format!(
             "{method} fails at one or more placements to do what ours does (it {task_rule})"
         );
-        out.push(match find(reports, "abacus", method) {
-            None => missing("abacus", claim, method),
+        out.push(match find(reports, abacus, method) {
+            None => missing(abacus, claim, method),
             Some(r) => ClaimCheck {
-                task: "abacus".into(),
+                task: abacus,
                 holds: r.placements.iter().any(|p| !abacus_yellow_only(p)),
                 evidence: format!("{method}: {}", abacus_listing(r)),
                 claim,
@@ -188,7 +196,7 @@ fn abacus_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
 pub fn bottle_successes(p: &PlacementReport) -> usize {
     p.samples
         .iter()
-        .filter(|s| s.measures.get("success").copied() == Some(1.0))
+        .filter(|s| s.measures.get(Measure::Success.name()).copied() == Some(1.0))
         .count()
 }
 
@@ -201,20 +209,21 @@ pub fn bottle_required_successes(n: usize) -> usize {
 /// samples at every test placement (a report may hold training placements too; they are
 /// shown in the report's tables, not used here).
 fn bottle_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
-    ["ours", "hand_designed"]
+    let bottle = Task::Bottle;
+    [Method::Ours, Method::HandDesigned]
         .iter()
         .map(|&method| {
             let claim = format!(
                 "{method} grasps and holds the bottle in at least {:.0}% of the samples (9 of 10) at every test placement",
                 100.0 * BOTTLE_MIN_SUCCESS_FRACTION
             );
-            match find(reports, "bottle", method) {
-                None => missing("bottle", claim, method),
+            match find(reports, bottle, method) {
+                None => missing(bottle, claim, method),
                 Some(r) => {
                     let test: Vec<&PlacementReport> =
                         r.placements.iter().filter(|p| p.split == Split::Test).collect();
                     ClaimCheck {
-                    task: "bottle".into(),
+                    task: bottle,
                     holds: !test.is_empty()
                         && test.iter().all(|p| bottle_successes(p) >= bottle_required_successes(p.samples.len())),
                     evidence: format!(
@@ -235,15 +244,15 @@ fn bottle_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
 
 /// Every claim of the tasks that have at least one report in `reports`, in task order.
 pub fn check_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
-    let has = |task: &str| reports.iter().any(|r| r.task == task);
+    let has = |task: Task| reports.iter().any(|r| r.task == task);
     let mut out = Vec::new();
-    if has("valve") {
+    if has(Task::Valve) {
         out.extend(valve_claims(reports));
     }
-    if has("abacus") {
+    if has(Task::Abacus) {
         out.extend(abacus_claims(reports));
     }
-    if has("bottle") {
+    if has(Task::Bottle) {
         out.extend(bottle_claims(reports));
     }
     out
@@ -256,7 +265,7 @@ mod tests {
     use lfd_core::Split;
     use std::collections::BTreeMap;
 
-    fn placement(name: &str, rows: &[&[(&str, f64)]]) -> PlacementReport {
+    fn placement(name: &str, rows: &[&[(Measure, f64)]]) -> PlacementReport {
         let samples: Vec<SampleReport> = rows
             .iter()
             .enumerate()
@@ -264,7 +273,7 @@ mod tests {
                 seed: i as u64,
                 measures: r
                     .iter()
-                    .map(|(k, v)| (k.to_string(), *v))
+                    .map(|(k, v)| (k.name().to_string(), *v))
                     .collect::<BTreeMap<_, _>>(),
                 trace: None,
             })
@@ -279,10 +288,10 @@ mod tests {
         }
     }
 
-    fn valve(method: &str, means: [f64; 4]) -> EvalReport {
+    fn valve(method: Method, means: [f64; 4]) -> EvalReport {
         EvalReport {
-            task: "valve".into(),
-            method: method.into(),
+            task: Task::Valve,
+            method,
             run: String::new(),
             // two samples per placement, ±1° about the mean
             placements: ["test_a", "test_b", "test_c", "test_d"]
@@ -291,7 +300,10 @@ mod tests {
                 .map(|(n, m)| {
                     placement(
                         n,
-                        &[&[("rotation_deg", m - 1.0)], &[("rotation_deg", m + 1.0)]],
+                        &[
+                            &[(Measure::RotationDeg, m - 1.0)],
+                            &[(Measure::RotationDeg, m + 1.0)],
+                        ],
                     )
                 })
                 .collect(),
@@ -301,11 +313,11 @@ mod tests {
     #[test]
     fn valve_claims_follow_the_means() {
         let reports = vec![
-            valve("ours", [30.0, 25.0, 21.0, 40.0]),
-            valve("single_demo_1", [30.0, 5.0, 30.0, 30.0]),
-            valve("single_demo_2", [30.0, 30.0, 30.0, 30.0]),
-            valve("oracle", [25.0, 25.0, 25.0, 25.0]),
-            valve("hand_designed", [9.9, 30.0, 30.0, 30.0]),
+            valve(Method::Ours, [30.0, 25.0, 21.0, 40.0]),
+            valve(Method::SingleDemo(1), [30.0, 5.0, 30.0, 30.0]),
+            valve(Method::SingleDemo(2), [30.0, 30.0, 30.0, 30.0]),
+            valve(Method::Oracle, [25.0, 25.0, 25.0, 25.0]),
+            valve(Method::HandDesigned, [9.9, 30.0, 30.0, 30.0]),
         ];
         let c = check_claims(&reports);
         assert_eq!(c.len(), 5);
@@ -315,19 +327,19 @@ mod tests {
         // ours averages 29, the oracle 25: 13.8 % apart.
         assert!(c[4].holds, "{}", c[4].evidence);
         let mut worse = reports.clone();
-        worse[0] = valve("ours", [30.0, 19.0, 30.0, 30.0]);
-        worse[3] = valve("oracle", [10.0, 10.0, 10.0, 10.0]);
+        worse[0] = valve(Method::Ours, [30.0, 19.0, 30.0, 30.0]);
+        worse[3] = valve(Method::Oracle, [10.0, 10.0, 10.0, 10.0]);
         let c = check_claims(&worse);
         assert!(!c[0].holds && !c[4].holds);
-        worse.retain(|r| r.method != "oracle");
+        worse.retain(|r| r.method != Method::Oracle);
         let c = check_claims(&worse);
         assert!(!c[4].holds && c[4].evidence.contains("not evaluated"));
     }
 
-    fn abacus(method: &str, beads: &[(f64, f64, f64)]) -> EvalReport {
+    fn abacus(method: Method, beads: &[(f64, f64, f64)]) -> EvalReport {
         EvalReport {
-            task: "abacus".into(),
-            method: method.into(),
+            task: Task::Abacus,
+            method,
             run: String::new(),
             placements: beads
                 .iter()
@@ -335,7 +347,11 @@ mod tests {
                 .map(|(i, &(y, o, r))| {
                     placement(
                         &format!("p{i}"),
-                        &[&[("yellow_cm", y), ("orange_cm", o), ("red_cm", r)]],
+                        &[&[
+                            (Measure::YellowCm, y),
+                            (Measure::OrangeCm, o),
+                            (Measure::RedCm, r),
+                        ]],
                     )
                 })
                 .collect(),
@@ -346,11 +362,17 @@ mod tests {
     fn abacus_claims_need_yellow_far_and_others_still() {
         let good = [(8.0, 0.1, 0.0), (6.0, 1.4, 1.4)];
         let reports = vec![
-            abacus("ours", &good),
-            abacus("single_demo_1", &[(8.0, 0.0, 0.0), (5.9, 0.0, 0.0)]),
-            abacus("single_demo_2", &good),
-            abacus("hand_designed_1", &[(8.0, 0.0, 1.5), (8.0, 0.0, 0.0)]),
-            abacus("hand_designed_2", &[(8.0, 2.0, 0.0), (8.0, 0.0, 0.0)]),
+            abacus(Method::Ours, &good),
+            abacus(Method::SingleDemo(1), &[(8.0, 0.0, 0.0), (5.9, 0.0, 0.0)]),
+            abacus(Method::SingleDemo(2), &good),
+            abacus(
+                Method::HandDesignedN(1),
+                &[(8.0, 0.0, 1.5), (8.0, 0.0, 0.0)],
+            ),
+            abacus(
+                Method::HandDesignedN(2),
+                &[(8.0, 2.0, 0.0), (8.0, 0.0, 0.0)],
+            ),
         ];
         let c = check_claims(&reports);
         assert_eq!(c.len(), 5);
@@ -371,26 +393,25 @@ mod tests {
         assert_eq!(bottle_required_successes(3), 3);
         assert_eq!(bottle_required_successes(20), 18);
         let rows = |successes: usize| -> EvalReport {
-            let s: Vec<[(&str, f64); 2]> = (0..10)
+            let s: Vec<[(Measure, f64); 2]> = (0..10)
                 .map(|i| {
                     [
-                        ("success", if i < successes { 1.0 } else { 0.0 }),
-                        ("height_m", 0.1),
+                        (Measure::Success, if i < successes { 1.0 } else { 0.0 }),
+                        (Measure::HeightM, 0.1),
                     ]
                 })
                 .collect();
-            let refs: Vec<&[(&str, f64)]> = s.iter().map(|r| &r[..]).collect();
+            let refs: Vec<&[(Measure, f64)]> = s.iter().map(|r| &r[..]).collect();
             EvalReport {
-                task: "bottle".into(),
-                method: String::new(),
+                task: Task::Bottle,
+                method: Method::Ours,
                 run: String::new(),
                 placements: vec![placement("test_a", &refs)],
             }
         };
-        let mut ours = rows(9);
-        ours.method = "ours".into();
+        let ours = rows(9);
         let mut hand = rows(8);
-        hand.method = "hand_designed".into();
+        hand.method = Method::HandDesigned;
         let c = check_claims(&[ours, hand]);
         assert!(c[0].holds && c[0].evidence.contains("test_a 9/10"));
         assert!(!c[1].holds && c[1].evidence.contains("test_a 8/10"));

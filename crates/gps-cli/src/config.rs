@@ -7,30 +7,13 @@ use std::path::Path;
 
 use crate::error::CliError;
 
-/// The presets shipped with the binary, one per task.
-const PRESETS: [(&str, &str); 3] = [
-    ("valve", include_str!("../presets/valve.toml")),
-    ("abacus", include_str!("../presets/abacus.toml")),
-    ("bottle", include_str!("../presets/bottle.toml")),
-];
-
-/// How controllers are matched to demonstrations.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Selection {
-    /// The paper's demonstration selection by mixture-KL correspondence weights.
-    MixtureKl,
-    /// A fixed, hand-made controller-to-demonstration assignment.
-    Oracle,
-    /// Every controller follows one demonstration.
-    Single,
-}
+use hand_sim::Task;
 
 /// Everything a training run depends on, apart from the demonstrations' contents.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
-    pub task: String,
+    pub task: Task,
     pub seed: u64,
     /// K, the number of outer iterations.
     pub iterations: usize,
@@ -49,19 +32,9 @@ pub struct TrainConfig {
     pub badmm: BadmmConfig,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DemoConfig {
-    /// Demonstration files, relative to the working directory or else the project root.
-    pub files: Vec<String>,
-    pub selection: Selection,
-    /// For `oracle`: the demonstration index each training condition follows.
-    pub oracle_assignment: Vec<usize>,
-    /// For `single`: the demonstration every controller follows.
-    pub single_demo: usize,
-    /// Multiplies every demonstration's tracking covariance Σ.
-    pub tracking_scale: f64,
-}
+/// `[demos]`: the demonstrations and how controllers are matched to them (see
+/// [`crate::demo_selection`] for the table's keys and their checks).
+pub use crate::demo_selection::{DemoConfig, Selection};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -280,12 +253,12 @@ impl TrainConfig {
     pub fn gps_settings(&self) -> gps::GpsSettings {
         gps::GpsSettings {
             seed: self.seed,
-            selection: match self.demos.selection {
+            selection: match &self.demos.selection {
                 Selection::MixtureKl => gps::DemoSelection::MixtureKl,
-                Selection::Oracle => gps::DemoSelection::Oracle {
-                    demo_of_controller: self.demos.oracle_assignment.clone(),
+                Selection::Oracle { assignment } => gps::DemoSelection::Oracle {
+                    demo_of_controller: assignment.clone(),
                 },
-                Selection::Single => gps::DemoSelection::Single,
+                Selection::Single { .. } => gps::DemoSelection::Single,
             },
             samples: gps::SampleSettings {
                 per_condition: self.samples.per_condition,
@@ -315,19 +288,13 @@ impl TrainConfig {
     }
 }
 
-/// The shipped preset of a task, as TOML text.
-pub fn preset_text(task: &str) -> Result<&'static str, CliError> {
-    PRESETS
-        .iter()
-        .find(|(name, _)| *name == task)
-        .map(|(_, text)| *text)
-        .ok_or_else(|| CliError::Config {
-            file: "--task".into(),
-            message: format!(
-                "unknown task `{task}`, expected one of: {}",
-                PRESETS.map(|(n, _)| n).join(", ")
-            ),
-        })
+/// The preset of a task shipped with the binary, as TOML text.
+pub fn preset_text(task: Task) -> &'static str {
+    match task {
+        Task::Valve => include_str!("../presets/valve.toml"),
+        Task::Abacus => include_str!("../presets/abacus.toml"),
+        Task::Bottle => include_str!("../presets/bottle.toml"),
+    }
 }
 
 /// Overlays `overlay` onto `base` key by key (tables merge recursively, other values replace).
@@ -349,10 +316,20 @@ pub(crate) fn parse_table(text: &str, file: &str) -> Result<toml::Table, CliErro
     })
 }
 
+/// A deserialisation error prefixed with the key it arose at, unless a table's own check
+/// ([`crate::demo_selection`]) already names the key inside the table.
+fn key_error(path: &str, message: &str) -> String {
+    if message.starts_with("key `") {
+        message.to_string()
+    } else {
+        format!("key `{path}`: {message}")
+    }
+}
+
 impl TrainConfig {
     /// The effective configuration: the task's preset, overridden by `user_file` if given.
-    pub fn load(task: &str, user_file: Option<&Path>) -> Result<TrainConfig, CliError> {
-        let mut table = parse_table(preset_text(task)?, &format!("preset {task}"))?;
+    pub fn load(task: Task, user_file: Option<&Path>) -> Result<TrainConfig, CliError> {
+        let mut table = parse_table(preset_text(task), &format!("preset {task}"))?;
         let mut source = format!("preset {task}");
         if let Some(path) = user_file {
             source = path.display().to_string();
@@ -362,7 +339,7 @@ impl TrainConfig {
             })?;
             let overlay = parse_table(&text, &source)?;
             if let Some(t) = overlay.get("task") {
-                if t.as_str() != Some(task) {
+                if t.as_str() != Some(task.name()) {
                     return Err(CliError::Config {
                         file: source,
                         message: format!("key `task` is {t}, but --task is `{task}`"),
@@ -375,7 +352,7 @@ impl TrainConfig {
         let config: TrainConfig = serde_path_to_error::deserialize(toml::Value::Table(table))
             .map_err(|e| CliError::Config {
                 file: source.clone(),
-                message: format!("key `{}`: {}", e.path(), e.inner()),
+                message: key_error(&e.path().to_string(), &e.inner().to_string()),
             })?;
         config.validate().map_err(|message| CliError::Config {
             file: source,
@@ -388,11 +365,8 @@ impl TrainConfig {
     /// a checkpoint written before the key existed (an empty list in a config file is an
     /// error of [`TrainConfig::validate`], never filled in).
     pub fn fill_default_conditions(&mut self) {
-        if let (true, Ok(task)) = (
-            self.conditions.is_empty(),
-            hand_sim::Task::from_name(&self.task),
-        ) {
-            self.conditions = crate::conditions::training_placements(task)
+        if self.conditions.is_empty() {
+            self.conditions = crate::conditions::training_placements(self.task)
                 .into_iter()
                 .map(String::from)
                 .collect();
@@ -431,38 +405,18 @@ impl TrainConfig {
         }
         at_least("iterations", self.iterations, 1)?;
         at_least("samples.per_condition", self.samples.per_condition, 2)?;
-        if self.demos.files.is_empty() {
-            return Err("key `demos.files`: at least one demonstration is needed".into());
-        }
-        let demo_count = self.demos.files.len();
-        if let Some(&i) = self
-            .demos
-            .oracle_assignment
-            .iter()
-            .find(|&&i| i >= demo_count)
-        {
-            return Err(format!(
-                "key `demos.oracle_assignment`: demonstration index {i} out of range (there are {demo_count})"
-            ));
-        }
-        let task = hand_sim::Task::from_name(&self.task).map_err(|e| format!("key `task`: {e}"))?;
+        let task = self.task;
         crate::conditions::validate(task, &self.conditions)?;
-        if self.demos.selection == Selection::Oracle
-            && self.demos.oracle_assignment.len() != self.conditions.len()
-        {
-            return Err(format!(
-                "key `demos.oracle_assignment`: {} entries, but key `conditions` lists {} \
-                 training placements ({}); expected one demonstration index per placement",
-                self.demos.oracle_assignment.len(),
-                self.conditions.len(),
-                self.conditions.join(", ")
-            ));
-        }
-        if self.demos.single_demo >= demo_count {
-            return Err(format!(
-                "key `demos.single_demo`: index {} out of range (there are {demo_count})",
-                self.demos.single_demo
-            ));
+        if let Selection::Oracle { assignment } = &self.demos.selection {
+            if assignment.len() != self.conditions.len() {
+                return Err(format!(
+                    "key `demos.oracle_assignment`: {} entries, but key `conditions` lists {} \
+                     training placements ({}); expected one demonstration index per placement",
+                    assignment.len(),
+                    self.conditions.len(),
+                    self.conditions.join(", ")
+                ));
+            }
         }
         positive("demos.tracking_scale", self.demos.tracking_scale)?;
         positive(
@@ -578,7 +532,7 @@ mod tests {
 
     #[test]
     fn noise_smoothing_is_off_at_zero_sigma() {
-        let bottle = TrainConfig::load("bottle", None).unwrap();
+        let bottle = TrainConfig::load(Task::Bottle, None).unwrap();
         let mut controller = bottle.controller;
         controller.smooth_noise_sigma = 0.0;
         assert_eq!(controller.noise_smoothing(), None);

@@ -29,7 +29,7 @@ pub fn resolve(file: &str) -> PathBuf {
 /// Loads and validates the configured demonstrations for `task`.
 pub fn load_demos(
     files: &[String],
-    task: &str,
+    task: hand_sim::Task,
     layout: &StateLayout,
     horizon: usize,
 ) -> Result<Vec<Demo>, CliError> {
@@ -38,7 +38,7 @@ pub fn load_demos(
         .map(|file| {
             let path = resolve(file);
             let demo = mocap::read_demo(&path)?;
-            if demo.task != task {
+            if demo.task != task.name() {
                 return Err(CliError::file(
                     &path,
                     format!(

@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use crate::atomic::write_atomic;
 use crate::config::Selection;
 use crate::error::CliError;
+use crate::method::Method;
 use crate::policy::{MeanPolicy, PolicySnapshot};
 use gps::seeds::{derive, Stream};
 
@@ -23,7 +24,7 @@ pub enum PlacementSet {
 
 /// The parsed `eval --run DIR` arguments.
 pub struct EvalArgs {
-    pub task: String,
+    pub task: hand_sim::Task,
     pub run: PathBuf,
     pub samples: usize,
     pub placements: PlacementSet,
@@ -138,8 +139,8 @@ pub struct PlacementReport {
 /// The report of one method on one task (the JSON form scripts rely on).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalReport {
-    pub task: String,
-    pub method: String,
+    pub task: hand_sim::Task,
+    pub method: Method,
     pub run: String,
     pub placements: Vec<PlacementReport>,
 }
@@ -147,14 +148,11 @@ pub struct EvalReport {
 /// The reported measures from the simulator's: valve `rotation_deg` and the abacus beads'
 /// displacements as absolute values; the bottle's `success` and `height_m` as they are.
 fn reported_measures(task: hand_sim::Task, raw: &hand_sim::Measures) -> BTreeMap<String, f64> {
-    let keys: &[&str] = match task {
-        hand_sim::Task::Valve => &["rotation_deg"],
-        hand_sim::Task::Abacus => &["yellow_cm", "orange_cm", "red_cm"],
-        hand_sim::Task::Bottle => &["success", "height_m"],
-    };
-    keys.iter()
+    hand_sim::Measure::of(task)
+        .iter()
+        .map(|m| m.name())
         .filter_map(|k| {
-            raw.get(*k).map(|v| {
+            raw.get(k).map(|v| {
                 let v = if matches!(task, hand_sim::Task::Bottle) {
                     *v
                 } else {
@@ -187,12 +185,12 @@ pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<St
     (mean, std)
 }
 
-/// The method name of a training run, from its config.
-pub fn method_name(config: &crate::config::TrainConfig) -> String {
+/// The method of a training run, from its config's demonstration selection.
+pub fn method_of(config: &crate::config::TrainConfig) -> Method {
     match config.demos.selection {
-        Selection::MixtureKl => "ours".into(),
-        Selection::Oracle => "oracle".into(),
-        Selection::Single => format!("single_demo_{}", config.demos.single_demo + 1),
+        Selection::MixtureKl => Method::Ours,
+        Selection::Oracle { .. } => Method::Oracle,
+        Selection::Single { demo } => Method::SingleDemo(demo + 1),
     }
 }
 
@@ -202,7 +200,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     // The ghosts first: a missing demonstration fails before the rollouts, not after.
     let ghosts = if args.trace {
         let config = crate::train::saved_config(&args.run)?;
-        ghost_demos(&args.task, &config.demos.files)?
+        ghost_demos(args.task, &config.demos.files)?
     } else {
         Vec::new()
     };
@@ -221,10 +219,12 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
 /// step, and live only in the run's log, while the default evaluation is at test placements,
 /// which have none. Showing every demonstration lets a reader see which one the rollout
 /// follows at any placement, trained or not, and for the baselines alike.
-pub fn ghost_demos(task: &str, files: &[String]) -> Result<Vec<lfd_core::Demo>, CliError> {
-    let task_kind = hand_sim::Task::from_name(task).map_err(|e| CliError::Usage(e.to_string()))?;
-    let scene = hand_sim::Scene::new(task_kind, hand_sim::HandParams::default())
-        .map_err(CliError::simulator)?;
+pub fn ghost_demos(
+    task: hand_sim::Task,
+    files: &[String],
+) -> Result<Vec<lfd_core::Demo>, CliError> {
+    let scene =
+        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
     crate::demos::load_demos(files, task, scene.layout(), scene.horizon())
 }
 
@@ -248,9 +248,8 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     policy
         .validate()
         .map_err(|e| CliError::file(&policy_path, e))?;
-    let task = hand_sim::Task::from_name(&args.task).map_err(|e| CliError::Usage(e.to_string()))?;
-    let scene =
-        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
+    let scene = hand_sim::Scene::new(args.task, hand_sim::HandParams::default())
+        .map_err(CliError::simulator)?;
     if policy.state_dim != scene.layout().state_dim()
         || policy.action_dim != scene.layout().action_dim()
     {
@@ -262,7 +261,7 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     evaluate(
         &scene,
         &MeanPolicy(&policy),
-        &method_name(&config),
+        method_of(&config),
         &args.run.display().to_string(),
         &EvalSettings {
             samples: args.samples,
@@ -315,7 +314,7 @@ pub fn chosen_conditions(
 pub fn evaluate(
     scene: &hand_sim::Scene,
     policy: &dyn lfd_core::Policy,
-    method: &str,
+    method: Method,
     run: &str,
     settings: &EvalSettings,
 ) -> Result<EvalReport, CliError> {
@@ -367,8 +366,8 @@ pub fn evaluate(
         })
         .collect();
     Ok(EvalReport {
-        task: task.name().to_string(),
-        method: method.to_string(),
+        task,
+        method,
         run: run.to_string(),
         placements,
     })
@@ -411,8 +410,8 @@ fn write_traces(
         write_atomic(&dir.join(format!("{stem}.json")), &json)?;
         if let Some(recording) = &trace.recording {
             let page = crate::trace_html::render(&crate::trace_html::Page {
-                task: &report.task,
-                method: &report.method,
+                task: report.task.name(),
+                method: &report.method.name(),
                 trace,
                 recording,
                 ghosts,

@@ -12,8 +12,8 @@ pub struct ImportArgs {
     /// The recording (.c3d or .csv).
     pub file: PathBuf,
     /// The task whose markers and horizon the demonstration must fit (not needed with --list).
-    #[arg(long, required_unless_present = "list")]
-    pub task: Option<String>,
+    #[arg(long, required_unless_present = "list", value_parser = crate::cli_values::task())]
+    pub task: Option<hand_sim::Task>,
     /// Marker mapping NAME=LABEL,... (task marker name = recording label); default: same names.
     #[arg(long)]
     pub markers: Option<String>,
@@ -62,8 +62,9 @@ pub fn run(args: &ImportArgs) -> Result<(), CliError> {
         crate::stdout::write(&info.to_string())?;
         return Ok(());
     }
-    let task_name = args.task.as_deref().unwrap_or_default();
-    let task = hand_sim::Task::from_name(task_name).map_err(|e| CliError::Usage(e.to_string()))?;
+    let task = args
+        .task
+        .ok_or_else(|| CliError::Usage("import-demo: --task is needed without --list".into()))?;
     let scene =
         hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
     let mut config = mocap::ImportConfig::new(task.name(), scene.layout().marker_names().to_vec());

@@ -7,13 +7,16 @@
 mod atomic;
 mod baselines;
 mod claims;
+mod cli_values;
 mod conditions;
 mod config;
+mod demo_selection;
 mod demos;
 mod error;
 mod eval;
 mod import_demo;
 mod libtorch_cpu;
+mod method;
 mod plots;
 mod policy;
 mod reproduce;
@@ -45,9 +48,8 @@ struct Cli {
 enum Command {
     /// Learn a neural-network policy for a task from its demonstrations, on the simulator.
     Train {
-        /// valve, abacus or bottle.
-        #[arg(long)]
-        task: String,
+        #[arg(long, value_parser = cli_values::task())]
+        task: hand_sim::Task,
         /// A TOML file overriding any field of the task's preset.
         #[arg(long)]
         config: Option<PathBuf>,
@@ -81,15 +83,15 @@ enum Command {
     /// Evaluate a trained policy (--run) or a hand-designed baseline (--method) from the
     /// task's placements and write a report.
     Eval {
-        #[arg(long)]
-        task: String,
+        #[arg(long, value_parser = cli_values::task())]
+        task: hand_sim::Task,
         /// The training run's output folder.
         #[arg(long, required_unless_present = "method", conflicts_with = "method")]
         run: Option<PathBuf>,
         /// A hand-designed open-loop baseline instead of a trained run: hand_designed (valve,
         /// bottle), hand_designed_1 or hand_designed_2 (abacus: index or middle finger).
         #[arg(long)]
-        method: Option<String>,
+        method: Option<method::Method>,
         /// With --method: play this open-loop sequence of the task instead (valve ring,
         /// middle; abacus index, middle; bottle grasp).
         #[arg(long, requires = "method")]

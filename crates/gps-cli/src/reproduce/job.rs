@@ -48,9 +48,9 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             // A run folder with a saved config was started by an earlier worker: continue it.
             let resume = run_dir.join("config.toml").exists();
             crate::train::run(&crate::train::TrainArgs {
-                task: job.task.name().into(),
+                task: job.task,
                 config_file: (variant.is_some() || plan.quick_iterations.is_some())
-                    .then(|| layout.config(job.task, &job.method)),
+                    .then(|| layout.config(job.task, job.method)),
                 seed: Some(job.seed),
                 iterations: plan.quick_iterations,
                 out: run_dir.clone(),
@@ -61,7 +61,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             })?;
             let train_seconds = started.elapsed().as_secs_f64();
             let report = evaluate_run(&EvalArgs {
-                task: job.task.name().into(),
+                task: job.task,
                 run: run_dir,
                 samples: settings.samples,
                 placements: settings.placements,
@@ -72,16 +72,16 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             (report, train_seconds)
         }
         MethodKind::HandDesigned { sequence } => (
-            evaluate_hand_designed(job.task, method.name, sequence, &settings)?,
+            evaluate_hand_designed(job.task, method.method, sequence, &settings)?,
             0.0,
         ),
     };
-    if report.method != method.name {
+    if report.method != method.method {
         return Err(CliError::Usage(format!(
             "{}: the trained run reports method `{}` (its config does not select the `{}` variant)",
             job.name(),
             report.method,
-            method.name
+            method.method
         )));
     }
     let outcome = JobOutcome {

@@ -72,8 +72,8 @@ pub struct ReproduceArgs {
 /// Time spent on one job.
 #[derive(Debug, Clone, Serialize)]
 pub struct JobTiming {
-    pub task: String,
-    pub method: String,
+    pub task: hand_sim::Task,
+    pub method: crate::method::Method,
     pub seed: u64,
     /// 0 for the hand-designed baselines.
     pub train_seconds: f64,
@@ -262,10 +262,13 @@ fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
     for &task in &plan.tasks {
         for method in crate::baselines::methods(task) {
             if let MethodKind::Trained { variant } = method.kind {
-                if let Some(text) =
-                    job_config(task, method.name, variant, plan.quick_iterations.is_some())?
-                {
-                    write_atomic(&layout.config(task, method.name), text.as_bytes())?;
+                if let Some(text) = job_config(
+                    task,
+                    method.method,
+                    variant,
+                    plan.quick_iterations.is_some(),
+                )? {
+                    write_atomic(&layout.config(task, method.method), text.as_bytes())?;
                 }
             }
         }
@@ -277,7 +280,7 @@ fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
 /// preset, with [`QUICK_OVERLAY`] on top in quick mode.
 pub fn job_config(
     task: hand_sim::Task,
-    method: &str,
+    method: crate::method::Method,
     variant: Option<&str>,
     quick: bool,
 ) -> Result<Option<String>, CliError> {
@@ -420,8 +423,8 @@ fn summarise(
         timings: finished
             .iter()
             .map(|o| JobTiming {
-                task: o.job.task.name().into(),
-                method: o.job.method.clone(),
+                task: o.job.task,
+                method: o.job.method,
                 seed: o.job.seed,
                 train_seconds: o.train_seconds,
                 eval_seconds: o.eval_seconds,
@@ -440,7 +443,11 @@ fn write_outputs(layout: &Layout, summary: &ReproduceSummary) -> Result<(), CliE
         &out.join("measurements.csv"),
         report::measurements_csv(&summary.reports).as_bytes(),
     )?;
-    if summary.reports.iter().any(|r| r.report.task == "valve") {
+    if summary
+        .reports
+        .iter()
+        .any(|r| r.report.task == hand_sim::Task::Valve)
+    {
         report::write_valve_plot(&out.join("valve_rotation.svg"), &summary.reports)?;
     }
     write_atomic(&out.join("results.json"), &to_json(summary)?)?;

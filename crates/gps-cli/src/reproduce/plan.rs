@@ -8,9 +8,10 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use crate::atomic::write_atomic;
-use crate::baselines::{methods, Method, MethodKind};
+use crate::baselines::{methods, MethodKind, MethodSpec};
 use crate::error::CliError;
 use crate::eval::PlacementSet;
+use crate::method::Method;
 
 /// Bumped when the plan's meaning changes, so an old folder is not resumed as if it were new.
 pub const PLAN_FORMAT_VERSION: u32 = 1;
@@ -26,8 +27,8 @@ pub const TASKS: [hand_sim::Task; 3] = [
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Job {
     pub task: hand_sim::Task,
-    /// The report's method name (`ours`, `single_demo_1`, `hand_designed`, ...).
-    pub method: String,
+    /// The report's method (`ours`, `single_demo_1`, `hand_designed`, ...).
+    pub method: Method,
     /// The training seed; a hand-designed baseline has no training, so its seed only names it.
     pub seed: u64,
 }
@@ -39,10 +40,10 @@ impl Job {
     }
 
     /// The method of the task's experiment this job runs.
-    pub fn method(&self) -> Result<Method, CliError> {
+    pub fn method(&self) -> Result<MethodSpec, CliError> {
         methods(self.task)
             .into_iter()
-            .find(|m| m.name == self.method)
+            .find(|m| m.method == self.method)
             .ok_or_else(|| {
                 CliError::Usage(format!(
                     "job {}: task `{}` has no method `{}`",
@@ -91,7 +92,7 @@ pub fn evaluation_placements(task: hand_sim::Task) -> PlacementSet {
 /// A rough relative cost of a job, used only to start the longest jobs first (which shortens
 /// the pool's wall time): the bottle trains longest, then the valve, then the abacus; the
 /// hand-designed baselines only evaluate.
-fn cost_rank(task: hand_sim::Task, method: &Method) -> u32 {
+fn cost_rank(task: hand_sim::Task, method: &MethodSpec) -> u32 {
     match (method.kind, task) {
         (MethodKind::HandDesigned { .. }, _) => 0,
         (MethodKind::Trained { .. }, hand_sim::Task::Bottle) => 3,
@@ -117,7 +118,7 @@ impl Plan {
                 for &seed in seeds {
                     let job = Job {
                         task,
-                        method: method.name.to_string(),
+                        method: method.method,
                         seed,
                     };
                     ranked.push((cost_rank(task, &method), job));
@@ -146,7 +147,7 @@ impl Plan {
                     if let Some(job) = self
                         .jobs
                         .iter()
-                        .find(|j| j.task == task && j.method == method.name && j.seed == *seed)
+                        .find(|j| j.task == task && j.method == method.method && j.seed == *seed)
                     {
                         order.push(job);
                     }
@@ -168,7 +169,7 @@ impl Layout {
         self.out.join("plan.json")
     }
     /// The trained baselines' variant configs, written before any job starts.
-    pub fn config(&self, task: hand_sim::Task, method: &str) -> PathBuf {
+    pub fn config(&self, task: hand_sim::Task, method: Method) -> PathBuf {
         self.out
             .join("configs")
             .join(format!("{}_{method}.toml", task.name()))
@@ -218,12 +219,10 @@ mod tests {
         let names: std::collections::BTreeSet<String> = plan.jobs.iter().map(Job::name).collect();
         assert_eq!(names.len(), plan.jobs.len(), "job names are unique");
         assert_eq!(plan.jobs[0].name(), "bottle_ours_seed1");
-        assert!(plan
-            .jobs
-            .last()
-            .unwrap()
-            .method
-            .starts_with("hand_designed"));
+        assert!(matches!(
+            plan.jobs.last().unwrap().method,
+            Method::HandDesigned | Method::HandDesignedN(_)
+        ));
         let order: Vec<String> = plan.report_order().iter().map(|j| j.name()).collect();
         assert_eq!(
             order[..3],

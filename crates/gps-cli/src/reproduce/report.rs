@@ -1,8 +1,8 @@
 //! What a reproduce writes from its jobs' outcomes: every raw measurement as CSV, the valve box
 //! plot over all seeds (SVG), the cell intervals, and the Markdown report.
 
+use hand_sim::{Measure, Task};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -12,6 +12,7 @@ use super::ReproduceSummary;
 use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use crate::error::CliError;
 use crate::eval::{EvalReport, PlacementReport};
+use crate::method::Method;
 use crate::plots::{series_color, write_grouped_box_plot, BoxSeries};
 
 /// The abacus target: the yellow bead pushed 8.4 cm, the others left in place (cm).
@@ -29,8 +30,8 @@ pub struct SeededReport {
 /// placement, with its 95% interval (see [`seed_sample_bootstrap`]).
 #[derive(Debug, Clone, Serialize)]
 pub struct CellInterval {
-    pub task: String,
-    pub method: String,
+    pub task: Task,
+    pub method: Method,
     pub placement: String,
     pub measure: String,
     /// The seeds whose samples it pools.
@@ -71,10 +72,10 @@ pub fn measurements_csv(reports: &[SeededReport]) -> String {
 }
 
 /// The (task, method) pairs in report order, each with its reports by seed.
-fn by_method(reports: &[SeededReport]) -> Vec<((String, String), Vec<&SeededReport>)> {
-    let mut out: Vec<((String, String), Vec<&SeededReport>)> = Vec::new();
+fn by_method(reports: &[SeededReport]) -> Vec<((Task, Method), Vec<&SeededReport>)> {
+    let mut out: Vec<((Task, Method), Vec<&SeededReport>)> = Vec::new();
     for r in reports {
-        let key = (r.report.task.clone(), r.report.method.clone());
+        let key = (r.report.task, r.report.method);
         match out.iter_mut().find(|(k, _)| *k == key) {
             Some((_, v)) => v.push(r),
             None => out.push((key, vec![r])),
@@ -107,8 +108,8 @@ pub fn cell_intervals(reports: &[SeededReport]) -> Vec<CellInterval> {
             for measure in p.mean.keys() {
                 if let Some(interval) = seed_sample_bootstrap(&groups(&runs, &p.name, measure)) {
                     out.push(CellInterval {
-                        task: task.clone(),
-                        method: method.clone(),
+                        task,
+                        method,
                         placement: p.name.clone(),
                         measure: measure.clone(),
                         seeds: seeds.clone(),
@@ -126,7 +127,7 @@ pub fn cell_intervals(reports: &[SeededReport]) -> Vec<CellInterval> {
 pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), CliError> {
     let valve: Vec<_> = by_method(reports)
         .into_iter()
-        .filter(|((task, _), _)| task == "valve")
+        .filter(|((task, _), _)| *task == Task::Valve)
         .collect();
     let Some((_, first)) = valve.first() else {
         return Err(CliError::Failed("no valve reports to plot".into()));
@@ -141,11 +142,11 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Cli
         .iter()
         .enumerate()
         .map(|(k, ((_, method), runs))| BoxSeries {
-            name: method.clone(),
+            name: method.name(),
             color: series_color(k),
             values: placements
                 .iter()
-                .map(|g| groups(runs, g, "rotation_deg").concat())
+                .map(|g| groups(runs, g, Measure::RotationDeg.name()).concat())
                 .collect(),
         })
         .collect();
@@ -159,8 +160,8 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Cli
     )
 }
 
-fn cell(p: &PlacementReport, key: &str) -> String {
-    match (p.mean.get(key), p.std.get(key)) {
+fn cell(p: &PlacementReport, measure: Measure) -> String {
+    match (p.mean.get(measure.name()), p.std.get(measure.name())) {
         (Some(m), Some(s)) => format!("{m:.1} ± {s:.1}"),
         _ => "–".into(),
     }
@@ -168,14 +169,17 @@ fn cell(p: &PlacementReport, key: &str) -> String {
 
 fn interval_cell(
     intervals: &[CellInterval],
-    (task, method, placement, measure): (&str, &str, &str, &str),
+    (task, method, placement, measure): (Task, Method, &str, Measure),
     scale: f64,
     decimals: usize,
 ) -> String {
     intervals
         .iter()
         .find(|c| {
-            c.task == task && c.method == method && c.placement == placement && c.measure == measure
+            c.task == task
+                && c.method == method
+                && c.placement == placement
+                && c.measure == measure.name()
         })
         .map_or("–".into(), |c| {
             let Interval { mean, low, high } = c.interval;
@@ -208,7 +212,7 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
             .filter_map(|c| {
                 let v = c.per_seed.iter().find(|v| v.seed == seed)?;
                 Some(ClaimCheck {
-                    task: c.task.clone(),
+                    task: c.task,
                     claim: c.claim.clone(),
                     holds: v.holds,
                     evidence: v.evidence.clone(),
@@ -228,13 +232,11 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
 /// Each trained method's learning curves (`gps-cli plot`, written at the end of every
 /// training into the job's run folder): the first seed's embedded, every seed's linked.
 fn learning_curves(s: &mut String, summary: &ReproduceSummary) {
-    let mut trained: Vec<(&str, &str)> = Vec::new();
+    let mut trained: Vec<(Task, Method)> = Vec::new();
     for r in &summary.reports {
-        let (task, method) = (r.report.task.as_str(), r.report.method.as_str());
-        let is_trained = hand_sim::Task::from_name(task).is_ok_and(|t| {
-            crate::baselines::methods(t).iter().any(|m| {
-                m.name == method && matches!(m.kind, crate::baselines::MethodKind::Trained { .. })
-            })
+        let (task, method) = (r.report.task, r.report.method);
+        let is_trained = crate::baselines::methods(task).iter().any(|m| {
+            m.method == method && matches!(m.kind, crate::baselines::MethodKind::Trained { .. })
         });
         if is_trained && !trained.contains(&(task, method)) {
             trained.push((task, method));
@@ -248,7 +250,7 @@ fn learning_curves(s: &mut String, summary: &ReproduceSummary) {
         "## Learning curves
 "
     );
-    let path = |task: &str, method: &str, seed: u64| {
+    let path = |task: Task, method: Method, seed: u64| {
         format!("runs/{task}_{method}_seed{seed}/plots/learning_curves.svg")
     };
     for (task, method) in trained {
@@ -350,14 +352,14 @@ fn claims_over_seeds(s: &mut String, seeds: &[u64], claims: &[ClaimOverSeeds]) {
 
 fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
     let iv = &summary.intervals;
-    let methods = |task: &str| -> Vec<String> {
+    let methods = |task: Task| -> Vec<Method> {
         by_method(&summary.reports)
             .into_iter()
-            .filter(|((t, _), _)| t == task)
+            .filter(|((t, _), _)| *t == task)
             .map(|((_, m), _)| m)
             .collect()
     };
-    let placements = |task: &str| -> Vec<(String, &'static str)> {
+    let placements = |task: Task| -> Vec<(String, &'static str)> {
         summary
             .reports
             .iter()
@@ -372,49 +374,53 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
             .unwrap_or_default()
     };
     let _ = writeln!(s, "## Across seeds: mean [95% interval]\n");
-    let valve = methods("valve");
+    let valve = methods(Task::Valve);
     if !valve.is_empty() {
         let _ = writeln!(s, "### Valve: rotation from centre (degrees)\n");
         let _ = writeln!(s, "![valve rotation box plot](valve_rotation.svg)\n");
         let _ = writeln!(
             s,
             "| placement | {} |\n|---|{}",
-            valve.join(" | "),
+            valve
+                .iter()
+                .map(|m| m.name())
+                .collect::<Vec<_>>()
+                .join(" | "),
             "---|".repeat(valve.len())
         );
-        for (p, _) in placements("valve") {
+        for (p, _) in placements(Task::Valve) {
             let cells: Vec<String> = valve
                 .iter()
-                .map(|m| interval_cell(iv, ("valve", m, &p, "rotation_deg"), 1.0, 1))
+                .map(|&m| interval_cell(iv, (Task::Valve, m, &p, Measure::RotationDeg), 1.0, 1))
                 .collect();
             let _ = writeln!(s, "| {p} | {} |", cells.join(" | "));
         }
         s.push('\n');
     }
-    let abacus = methods("abacus");
+    let abacus = methods(Task::Abacus);
     if !abacus.is_empty() {
         let _ = writeln!(s, "### Abacus: bead displacement (cm)\n");
         let _ = writeln!(
             s,
             "| placement | method | yellow | orange | red |\n|---|---|---|---|---|"
         );
-        for (p, _) in placements("abacus") {
-            for m in &abacus {
-                let c = |bead| interval_cell(iv, ("abacus", m, &p, bead), 1.0, 1);
+        for (p, _) in placements(Task::Abacus) {
+            for &m in &abacus {
+                let c = |bead| interval_cell(iv, (Task::Abacus, m, &p, bead), 1.0, 1);
                 let _ = writeln!(
                     s,
                     "| {p} | {m} | {} | {} | {} |",
-                    c("yellow_cm"),
-                    c("orange_cm"),
-                    c("red_cm")
+                    c(Measure::YellowCm),
+                    c(Measure::OrangeCm),
+                    c(Measure::RedCm)
                 );
             }
         }
         s.push('\n');
     }
-    let bottle = methods("bottle");
+    let bottle = methods(Task::Bottle);
     if !bottle.is_empty() {
-        let ps = placements("bottle");
+        let ps = placements(Task::Bottle);
         let _ = writeln!(
             s,
             "### Bottle: grasped and held through the lift (% of samples)\n"
@@ -428,10 +434,10 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
                 .join(" | "),
             "---|".repeat(ps.len())
         );
-        for m in &bottle {
+        for &m in &bottle {
             let cells: Vec<String> = ps
                 .iter()
-                .map(|(p, _)| interval_cell(iv, ("bottle", m, p, "success"), 100.0, 0))
+                .map(|(p, _)| interval_cell(iv, (Task::Bottle, m, p, Measure::Success), 100.0, 0))
                 .collect();
             let _ = writeln!(s, "| {m} | {} |", cells.join(" | "));
         }
@@ -459,10 +465,10 @@ fn seed_claims(s: &mut String, claims: &[ClaimCheck]) {
 
 /// One seed's tables: the valve rotation, the abacus beads, the bottle successes.
 fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
-    let of = |task: &str| -> Vec<&EvalReport> {
+    let of = |task: Task| -> Vec<&EvalReport> {
         reports.iter().copied().filter(|r| r.task == task).collect()
     };
-    let valve = of("valve");
+    let valve = of(Task::Valve);
     if let Some(first) = valve.first() {
         let _ = writeln!(
             s,
@@ -473,7 +479,7 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
             "| placement | {} |\n|---|{}",
             valve
                 .iter()
-                .map(|r| r.method.as_str())
+                .map(|r| r.method.name())
                 .collect::<Vec<_>>()
                 .join(" | "),
             "---|".repeat(valve.len())
@@ -484,14 +490,14 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
                 .map(|r| {
                     r.placements
                         .get(i)
-                        .map_or("–".into(), |q| cell(q, "rotation_deg"))
+                        .map_or("–".into(), |q| cell(q, Measure::RotationDeg))
                 })
                 .collect();
             let _ = writeln!(s, "| {} | {} |", p.name, cells.join(" | "));
         }
         s.push('\n');
     }
-    let abacus = of("abacus");
+    let abacus = of(Task::Abacus);
     if let Some(first) = abacus.first() {
         for (i, p) in first.placements.iter().enumerate() {
             let _ = writeln!(
@@ -507,9 +513,9 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
                         s,
                         "| {} | {} | {} | {} | {} |",
                         rep.method,
-                        cell(q, "yellow_cm"),
-                        cell(q, "orange_cm"),
-                        cell(q, "red_cm"),
+                        cell(q, Measure::YellowCm),
+                        cell(q, Measure::OrangeCm),
+                        cell(q, Measure::RedCm),
                         if abacus_yellow_only(q) { "yes" } else { "no" }
                     );
                 }
@@ -517,7 +523,7 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
             s.push('\n');
         }
     }
-    let bottle = of("bottle");
+    let bottle = of(Task::Bottle);
     if let Some(first) = bottle.first() {
         let _ = writeln!(
             s,
@@ -539,7 +545,10 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
                 .placements
                 .iter()
                 .map(|p| {
-                    let height = match (p.mean.get("height_m"), p.std.get("height_m")) {
+                    let height = match (
+                        p.mean.get(Measure::HeightM.name()),
+                        p.std.get(Measure::HeightM.name()),
+                    ) {
                         (Some(m), Some(sd)) => format!("{m:.3} ± {sd:.3}"),
                         _ => "–".into(),
                     };
@@ -578,20 +587,20 @@ fn failures(s: &mut String, summary: &ReproduceSummary) {
 
 fn timings(s: &mut String, summary: &ReproduceSummary) {
     let _ = writeln!(s, "## Time per job\n\n| task | method | seed | training (s) | evaluation (s) |\n|---|---|---|---|---|");
-    let mut by_task: BTreeMap<&str, f64> = BTreeMap::new();
+    let mut job_seconds = 0.0;
     for t in &summary.timings {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {:.1} | {:.1} |",
             t.task, t.method, t.seed, t.train_seconds, t.eval_seconds
         );
-        *by_task.entry(&t.task).or_default() += t.train_seconds + t.eval_seconds;
+        job_seconds += t.train_seconds + t.eval_seconds;
     }
     let _ = writeln!(
         s,
         "\nTotal wall time: {:.0} s with {} jobs at a time (the jobs' own times add up to {:.0} s).",
         summary.wall_seconds,
         summary.workers,
-        by_task.values().sum::<f64>()
+        job_seconds
     );
 }

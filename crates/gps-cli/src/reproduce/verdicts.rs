@@ -18,7 +18,7 @@ pub struct SeedVerdict {
 /// One claim over every seed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ClaimOverSeeds {
-    pub task: String,
+    pub task: hand_sim::Task,
     pub claim: String,
     /// It holds at every seed.
     pub holds: bool,
@@ -84,16 +84,17 @@ pub fn claims_over_seeds(
 mod tests {
     use super::*;
     use crate::eval::{mean_std, PlacementReport, SampleReport};
+    use crate::method::Method;
 
     /// A valve report of `method` whose one sample per test placement rotates `degrees`.
-    fn valve(method: &str, degrees: [f64; 4]) -> EvalReport {
+    fn valve(method: Method, degrees: [f64; 4]) -> EvalReport {
         let placements = ["test_a", "test_b", "test_c", "test_d"]
             .iter()
             .zip(degrees)
             .map(|(name, d)| {
                 let samples = vec![SampleReport {
                     seed: 7,
-                    measures: [("rotation_deg".to_string(), d)].into(),
+                    measures: [(hand_sim::Measure::RotationDeg.name().to_string(), d)].into(),
                     trace: None,
                 }];
                 let (mean, std) = mean_std(&samples);
@@ -107,8 +108,8 @@ mod tests {
             })
             .collect();
         EvalReport {
-            task: "valve".into(),
-            method: method.into(),
+            task: hand_sim::Task::Valve,
+            method,
             run: "r".into(),
             placements,
         }
@@ -117,9 +118,9 @@ mod tests {
     #[test]
     fn a_claim_holds_only_where_each_seed_says_so() {
         let reports = BTreeMap::from([
-            (1, vec![valve("ours", [25.0, 30.0, 22.0, 21.0])]),
-            (2, vec![valve("ours", [25.0, 30.0, 22.0, 12.0])]),
-            (3, vec![valve("ours", [40.0, 30.0, 22.0, 21.0])]),
+            (1, vec![valve(Method::Ours, [25.0, 30.0, 22.0, 21.0])]),
+            (2, vec![valve(Method::Ours, [25.0, 30.0, 22.0, 12.0])]),
+            (3, vec![valve(Method::Ours, [40.0, 30.0, 22.0, 21.0])]),
         ]);
         let claims = claims_over_seeds(&[1, 2, 3], &reports);
         let ours = claims
@@ -142,8 +143,8 @@ mod tests {
         assert!(single.holds_at_seeds.is_empty() && !single.holds);
 
         let all_good = BTreeMap::from([
-            (1, vec![valve("ours", [25.0; 4])]),
-            (2, vec![valve("ours", [26.0; 4])]),
+            (1, vec![valve(Method::Ours, [25.0; 4])]),
+            (2, vec![valve(Method::Ours, [26.0; 4])]),
         ]);
         let ours = claims_over_seeds(&[1, 2], &all_good).remove(0);
         assert!(ours.holds && ours.holds_at_seeds == [1, 2]);

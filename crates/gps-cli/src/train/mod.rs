@@ -25,7 +25,7 @@ use state::{TrainState, CHECKPOINT_FORMAT_VERSION};
 
 /// The parsed `train` arguments.
 pub struct TrainArgs {
-    pub task: String,
+    pub task: hand_sim::Task,
     pub config_file: Option<PathBuf>,
     pub seed: Option<u64>,
     pub iterations: Option<usize>,
@@ -40,7 +40,7 @@ pub struct TrainArgs {
 /// Per-iteration timings and the run's totals (`summary.json`, and `--json` output).
 #[derive(Debug, Clone, Serialize)]
 pub struct TrainSummary {
-    pub task: String,
+    pub task: hand_sim::Task,
     pub run: String,
     /// The trained conditions (key `conditions`), in the order of each iteration's `mean_cost`.
     pub conditions: Vec<String>,
@@ -60,7 +60,7 @@ pub struct IterationSummary {
 
 /// The effective configuration of a `train` invocation.
 pub fn effective_config(args: &TrainArgs) -> Result<TrainConfig, CliError> {
-    let mut config = TrainConfig::load(&args.task, args.config_file.as_deref())?;
+    let mut config = TrainConfig::load(args.task, args.config_file.as_deref())?;
     if let Some(seed) = args.seed {
         config.seed = seed;
     }
@@ -266,16 +266,14 @@ fn progress_bar(quiet: bool, iterations: usize, done: usize) -> ProgressBar {
 pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     let started = Instant::now();
     let config = effective_config(args)?;
-    let task =
-        hand_sim::Task::from_name(&config.task).map_err(|e| CliError::Usage(e.to_string()))?;
-    let scene =
-        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
+    let scene = hand_sim::Scene::new(config.task, hand_sim::HandParams::default())
+        .map_err(CliError::simulator)?;
     let train_conditions = crate::conditions::scene_indices(&scene, &config.conditions)?;
     let files: Vec<String> = match config.demos.selection {
-        Selection::Single => vec![config.demos.files[config.demos.single_demo].clone()],
+        Selection::Single { demo } => vec![config.demos.files[demo].clone()],
         _ => config.demos.files.clone(),
     };
-    let mut demos = load_demos(&files, &config.task, scene.layout(), scene.horizon())?;
+    let mut demos = load_demos(&files, config.task, scene.layout(), scene.horizon())?;
     for demo in &mut demos {
         for row in &mut demo.tracking_covariance {
             for v in row {
@@ -369,7 +367,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     }
     bar.finish_and_clear();
     let summary = TrainSummary {
-        task: config.task.clone(),
+        task: config.task,
         run: args.out.display().to_string(),
         conditions: config.conditions.clone(),
         completed_iterations: state.completed_iterations,
@@ -394,6 +392,7 @@ pub fn saved_config(run: &Path) -> Result<TrainConfig, CliError> {
     let mut table: toml::Table = text.parse().map_err(|e| CliError::file(&path, e))?;
     // A run saved before the key existed trained every training placement.
     crate::conditions::insert_default(&mut table);
+    crate::demo_selection::upgrade_saved(&mut table);
     toml::Value::Table(table)
         .try_into()
         .map_err(|e| CliError::file(&path, e))

@@ -69,8 +69,12 @@ impl TrainState {
             return Ok(None);
         };
         let bytes = std::fs::read(&path).map_err(|e| CliError::file(&path, e))?;
-        let mut state: TrainState = serde_json::from_slice(&bytes)
-            .map_err(|e| CliError::file(&path, format!("corrupted checkpoint: {e}")))?;
+        let corrupted = |e| CliError::file(&path, format!("corrupted checkpoint: {e}"));
+        let mut json: serde_json::Value = serde_json::from_slice(&bytes).map_err(corrupted)?;
+        if let Some(config) = json.get_mut("config") {
+            crate::demo_selection::upgrade_saved_json(config);
+        }
+        let mut state: TrainState = serde_json::from_value(json).map_err(corrupted)?;
         state.config.fill_default_conditions();
         if state.format_version != CHECKPOINT_FORMAT_VERSION {
             return Err(CliError::file(

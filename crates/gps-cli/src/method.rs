@@ -1,0 +1,130 @@
+//! The methods an evaluation report can be of, by the names the reports, the plan and the
+//! claims use (`ours`, `oracle`, `single_demo_1`, `hand_designed_2`, ...). A method is named by
+//! its variant in code, so that a misspelt method does not compile; reports keep the name.
+
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+/// How the evaluated policy came about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Trained with the paper's demonstration selection by mixture-KL correspondence.
+    Ours,
+    /// Trained with the hand-made controller-to-demonstration assignment.
+    Oracle,
+    /// Trained with one controller following demonstration N (1-based, as the paper numbers
+    /// them): `single_demo_N`.
+    SingleDemo(usize),
+    /// The task's one hand-designed open-loop baseline (valve, bottle): `hand_designed`.
+    HandDesigned,
+    /// One of the task's several hand-designed baselines (abacus: 1 the index finger, 2 the
+    /// middle finger): `hand_designed_N`.
+    HandDesignedN(usize),
+    /// Another of hand-sim's open-loop sequences, played by `eval --sequence`:
+    /// `hand_designed_<sequence>`.
+    Sequence(&'static str),
+}
+
+impl Method {
+    /// The method's name in reports, plans and claims.
+    pub fn name(self) -> String {
+        match self {
+            Method::Ours => "ours".into(),
+            Method::Oracle => "oracle".into(),
+            Method::SingleDemo(n) => format!("single_demo_{n}"),
+            Method::HandDesigned => "hand_designed".into(),
+            Method::HandDesignedN(n) => format!("hand_designed_{n}"),
+            Method::Sequence(sequence) => format!("hand_designed_{sequence}"),
+        }
+    }
+
+    /// The method of a name; an unknown name is an error listing the forms.
+    pub fn from_name(name: &str) -> Result<Method, String> {
+        let number = |rest: &str| rest.parse::<usize>().ok().filter(|&n| n >= 1);
+        let method = match name {
+            "ours" => Some(Method::Ours),
+            "oracle" => Some(Method::Oracle),
+            "hand_designed" => Some(Method::HandDesigned),
+            _ => {
+                if let Some(rest) = name.strip_prefix("single_demo_") {
+                    number(rest).map(Method::SingleDemo)
+                } else if let Some(rest) = name.strip_prefix("hand_designed_") {
+                    number(rest).map(Method::HandDesignedN).or_else(|| {
+                        hand_sim::Task::ALL
+                            .iter()
+                            .flat_map(|&t| hand_sim::scripted::sequence_names(t))
+                            .find(|&&s| s == rest)
+                            .map(|&s| Method::Sequence(s))
+                    })
+                } else {
+                    None
+                }
+            }
+        };
+        method.ok_or_else(|| {
+            format!(
+                "unknown method `{name}`, expected ours, oracle, single_demo_N, hand_designed, \
+                 hand_designed_N or hand_designed_<sequence>"
+            )
+        })
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Method, String> {
+        Method::from_name(name)
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(&self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Method, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        Method::from_name(&name).map_err(serde::de::Error::custom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_unknown_names_are_refused() {
+        for method in [
+            Method::Ours,
+            Method::Oracle,
+            Method::SingleDemo(2),
+            Method::HandDesigned,
+            Method::HandDesignedN(1),
+            Method::Sequence("middle"),
+        ] {
+            assert_eq!(Method::from_name(&method.name()), Ok(method));
+            let json = serde_json::to_string(&method).unwrap();
+            assert_eq!(json, format!("\"{method}\""));
+            assert_eq!(serde_json::from_str::<Method>(&json).unwrap(), method);
+        }
+        assert_eq!(Method::SingleDemo(1).name(), "single_demo_1");
+        for bad in [
+            "our",
+            "single_demo_0",
+            "single_demo_x",
+            "hand_designed_twist",
+            "",
+        ] {
+            let err = Method::from_name(bad).unwrap_err();
+            assert!(err.contains(&format!("`{bad}`")), "{err}");
+        }
+    }
+}
