@@ -7,13 +7,16 @@
 mod atomic;
 mod baselines;
 mod claims;
+mod cli_values;
 mod conditions;
 mod config;
+mod demo_selection;
 mod demos;
 mod error;
 mod eval;
 mod import_demo;
 mod libtorch_cpu;
+mod method;
 mod plots;
 mod policy;
 mod reproduce;
@@ -45,9 +48,8 @@ struct Cli {
 enum Command {
     /// Learn a neural-network policy for a task from its demonstrations, on the simulator.
     Train {
-        /// valve, abacus or bottle.
-        #[arg(long)]
-        task: String,
+        #[arg(long, value_parser = cli_values::task())]
+        task: hand_sim::Task,
         /// A TOML file overriding any field of the task's preset.
         #[arg(long)]
         config: Option<PathBuf>,
@@ -81,15 +83,15 @@ enum Command {
     /// Evaluate a trained policy (--run) or a hand-designed baseline (--method) from the
     /// task's placements and write a report.
     Eval {
-        #[arg(long)]
-        task: String,
+        #[arg(long, value_parser = cli_values::task())]
+        task: hand_sim::Task,
         /// The training run's output folder.
         #[arg(long, required_unless_present = "method", conflicts_with = "method")]
         run: Option<PathBuf>,
         /// A hand-designed open-loop baseline instead of a trained run: hand_designed (valve,
         /// bottle), hand_designed_1 or hand_designed_2 (abacus: index or middle finger).
         #[arg(long)]
-        method: Option<String>,
+        method: Option<method::Method>,
         /// With --method: play this open-loop sequence of the task instead (valve ring,
         /// middle; abacus index, middle; bottle grasp).
         #[arg(long, requires = "method")]
@@ -292,7 +294,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             let report = out.join("report.md");
             if !summary.failed_jobs.is_empty() {
                 let names: Vec<&str> = summary.failed_jobs.iter().map(|f| f.job.as_str()).collect();
-                return Err(CliError::Usage(format!(
+                return Err(CliError::JobsFailed(format!(
                     "{} of {} jobs failed ({}); the report at {} marks their cells and names the errors; run the same command again to retry them",
                     names.len(),
                     summary.reports.len() + names.len(),
@@ -322,11 +324,22 @@ fn run(cli: Cli) -> Result<(), CliError> {
 fn main() -> ExitCode {
     libtorch_cpu::pin();
     tch::set_num_threads(1);
-    match run(Cli::parse()) {
+    let cli = Cli::try_parse().unwrap_or_else(|e| {
+        // --help and --version print and exit 0; a command line that does not parse exits
+        // with clap's usage code.
+        let code = if e.use_stderr() {
+            error::exit_code::USAGE
+        } else {
+            error::exit_code::SUCCESS
+        };
+        let _ = e.print();
+        std::process::exit(code.into())
+    });
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("gps-cli: error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.exit_code())
         }
     }
 }
