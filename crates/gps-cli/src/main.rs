@@ -115,43 +115,8 @@ enum Command {
         trace: bool,
     },
     /// Train and evaluate every method on every task and write the paper's tables, figure
-    /// and claim checks (Markdown, CSV, JSON, SVG).
-    Reproduce {
-        /// Output folder. Started again with the same folder and settings, reproduce keeps
-        /// the finished jobs and resumes the others.
-        #[arg(long, default_value = "runs/reproduce")]
-        out: PathBuf,
-        /// Samples per placement (default 10; 2 with --quick).
-        #[arg(long)]
-        samples: Option<usize>,
-        /// One training iteration per run and few samples: checks the pipeline in minutes.
-        #[arg(long)]
-        quick: bool,
-        /// Replace the contents of an existing output folder instead of resuming it.
-        #[arg(long)]
-        force: bool,
-        /// Base seed of the evaluation samples.
-        #[arg(long, default_value_t = 1000)]
-        seed: u64,
-        /// Training seeds, comma-separated.
-        #[arg(long, value_delimiter = ',', default_values_t = reproduce::DEFAULT_SEEDS)]
-        seeds: Vec<u64>,
-        /// Tasks, comma-separated (default: valve,abacus,bottle): the report then has
-        /// these tasks' tables and claims only.
-        #[arg(long, value_delimiter = ',')]
-        tasks: Vec<String>,
-        /// Jobs (trainings and evaluations) run at once, each in its own process (default:
-        /// the number of cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Run only job K of the plan saved in --out (what each of the pool's worker
-        /// processes runs), and write its outcome into OUT/jobs/.
-        #[arg(long, value_name = "K")]
-        job: Option<usize>,
-        /// No progress display.
-        #[arg(long)]
-        quiet: bool,
-    },
+    /// and claim checks (Markdown, CSV, JSON, SVG), locally or as a Slurm array job.
+    Reproduce(reproduce::cli::ReproduceCli),
     /// Draw a training run's learning curves and correspondence weights (SVG) into
     /// RUN/plots/ (also done at the end of every `train`).
     Plot {
@@ -258,55 +223,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::Reproduce {
-            out,
-            samples,
-            quick,
-            force,
-            seed,
-            seeds,
-            tasks,
-            jobs,
-            job,
-            quiet,
-        } => {
-            if let Some(k) = job {
-                return reproduce::run_job(&out, k);
-            }
-            let jobs = jobs.unwrap_or_else(|| {
-                std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
-            });
-            let summary = reproduce::run(&reproduce::ReproduceArgs {
-                out: out.clone(),
-                samples,
-                quick,
-                force,
-                seed,
-                seeds,
-                tasks,
-                jobs,
-                quiet,
-            })?;
-            let report = out.join("report.md");
-            if !summary.failed_jobs.is_empty() {
-                let names: Vec<&str> = summary.failed_jobs.iter().map(|f| f.job.as_str()).collect();
-                return Err(CliError::Usage(format!(
-                    "{} of {} jobs failed ({}); the report at {} marks their cells and names the errors; run the same command again to retry them",
-                    names.len(),
-                    summary.reports.len() + names.len(),
-                    names.join(", "),
-                    report.display()
-                )));
-            }
-            let robust = summary.claims.iter().filter(|c| c.holds).count();
-            stdout::write(&format!(
-                "reproduced in {:.1} min: {robust} of {} claims hold at every seed; report at {}\n",
-                summary.wall_seconds / 60.0,
-                summary.claims.len(),
-                report.display()
-            ))?;
-            Ok(())
-        }
+        Command::Reproduce(args) => reproduce::cli::run(args),
         Command::Plot { run } => {
             for path in run_plots::write_plots(&run)? {
                 stdout::write(&format!("{}\n", path.display()))?;

@@ -49,8 +49,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             let resume = run_dir.join("config.toml").exists();
             crate::train::run(&crate::train::TrainArgs {
                 task: job.task.name().into(),
-                config_file: (variant.is_some() || plan.quick_iterations.is_some())
-                    .then(|| layout.config(job.task, &job.method)),
+                config_file: layout.job_config(job, variant, plan.quick_iterations.is_some()),
                 seed: Some(job.seed),
                 iterations: plan.quick_iterations,
                 out: run_dir.clone(),

@@ -9,17 +9,22 @@
 //! started again with the same `--out` keeps the finished jobs and resumes the others from
 //! their training checkpoints.
 
+pub mod cli;
 pub mod job;
 pub mod plan;
 pub mod pool;
+pub mod queue;
 pub mod report;
+pub mod slurm;
 pub mod stats;
+pub mod sweep;
+pub mod sweep_report;
 pub mod verdicts;
 
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crate::atomic::write_atomic;
 use crate::baselines::MethodKind;
@@ -42,12 +47,17 @@ pub const DEFAULT_SEEDS: [u64; 3] = [1, 2, 3];
 
 /// The files `reproduce` writes at the top of its output folder (besides the folders of
 /// [`Layout::folders`] and `plan.json`).
-const OUTPUT_FILES: [&str; 4] = [
+const OUTPUT_FILES: [&str; 6] = [
     "measurements.csv",
     "valve_rotation.svg",
     "results.json",
     "report.md",
+    "sweep.md",
+    SWEEP_COPY,
 ];
+
+/// The copy of the sweep file a sweep's output folder keeps (what its jobs were planned from).
+const SWEEP_COPY: &str = "sweep.toml";
 
 /// The parsed `reproduce` arguments.
 pub struct ReproduceArgs {
@@ -64,8 +74,11 @@ pub struct ReproduceArgs {
     pub seeds: Vec<u64>,
     /// Task names (`--tasks`); empty means every task.
     pub tasks: Vec<String>,
-    /// Jobs run at once.
-    pub jobs: usize,
+    /// A sweep file to run instead of the paper's reproduce (`--sweep`); the settings above
+    /// then come from it.
+    pub sweep: Option<PathBuf>,
+    /// Where the jobs run.
+    pub executor: Executor,
     pub quiet: bool,
 }
 
@@ -110,6 +123,9 @@ pub struct ReproduceSummary {
     pub intervals: Vec<CellInterval>,
     pub failed_jobs: Vec<FailedJob>,
     pub reports: Vec<SeededReport>,
+    /// A sweep's results per grid point (none for the paper's reproduce).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<sweep_report::PointResult>,
 }
 
 /// The commit of the working directory's git checkout (with `-dirty` when tracked files
@@ -155,6 +171,12 @@ pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, CliError> {
 
 /// The plan these arguments ask for, after checking them.
 fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
+    if matches!(args.executor, Executor::Local { jobs: 0 }) {
+        return Err(CliError::Usage("--jobs: expected at least 1".into()));
+    }
+    if let Some(file) = &args.sweep {
+        return sweep::load(file);
+    }
     let samples = args
         .samples
         .unwrap_or(if args.quick { QUICK_SAMPLES } else { 10 });
@@ -175,9 +197,6 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
         return Err(CliError::Usage(format!(
             "--seeds: seed {s} is given twice (expected distinct seeds)"
         )));
-    }
-    if args.jobs == 0 {
-        return Err(CliError::Usage("--jobs: expected at least 1".into()));
     }
     let tasks = requested_tasks(&args.tasks)?;
     let iterations = args.quick.then_some(QUICK_ITERATIONS);
@@ -236,7 +255,13 @@ fn clear(layout: &Layout) -> Result<(), CliError> {
 /// Prepares the output folder for `plan`: a new or emptied folder gets the plan and the
 /// trained baselines' configs; a folder holding the same plan is resumed as it is; anything
 /// else needs `--force`.
-fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
+/// A sweep's file is copied into the folder as `sweep.toml`.
+fn prepare(
+    layout: &Layout,
+    plan: &Plan,
+    force: bool,
+    sweep: Option<&Path>,
+) -> Result<(), CliError> {
     let non_empty = std::fs::read_dir(&layout.out).is_ok_and(|mut d| d.next().is_some());
     if non_empty && !force {
         let path = layout.plan();
@@ -259,7 +284,19 @@ fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
         std::fs::create_dir_all(&dir)
             .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
     }
-    for &task in &plan.tasks {
+    if let Some(file) = sweep {
+        let text = std::fs::read(file).map_err(|e| CliError::file(file, e))?;
+        write_atomic(&layout.out.join(SWEEP_COPY), &text)?;
+    }
+    for point in &plan.points {
+        write_atomic(&layout.point_config(&point.name), point.config.as_bytes())?;
+    }
+    let reproduce_tasks = if plan.points.is_empty() {
+        &plan.tasks[..]
+    } else {
+        &[]
+    };
+    for &task in reproduce_tasks {
         for method in crate::baselines::methods(task) {
             if let MethodKind::Trained { variant } = method.kind {
                 if let Some(text) =
@@ -305,8 +342,56 @@ pub fn run_job(out: &Path, index: usize) -> Result<(), CliError> {
     job::run(&plan, &layout, index).map(|_| ())
 }
 
-/// Runs `gps-cli reproduce`.
-pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
+/// Where a reproduce's jobs run.
+pub enum Executor {
+    /// A pool of this many worker processes on this machine (`--jobs`).
+    Local { jobs: usize },
+    /// Array tasks of a Slurm job (`--slurm`).
+    Slurm(SlurmRun),
+}
+
+/// The settings of `--slurm` (and `--resubmit-failed`).
+pub struct SlurmRun {
+    /// What each array task asks for; `None` keeps the script already in `OUT/slurm/`
+    /// (`--resubmit-failed` without resource options).
+    pub resources: Option<slurm::Resources>,
+    /// How often to poll the queue while waiting; `None` returns after submitting
+    /// (`--no-wait`).
+    pub wait: Option<Duration>,
+    /// Write the script and the job table without submitting them (`--dry-run`).
+    pub dry_run: bool,
+}
+
+/// How an invocation of reproduce ended.
+pub enum Finished {
+    /// Every job ran (or failed) and the report is written.
+    Report(ReproduceSummary),
+    /// Jobs were submitted to Slurm and not waited for (`--no-wait`).
+    Submitted {
+        submission: slurm::Submission,
+        script: PathBuf,
+    },
+    /// The script was written, not submitted (`--dry-run`); `tasks` jobs were to run.
+    DryRun { script: PathBuf, tasks: usize },
+}
+
+/// The outcomes of the plan's finished jobs, by index.
+fn finished_outcomes(
+    layout: &Layout,
+    plan: &Plan,
+) -> Result<BTreeMap<usize, job::JobOutcome>, CliError> {
+    let mut outcomes = BTreeMap::new();
+    for (k, job) in plan.jobs.iter().enumerate() {
+        if let Some(outcome) = job::load_outcome(layout, job)? {
+            outcomes.insert(k, outcome);
+        }
+    }
+    Ok(outcomes)
+}
+
+/// Runs `gps-cli reproduce`: plans, prepares (or resumes) the output folder and runs the
+/// unfinished jobs where `args.executor` says.
+pub fn run(args: &ReproduceArgs) -> Result<Finished, CliError> {
     let started = Instant::now();
     // The tree as the run found it: edits made while it runs do not change what it ran.
     let commit = current_commit();
@@ -314,77 +399,257 @@ pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
     let layout = Layout {
         out: args.out.clone(),
     };
-    prepare(&layout, &plan, args.force)?;
-    let mut outcomes = BTreeMap::new();
-    for (k, job) in plan.jobs.iter().enumerate() {
-        if let Some(outcome) = job::load_outcome(&layout, job)? {
-            outcomes.insert(k, outcome);
-        }
-    }
-    let pending: Vec<usize> = (0..plan.jobs.len())
-        .filter(|k| !outcomes.contains_key(k))
-        .collect();
-    if !args.quiet && !outcomes.is_empty() {
+    prepare(&layout, &plan, args.force, args.sweep.as_deref())?;
+    let done = finished_outcomes(&layout, &plan)?.len();
+    if !args.quiet && done > 0 {
         eprintln!(
-            "reproduce: resuming {}: {} of {} jobs already done",
+            "reproduce: resuming {}: {done} of {} jobs already done",
             layout.out.display(),
-            outcomes.len(),
             plan.jobs.len()
         );
     }
-    let ended = pool::run(
-        &plan,
-        &layout,
-        &pending,
-        outcomes.len(),
-        args.jobs,
-        args.quiet,
-    )?;
-    let mut failed_jobs = Vec::new();
-    for (k, how) in ended {
-        let job = &plan.jobs[k];
-        match how {
-            Ended::Finished => match job::load_outcome(&layout, job)? {
-                Some(outcome) => {
-                    outcomes.insert(k, outcome);
-                }
-                None => failed_jobs.push(FailedJob {
-                    job: job.name(),
-                    error: "the worker exited without writing its outcome".into(),
-                    log: format!("logs/{}.log", job.name()),
-                }),
-            },
-            Ended::Failed(error) => failed_jobs.push(FailedJob {
-                job: job.name(),
-                error,
-                log: format!("logs/{}.log", job.name()),
-            }),
+    match &args.executor {
+        Executor::Local { jobs } => {
+            let errors = run_locally(&layout, &plan, *jobs, args.quiet)?;
+            let flags = format!("--jobs {jobs}");
+            let failure = |_: &Layout, plan: &Plan, k: usize| local_failure(plan, k, &errors);
+            report(&layout, &plan, commit, started, &flags, *jobs, &failure).map(Finished::Report)
+        }
+        Executor::Slurm(run) => run_on_slurm(&layout, &plan, run, commit, started, args.quiet),
+    }
+}
+
+/// Runs the plan's unfinished jobs in a local pool of `jobs` workers and returns the error
+/// of each worker that failed, by job index.
+fn run_locally(
+    layout: &Layout,
+    plan: &Plan,
+    jobs: usize,
+    quiet: bool,
+) -> Result<BTreeMap<usize, String>, CliError> {
+    let outcomes = finished_outcomes(layout, plan)?;
+    let pending: Vec<usize> = (0..plan.jobs.len())
+        .filter(|k| !outcomes.contains_key(k))
+        .collect();
+    let ended = pool::run(plan, layout, &pending, outcomes.len(), jobs, quiet)?;
+    Ok(ended
+        .into_iter()
+        .filter_map(|(k, how)| match how {
+            Ended::Failed(error) => Some((k, error)),
+            Ended::Finished => None,
+        })
+        .collect())
+}
+
+/// A job without an outcome after a local pool run, with its worker's error.
+fn local_failure(plan: &Plan, k: usize, errors: &BTreeMap<usize, String>) -> FailedJob {
+    let job = &plan.jobs[k];
+    FailedJob {
+        job: job.name(),
+        error: errors
+            .get(&k)
+            .cloned()
+            .unwrap_or_else(|| "the worker exited without writing its outcome".into()),
+        log: format!("logs/{}.log", job.name()),
+    }
+}
+
+/// A job without an outcome after a Slurm run: its array task's error and Slurm log.
+fn slurm_failure(layout: &Layout, plan: &Plan, k: usize) -> FailedJob {
+    FailedJob {
+        job: plan.jobs[k].name(),
+        error: slurm::failure_message(layout, k),
+        log: slurm::SlurmLayout::log_name(k),
+    }
+}
+
+/// Submits the plan's unfinished jobs as a Slurm array (after writing the script), waits for
+/// them unless told not to, and writes the report.
+fn run_on_slurm(
+    layout: &Layout,
+    plan: &Plan,
+    run: &SlurmRun,
+    commit: String,
+    started: Instant,
+    quiet: bool,
+) -> Result<Finished, CliError> {
+    let script = match &run.resources {
+        Some(resources) => slurm::write_files(plan, layout, &slurm::binary()?, resources)?,
+        None => slurm::SlurmLayout::new(layout).script(),
+    };
+    let outcomes = finished_outcomes(layout, plan)?;
+    let pending: Vec<usize> = (0..plan.jobs.len())
+        .filter(|k| !outcomes.contains_key(k))
+        .collect();
+    if run.dry_run {
+        return Ok(Finished::DryRun {
+            script,
+            tasks: pending.len(),
+        });
+    }
+    if !pending.is_empty() {
+        let submission = slurm::submit(layout, &pending)?;
+        if !quiet {
+            eprintln!(
+                "reproduce: submitted {} array tasks as Slurm job {} ({})",
+                pending.len(),
+                submission.job_id,
+                script.display()
+            );
+        }
+        let Some(poll) = run.wait else {
+            return Ok(Finished::Submitted { submission, script });
+        };
+        queue::wait(plan, layout, &submission, outcomes.len(), poll, quiet)?;
+    }
+    let tasks = slurm::submissions(layout)?
+        .last()
+        .map_or(0, |s| s.tasks.len());
+    report(
+        layout,
+        plan,
+        commit,
+        started,
+        "--slurm",
+        tasks,
+        &slurm_failure,
+    )
+    .map(Finished::Report)
+}
+
+/// Refuses to act on a folder whose last Slurm submission still has tasks in the queue:
+/// submitting its jobs again would run them twice into the same folders.
+fn ensure_nothing_queued(layout: &Layout) -> Result<(), CliError> {
+    if let Some(last) = slurm::submissions(layout)?.last() {
+        let active = queue::active_tasks(&last.job_id)?;
+        if !active.is_empty() {
+            return Err(CliError::file(
+                &layout.out,
+                format!(
+                    "Slurm job {} still has {} array tasks queued or running; wait for them (or scancel {}) first",
+                    last.job_id,
+                    active.len(),
+                    last.job_id
+                ),
+            ));
         }
     }
-    let summary = summarise(args, &plan, commit, &outcomes, failed_jobs, started);
-    write_outputs(&layout, &summary)?;
+    Ok(())
+}
+
+/// Runs `gps-cli reproduce --resubmit-failed --out OUT`: submits again, as a new array job,
+/// the jobs of the plan in OUT that have no outcome, then waits and reports as `--slurm` does.
+pub fn resubmit_failed(out: &Path, run: &SlurmRun, quiet: bool) -> Result<Finished, CliError> {
+    let started = Instant::now();
+    let commit = current_commit();
+    let layout = Layout { out: out.into() };
+    let plan = plan::load(&layout.plan())?;
+    let script = slurm::SlurmLayout::new(&layout).script();
+    if run.resources.is_none() && !script.exists() {
+        return Err(CliError::file(
+            &script,
+            "no Slurm script to resubmit (run `gps-cli reproduce --slurm` first)",
+        ));
+    }
+    ensure_nothing_queued(&layout)?;
+    run_on_slurm(&layout, &plan, run, commit, started, quiet)
+}
+
+/// Runs `gps-cli reproduce --collect --out OUT`: writes the report of the plan in OUT from
+/// the jobs finished so far (after a `--slurm --no-wait`), listing the others as failed.
+pub fn collect(out: &Path) -> Result<ReproduceSummary, CliError> {
+    let commit = current_commit();
+    let layout = Layout { out: out.into() };
+    let plan = plan::load(&layout.plan())?;
+    let submissions = slurm::submissions(&layout)?;
+    let tasks = submissions.last().map_or(0, |s| s.tasks.len());
+    // The wall time from the first submission to the last finished job.
+    let first = submissions.first().map_or(0, |s| s.submitted_at);
+    let last = finished_outcomes(&layout, &plan)?
+        .values()
+        .filter_map(|o| {
+            std::fs::metadata(layout.result(&o.job))
+                .ok()?
+                .modified()
+                .ok()
+        })
+        .max()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(first, |d| d.as_secs());
+    let wall = Duration::from_secs(last.saturating_sub(first));
+    let started = Instant::now()
+        .checked_sub(wall)
+        .unwrap_or_else(Instant::now);
+    report(
+        &layout,
+        &plan,
+        commit,
+        started,
+        "--collect",
+        tasks,
+        &slurm_failure,
+    )
+}
+
+/// The report step every way of running ends with: reads every finished job's outcome from
+/// the folder, lists the others as failed (described by `failure`), and writes the outputs.
+fn report(
+    layout: &Layout,
+    plan: &Plan,
+    commit: String,
+    started: Instant,
+    flags: &str,
+    workers: usize,
+    failure: &dyn Fn(&Layout, &Plan, usize) -> FailedJob,
+) -> Result<ReproduceSummary, CliError> {
+    let outcomes = finished_outcomes(layout, plan)?;
+    let failed_jobs: Vec<FailedJob> = (0..plan.jobs.len())
+        .filter(|k| !outcomes.contains_key(k))
+        .map(|k| failure(layout, plan, k))
+        .collect();
+    let summary = summarise(
+        &layout.out,
+        plan,
+        commit,
+        &outcomes,
+        failed_jobs,
+        started,
+        flags,
+        workers,
+    );
+    write_outputs(layout, plan, &summary)?;
     Ok(summary)
 }
 
 /// The summary of a reproduce from its jobs' outcomes, in report order.
+#[allow(clippy::too_many_arguments)]
 fn summarise(
-    args: &ReproduceArgs,
+    out: &Path,
     plan: &Plan,
     commit: String,
     outcomes: &BTreeMap<usize, job::JobOutcome>,
     failed_jobs: Vec<FailedJob>,
     started: Instant,
+    flags: &str,
+    workers: usize,
 ) -> ReproduceSummary {
     let finished: Vec<&job::JobOutcome> = plan
         .report_order()
         .into_iter()
         .filter_map(|j| outcomes.values().find(|o| o.job == *j))
         .collect();
+    // In a sweep a report's method is its grid point, which tells the points apart.
     let reports: Vec<SeededReport> = finished
         .iter()
-        .map(|o| SeededReport {
-            seed: o.job.seed,
-            report: o.report.clone(),
+        .map(|o| {
+            let mut report = o.report.clone();
+            if let Some(point) = &o.job.point {
+                report.method = point.clone();
+            }
+            SeededReport {
+                seed: o.job.seed,
+                report,
+            }
         })
         .collect();
     let mut by_seed: BTreeMap<u64, Vec<crate::eval::EvalReport>> = BTreeMap::new();
@@ -393,17 +658,23 @@ fn summarise(
     }
     let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
     let mut command = format!(
-        "gps-cli reproduce --out {} --samples {} --seeds {} --jobs {}",
-        args.out.display(),
+        "gps-cli reproduce --out {} --samples {} --seeds {} {flags}",
+        out.display(),
         plan.samples,
         seeds.join(","),
-        args.jobs
     );
-    if plan.tasks != plan::TASKS {
+    if !plan.points.is_empty() {
+        command = format!(
+            "gps-cli reproduce --sweep {} --out {} {flags}",
+            out.join(SWEEP_COPY).display(),
+            out.display()
+        );
+    } else if plan.tasks != plan::TASKS {
         let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
         command.push_str(&format!(" --tasks {}", tasks.join(",")));
     }
-    if args.quick {
+    let quick = plan.quick_iterations.is_some();
+    if quick {
         command.push_str(" --quick");
     }
     ReproduceSummary {
@@ -411,11 +682,11 @@ fn summarise(
         commit,
         cpu: cpu_model(),
         libtorch_kernels: crate::libtorch_cpu::selection(),
-        quick: args.quick,
+        quick,
         samples: plan.samples,
         training_iterations: plan.quick_iterations,
         seeds: plan.seeds.clone(),
-        workers: args.jobs,
+        workers,
         wall_seconds: started.elapsed().as_secs_f64(),
         timings: finished
             .iter()
@@ -427,19 +698,31 @@ fn summarise(
                 eval_seconds: o.eval_seconds,
             })
             .collect(),
-        claims: verdicts::claims_over_seeds(&plan.seeds, &by_seed),
+        claims: if plan.points.is_empty() {
+            verdicts::claims_over_seeds(&plan.seeds, &by_seed)
+        } else {
+            Vec::new()
+        },
+        points: sweep_report::point_results(plan, &reports),
         intervals: report::cell_intervals(&reports),
         failed_jobs,
         reports,
     }
 }
 
-fn write_outputs(layout: &Layout, summary: &ReproduceSummary) -> Result<(), CliError> {
+fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Result<(), CliError> {
     let out = &layout.out;
     write_atomic(
         &out.join("measurements.csv"),
         report::measurements_csv(&summary.reports).as_bytes(),
     )?;
+    if !plan.points.is_empty() {
+        write_atomic(&out.join("results.json"), &to_json(summary)?)?;
+        return write_atomic(
+            &out.join("sweep.md"),
+            sweep_report::markdown(summary).as_bytes(),
+        );
+    }
     if summary.reports.iter().any(|r| r.report.task == "valve") {
         report::write_valve_plot(&out.join("valve_rotation.svg"), &summary.reports)?;
     }

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+use super::sweep::GridPoint;
 use crate::atomic::write_atomic;
 use crate::baselines::{methods, Method, MethodKind};
 use crate::error::CliError;
@@ -30,12 +31,19 @@ pub struct Job {
     pub method: String,
     /// The training seed; a hand-designed baseline has no training, so its seed only names it.
     pub seed: u64,
+    /// In a sweep, the grid point's name: the job trains with `configs/<point>.toml`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<String>,
 }
 
 impl Job {
-    /// `<task>_<method>_seed<S>`: the job's run folder, eval report and result file name.
+    /// `<task>_<method>_seed<S>` (in a sweep `<point>_seed<S>`): the job's run folder, eval
+    /// report and result file name.
     pub fn name(&self) -> String {
-        format!("{}_{}_seed{}", self.task.name(), self.method, self.seed)
+        match &self.point {
+            Some(point) => format!("{point}_seed{}", self.seed),
+            None => format!("{}_{}_seed{}", self.task.name(), self.method, self.seed),
+        }
     }
 
     /// The method of the task's experiment this job runs.
@@ -72,6 +80,9 @@ pub struct Plan {
     pub seeds: Vec<u64>,
     /// The jobs in the order the pool starts them (see [`Plan::new`]).
     pub jobs: Vec<Job>,
+    /// A sweep's grid points (see [`super::sweep`]); empty for the paper's reproduce.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<GridPoint>,
 }
 
 fn every_task() -> Vec<hand_sim::Task> {
@@ -119,6 +130,7 @@ impl Plan {
                         task,
                         method: method.name.to_string(),
                         seed,
+                        point: None,
                     };
                     ranked.push((cost_rank(task, &method), job));
                 }
@@ -134,12 +146,63 @@ impl Plan {
             tasks,
             seeds: seeds.to_vec(),
             jobs: ranked.into_iter().map(|(_, job)| job).collect(),
+            points: Vec::new(),
+        }
+    }
+
+    /// A sweep's plan: one job per grid point and seed, the longest tasks first, then point
+    /// by point and seed by seed. Each job trains with its point's config (written as
+    /// `configs/<point>.toml`), which carries any iteration count of its own.
+    pub fn sweep(points: Vec<GridPoint>, seeds: &[u64], samples: usize, eval_seed: u64) -> Plan {
+        let mut ranked: Vec<(u32, Job)> = Vec::new();
+        for point in &points {
+            let rank = methods(point.task)
+                .iter()
+                .find(|m| m.name == point.method)
+                .map_or(0, |m| cost_rank(point.task, m));
+            for &seed in seeds {
+                let job = Job {
+                    task: point.task,
+                    method: point.method.clone(),
+                    seed,
+                    point: Some(point.name.clone()),
+                };
+                ranked.push((rank, job));
+            }
+        }
+        ranked.sort_by_key(|(rank, _)| std::cmp::Reverse(*rank));
+        let tasks = TASKS
+            .into_iter()
+            .filter(|t| points.iter().any(|p| p.task == *t))
+            .collect();
+        Plan {
+            format_version: PLAN_FORMAT_VERSION,
+            samples,
+            eval_seed,
+            quick_iterations: None,
+            tasks,
+            seeds: seeds.to_vec(),
+            jobs: ranked.into_iter().map(|(_, job)| job).collect(),
+            points,
         }
     }
 
     /// The jobs in report order: the paper's task and method order, then seed order.
+    /// In a sweep: grid point by grid point, then seed order.
     pub fn report_order(&self) -> Vec<&Job> {
         let mut order: Vec<&Job> = Vec::new();
+        for point in &self.points {
+            for seed in &self.seeds {
+                order.extend(
+                    self.jobs
+                        .iter()
+                        .find(|j| j.point.as_deref() == Some(&point.name) && j.seed == *seed),
+                );
+            }
+        }
+        if !self.points.is_empty() {
+            return order;
+        }
         for &task in &self.tasks {
             for method in methods(task) {
                 for seed in &self.seeds {
@@ -172,6 +235,17 @@ impl Layout {
         self.out
             .join("configs")
             .join(format!("{}_{method}.toml", task.name()))
+    }
+    /// A sweep's grid point's config, written before any job starts.
+    pub fn point_config(&self, point: &str) -> PathBuf {
+        self.out.join("configs").join(format!("{point}.toml"))
+    }
+    /// The config overlay job `job` trains with, if any.
+    pub fn job_config(&self, job: &Job, variant: Option<&str>, quick: bool) -> Option<PathBuf> {
+        match &job.point {
+            Some(point) => Some(self.point_config(point)),
+            None => (variant.is_some() || quick).then(|| self.config(job.task, &job.method)),
+        }
     }
     pub fn run(&self, job: &Job) -> PathBuf {
         self.out.join("runs").join(job.name())

@@ -1,0 +1,237 @@
+//! The `gps-cli reproduce` command line: its arguments, which way of running they select
+//! (a local pool, a Slurm array, one job, collecting a report), and what it prints.
+
+use clap::Args;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use super::slurm::Resources;
+use super::{Executor, Finished, ReproduceArgs, ReproduceSummary, SlurmRun};
+use crate::error::CliError;
+use crate::stdout;
+
+/// Train and evaluate every method on every task and write the paper's tables, figure and
+/// claim checks (Markdown, CSV, JSON, SVG).
+#[derive(Args)]
+pub struct ReproduceCli {
+    /// Output folder. Started again with the same folder and settings, reproduce keeps
+    /// the finished jobs and resumes the others. With --slurm it must be on a filesystem the
+    /// compute nodes share.
+    #[arg(long, default_value = "runs/reproduce")]
+    out: PathBuf,
+    /// Samples per placement (default 10; 2 with --quick).
+    #[arg(long)]
+    samples: Option<usize>,
+    /// One training iteration per run and few samples: checks the pipeline in minutes.
+    #[arg(long)]
+    quick: bool,
+    /// Replace the contents of an existing output folder instead of resuming it.
+    #[arg(long)]
+    force: bool,
+    /// Base seed of the evaluation samples.
+    #[arg(long, default_value_t = 1000)]
+    seed: u64,
+    /// Training seeds, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = super::DEFAULT_SEEDS)]
+    seeds: Vec<u64>,
+    /// Tasks, comma-separated (default: valve,abacus,bottle): the report then has
+    /// these tasks' tables and claims only.
+    #[arg(long, value_delimiter = ',')]
+    tasks: Vec<String>,
+    /// Jobs (trainings and evaluations) run at once, each in its own process (default:
+    /// the number of cores).
+    #[arg(long, conflicts_with = "slurm")]
+    jobs: Option<usize>,
+    /// Run only job K of the plan saved in --out (what each of the pool's worker
+    /// processes and each Slurm array task runs), and write its outcome into OUT/jobs/.
+    #[arg(long, value_name = "K", conflicts_with_all = ["slurm", "collect", "resubmit_failed"])]
+    job: Option<usize>,
+    /// Run the jobs as a Slurm array job: write OUT/slurm/reproduce.sbatch and the job table
+    /// OUT/slurm/jobs.tsv, submit it with sbatch, wait for it, and write the report.
+    #[arg(long)]
+    slurm: bool,
+    /// Slurm partition of the array tasks (default: the cluster's default partition).
+    #[arg(long)]
+    partition: Option<String>,
+    /// CPUs per array task (sbatch --cpus-per-task).
+    #[arg(long)]
+    cpus_per_task: Option<u32>,
+    /// Memory per array task (sbatch --mem, e.g. 4G).
+    #[arg(long)]
+    mem: Option<String>,
+    /// Time limit per array task (sbatch --time, e.g. 02:00:00).
+    #[arg(long)]
+    time: Option<String>,
+    /// With --slurm: return after submitting; `reproduce --collect` writes the report later.
+    #[arg(long)]
+    no_wait: bool,
+    /// With --slurm: write the script and the job table, submit nothing.
+    #[arg(long)]
+    dry_run: bool,
+    /// Seconds between two looks at the Slurm queue while waiting.
+    #[arg(long, default_value_t = 10.0)]
+    poll_seconds: f64,
+    /// Write the report of the reproduce in --out from the jobs finished so far (after
+    /// --slurm --no-wait), listing the others as failed.
+    #[arg(long, conflicts_with_all = ["slurm", "resubmit_failed"])]
+    collect: bool,
+    /// Submit again to Slurm, as a new array job, the jobs of the reproduce in --out that
+    /// have no outcome (failed or never ran), then wait and report as --slurm does.
+    #[arg(long, conflicts_with = "slurm")]
+    resubmit_failed: bool,
+    /// Run the study of this sweep file (TOML: tasks, methods, seeds, config overrides and a
+    /// grid of config values) instead of the paper's reproduce: every grid point at every
+    /// seed, locally or with --slurm, with a table of results per grid point (OUT/sweep.md).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["tasks", "seeds", "samples", "quick", "seed", "job", "collect", "resubmit_failed"])]
+    sweep: Option<PathBuf>,
+    /// No progress display.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl ReproduceCli {
+    /// The Slurm resources given on the command line, if any was.
+    fn resources(&self) -> Option<Resources> {
+        let r = Resources {
+            partition: self.partition.clone(),
+            cpus_per_task: self.cpus_per_task,
+            mem: self.mem.clone(),
+            time: self.time.clone(),
+        };
+        (r != Resources::default()).then_some(r)
+    }
+
+    /// The Slurm settings, after checking that the Slurm-only options come with a Slurm mode.
+    fn slurm_run(&self) -> Result<SlurmRun, CliError> {
+        let slurm_mode = self.slurm || self.resubmit_failed;
+        let given = [
+            ("--partition", self.partition.is_some()),
+            ("--cpus-per-task", self.cpus_per_task.is_some()),
+            ("--mem", self.mem.is_some()),
+            ("--time", self.time.is_some()),
+            ("--no-wait", self.no_wait),
+            ("--dry-run", self.dry_run),
+        ];
+        if let Some((flag, _)) = given.iter().find(|(_, g)| *g && !slurm_mode) {
+            return Err(CliError::Usage(format!(
+                "{flag}: only with --slurm or --resubmit-failed"
+            )));
+        }
+        if self.cpus_per_task == Some(0) {
+            return Err(CliError::Usage(
+                "--cpus-per-task: expected at least 1".into(),
+            ));
+        }
+        if !(self.poll_seconds.is_finite() && self.poll_seconds > 0.0) {
+            return Err(CliError::Usage(format!(
+                "--poll-seconds: expected a positive number of seconds, got {}",
+                self.poll_seconds
+            )));
+        }
+        let resources = match self.resources() {
+            Some(r) => Some(r),
+            // --slurm always writes its script; a resubmission keeps the one it finds.
+            None if self.slurm => Some(Resources::default()),
+            None => None,
+        };
+        Ok(SlurmRun {
+            resources,
+            wait: (!self.no_wait).then(|| Duration::from_secs_f64(self.poll_seconds)),
+            dry_run: self.dry_run,
+        })
+    }
+}
+
+/// Runs `gps-cli reproduce` with these arguments.
+pub fn run(cli: ReproduceCli) -> Result<(), CliError> {
+    if let Some(k) = cli.job {
+        return super::run_job(&cli.out, k);
+    }
+    let slurm = cli.slurm_run()?;
+    if cli.collect {
+        return print_report(&cli.out, &super::collect(&cli.out)?);
+    }
+    if cli.resubmit_failed {
+        return print_finished(
+            &cli.out,
+            super::resubmit_failed(&cli.out, &slurm, cli.quiet)?,
+        );
+    }
+    let executor = if cli.slurm {
+        Executor::Slurm(slurm)
+    } else {
+        Executor::Local {
+            jobs: cli.jobs.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+            }),
+        }
+    };
+    let finished = super::run(&ReproduceArgs {
+        out: cli.out.clone(),
+        samples: cli.samples,
+        quick: cli.quick,
+        force: cli.force,
+        seed: cli.seed,
+        seeds: cli.seeds,
+        tasks: cli.tasks,
+        sweep: cli.sweep,
+        executor,
+        quiet: cli.quiet,
+    })?;
+    print_finished(&cli.out, finished)
+}
+
+fn print_finished(out: &std::path::Path, finished: Finished) -> Result<(), CliError> {
+    match finished {
+        Finished::Report(summary) => print_report(out, &summary),
+        Finished::Submitted { submission, script } => stdout::write(&format!(
+            "submitted {} jobs as Slurm job {} ({}); `gps-cli reproduce --collect --out {}` writes the report once they have ended\n",
+            submission.tasks.len(),
+            submission.job_id,
+            script.display(),
+            out.display()
+        )),
+        Finished::DryRun { script, tasks } => stdout::write(&format!(
+            "wrote {} ({tasks} jobs to submit; nothing submitted)\n",
+            script.display()
+        )),
+    }
+}
+
+/// The closing line of a reproduce, or the error naming its failed jobs.
+fn print_report(out: &std::path::Path, summary: &ReproduceSummary) -> Result<(), CliError> {
+    let report = out.join(if summary.points.is_empty() {
+        "report.md"
+    } else {
+        "sweep.md"
+    });
+    if !summary.failed_jobs.is_empty() {
+        let names: Vec<&str> = summary.failed_jobs.iter().map(|f| f.job.as_str()).collect();
+        let logs: Vec<&str> = summary.failed_jobs.iter().map(|f| f.log.as_str()).collect();
+        return Err(CliError::Usage(format!(
+            "{} of {} jobs failed ({}; logs {}); the report at {} marks their cells and names the errors; run the same command again (or, on Slurm, `reproduce --resubmit-failed --out {}`) to retry them",
+            names.len(),
+            summary.reports.len() + names.len(),
+            names.join(", "),
+            logs.join(", "),
+            report.display(),
+            out.display()
+        )));
+    }
+    if !summary.points.is_empty() {
+        return stdout::write(&format!(
+            "swept {} grid points at {} seeds in {:.1} min; table at {}\n",
+            summary.points.len(),
+            summary.seeds.len(),
+            summary.wall_seconds / 60.0,
+            out.join("sweep.md").display()
+        ));
+    }
+    let robust = summary.claims.iter().filter(|c| c.holds).count();
+    stdout::write(&format!(
+        "reproduced in {:.1} min: {robust} of {} claims hold at every seed; report at {}\n",
+        summary.wall_seconds / 60.0,
+        summary.claims.len(),
+        report.display()
+    ))
+}
