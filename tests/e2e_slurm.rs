@@ -1,0 +1,520 @@
+//! `gps-cli reproduce --slurm` against a real Slurm: the test starts its own one-node cluster
+//! (munged, slurmctld and slurmd from Debian's `slurm-wlm` and `munge`, with a key, sockets,
+//! state, spool and logs in a temporary folder, on free loopback ports), runs a quick
+//! reproduce of one task on it, and checks that its measurements, eval reports and claims
+//! equal those of the same reproduce run locally; that a failed array task is listed with its
+//! Slurm log and can be resubmitted alone; that `--no-wait` and `--collect` write the same
+//! report later; that `--dry-run` submits nothing; and that a missing or failing `sbatch` is
+//! a clear error. The daemons it started are stopped by their process ids when it ends, also
+//! when it fails. Without Slurm installed it fails, unless `SKIP_SLURM_TESTS=1`, when it says
+//! so loudly and passes.
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::net::TcpListener;
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The task of the comparison: the bottle plans two jobs (its trained `ours` and the
+/// hand-designed grasp), the fewest of any task, and still trains a method, evaluates both
+/// and checks the bottle's claims.
+const TASK: &str = "bottle";
+const JOBS: usize = 2;
+
+/// The programs the cluster needs, looked up on PATH and in the sbin folders.
+const PROGRAMS: [&str; 7] = [
+    "munged",
+    "mungekey",
+    "slurmctld",
+    "slurmd",
+    "sbatch",
+    "squeue",
+    "sinfo",
+];
+
+fn find_program(name: &str) -> Option<PathBuf> {
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    std::env::split_paths(&path)
+        .chain(["/usr/sbin", "/sbin", "/usr/local/sbin"].map(PathBuf::from))
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+}
+
+/// True when Slurm and munge are installed; false (after a loud message) only when
+/// `SKIP_SLURM_TESTS=1`; otherwise the test fails, saying what to install.
+fn slurm_available() -> bool {
+    let missing: Vec<&str> = PROGRAMS
+        .into_iter()
+        .filter(|p| find_program(p).is_none())
+        .collect();
+    if missing.is_empty() {
+        return true;
+    }
+    if std::env::var("SKIP_SLURM_TESTS").as_deref() == Ok("1") {
+        eprintln!(
+            "\n!!!!! SKIP_SLURM_TESTS=1: {} not installed, reproduce --slurm was NOT tested against a Slurm cluster !!!!!\n",
+            missing.join(", ")
+        );
+        return false;
+    }
+    panic!(
+        "{} not found: install Slurm (`apt-get install slurm-wlm munge`, as .ci/run does) or set SKIP_SLURM_TESTS=1 to skip the Slurm tests",
+        missing.join(", ")
+    );
+}
+
+/// A free TCP port on the loopback interface (bound, then released for the daemon).
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+fn short_hostname() -> String {
+    let out = Command::new("hostname")
+        .arg("-s")
+        .output()
+        .expect("hostname runs");
+    let name = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    assert!(!name.is_empty(), "hostname -s printed nothing");
+    name
+}
+
+/// A one-node Slurm cluster of this test's own; its daemons are killed by pid on drop.
+struct Cluster {
+    dir: tempfile::TempDir,
+    conf: PathBuf,
+    daemons: Vec<(&'static str, Child)>,
+}
+
+impl Cluster {
+    fn start() -> Cluster {
+        let dir = tempfile::tempdir().unwrap();
+        // munged wants every folder above its socket searchable by all.
+        std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o711)).unwrap();
+        let d = dir.path().to_path_buf();
+        for sub in ["munge", "state", "spool", "log"] {
+            std::fs::create_dir(d.join(sub)).unwrap();
+        }
+        let mut cluster = Cluster {
+            conf: d.join("slurm.conf"),
+            dir,
+            daemons: Vec::new(),
+        };
+        // A key of the test's own (a fresh Debian install makes /etc/munge/munge.key in
+        // munge's postinst; this test uses neither that key nor the system's socket).
+        let key = d.join("munge/munge.key");
+        let status = Command::new(find_program("mungekey").unwrap())
+            .args(["--create", "--keyfile"])
+            .arg(&key)
+            .status()
+            .unwrap();
+        assert!(status.success(), "mungekey --create failed");
+        let socket = d.join("munge/socket");
+        let mut munged = Command::new(find_program("munged").unwrap());
+        munged
+            .arg("--foreground")
+            .arg(format!("--key-file={}", key.display()))
+            .arg(format!("--socket={}", socket.display()))
+            .arg(format!(
+                "--pid-file={}",
+                d.join("munge/munged.pid").display()
+            ))
+            .arg(format!("--log-file={}", d.join("log/munged.log").display()))
+            .arg(format!("--seed-file={}", d.join("munge/seed").display()));
+        cluster.spawn("munged", &mut munged);
+        cluster.wait_for("munged's socket", || socket.exists());
+        std::fs::write(&cluster.conf, slurm_conf(&d, &socket)).unwrap();
+        let conf = cluster.conf.clone();
+        let mut ctld = Command::new(find_program("slurmctld").unwrap());
+        ctld.arg("-D").arg("-f").arg(&conf);
+        cluster.spawn("slurmctld", &mut ctld);
+        let mut slurmd = Command::new(find_program("slurmd").unwrap());
+        slurmd.arg("-D").arg("-f").arg(&conf);
+        cluster.spawn("slurmd", &mut slurmd);
+        let sinfo = find_program("sinfo").unwrap();
+        cluster.wait_for("the node to be idle", || {
+            let out = Command::new(&sinfo)
+                .env("SLURM_CONF", &conf)
+                .args(["-h", "-o", "%T"])
+                .output();
+            out.is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "idle")
+        });
+        cluster
+    }
+
+    fn spawn(&mut self, name: &'static str, command: &mut Command) {
+        let log = std::fs::File::create(self.dir.path().join(format!("log/{name}.out"))).unwrap();
+        let child = command
+            .stdin(Stdio::null())
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+        self.daemons.push((name, child));
+    }
+
+    /// Waits up to 60 s for `ready`, failing with the daemons' logs.
+    fn wait_for(&mut self, what: &str, ready: impl Fn() -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !ready() {
+            let exited = self
+                .daemons
+                .iter_mut()
+                .find_map(|(name, child)| Some((*name, child.try_wait().ok()??)));
+            if let Some((name, status)) = exited {
+                panic!(
+                    "{name} exited ({status}) while waiting for {what}:\n{}",
+                    self.logs()
+                );
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no {what} after 60 s:\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    fn logs(&self) -> String {
+        let mut s = String::new();
+        for entry in std::fs::read_dir(self.dir.path().join("log"))
+            .unwrap()
+            .flatten()
+        {
+            let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
+            s.push_str(&format!("--- {}\n{text}\n", entry.path().display()));
+        }
+        s
+    }
+
+    /// A Slurm client command talking to this cluster.
+    fn command(&self, program: &str) -> Command {
+        let mut c = Command::new(find_program(program).unwrap());
+        c.env("SLURM_CONF", &self.conf);
+        c
+    }
+
+    fn env(&self) -> Vec<(&'static str, String)> {
+        vec![("SLURM_CONF", self.conf.display().to_string())]
+    }
+
+    /// Waits until the queue is empty.
+    fn wait_idle(&self, limit: Duration) {
+        let deadline = Instant::now() + limit;
+        loop {
+            let out = self
+                .command("squeue")
+                .args(["-h", "-o", "%i"])
+                .output()
+                .unwrap();
+            if out.status.success() && out.stdout.is_empty() {
+                return;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the queue did not empty:\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(500));
+        }
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        // Cancel what may still run (a failed assertion mid-job), then stop the daemons this
+        // test started, by their process ids, the controller's clients first.
+        let _ = self.command("scancel").args(["--user", "root"]).status();
+        for (_, child) in self.daemons.iter_mut().rev() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// A minimal slurm.conf: root runs everything, no cgroups, no accounting database, state and
+/// spool in `dir`, one node (this host, at 127.0.0.1) with this machine's CPUs.
+fn slurm_conf(dir: &Path, munge_socket: &Path) -> String {
+    let host = short_hostname();
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let d = dir.display();
+    format!(
+        "ClusterName=gpstest
+SlurmctldHost={host}(127.0.0.1)
+SlurmUser=root
+SlurmdUser=root
+AuthType=auth/munge
+CredType=cred/munge
+AuthInfo=socket={socket}
+SlurmctldPort={ctld}
+SlurmdPort={slurmd}
+StateSaveLocation={d}/state
+SlurmdSpoolDir={d}/spool
+SlurmctldPidFile={d}/slurmctld.pid
+SlurmdPidFile={d}/slurmd.pid
+SlurmctldLogFile={d}/log/slurmctld.log
+SlurmdLogFile={d}/log/slurmd.log
+ProctrackType=proctrack/linuxproc
+TaskPlugin=task/none
+SelectType=select/cons_tres
+SelectTypeParameters=CR_Core
+JobAcctGatherType=jobacct_gather/none
+AccountingStorageType=accounting_storage/none
+JobCompType=jobcomp/none
+MpiDefault=none
+ReturnToService=2
+NodeName={host} NodeAddr=127.0.0.1 CPUs={cpus} State=UNKNOWN
+PartitionName=debug Nodes={host} Default=YES MaxTime=INFINITE State=UP
+",
+        socket = munge_socket.display(),
+        ctld = free_port(),
+        slurmd = free_port(),
+    )
+}
+
+fn reproduce(out: &Path, extra: &[&str], env: &[(&'static str, String)]) -> Run {
+    let mut args: Vec<String> = [
+        "reproduce",
+        "--quick",
+        "--seeds",
+        "1",
+        "--tasks",
+        TASK,
+        "--out",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    args.push(out.display().to_string());
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    gps_cli_with_env(args, &env)
+}
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// What must not depend on where the jobs ran: the raw measurements, every eval report
+/// (with the output folder's path replaced) and the claims.
+fn results(out: &Path) -> (String, Vec<(String, String)>, Value) {
+    let strip = |s: String| s.replace(out.to_str().unwrap(), "OUT");
+    let csv = strip(std::fs::read_to_string(out.join("measurements.csv")).unwrap());
+    let mut evals: Vec<(String, String)> = std::fs::read_dir(out.join("eval"))
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            (name, strip(std::fs::read_to_string(e.path()).unwrap()))
+        })
+        .collect();
+    evals.sort();
+    (
+        csv,
+        evals,
+        read_json(&out.join("results.json"))["claims"].clone(),
+    )
+}
+
+fn timed<T>(what: &str, f: impl FnOnce() -> T) -> T {
+    let started = Instant::now();
+    let value = f();
+    eprintln!("{what}: {:.1} s", started.elapsed().as_secs_f64());
+    value
+}
+
+#[test]
+fn a_slurm_reproduce_equals_the_local_one_and_resubmits_its_failed_tasks() {
+    if !slurm_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let local = dir.path().join("local");
+    timed("local reproduce --quick", || {
+        reproduce(&local, &["--quiet", "--jobs", "2"], &[]).expect_success("local reproduce")
+    });
+    let reference = results(&local);
+    assert_eq!(reference.1.len(), JOBS);
+
+    // sbatch missing from PATH: a clear error, and nothing submitted.
+    let slurm = dir.path().join("slurm");
+    let no_sbatch = reproduce(&slurm, &["--slurm"], &[("PATH", "/nonexistent".into())]);
+    no_sbatch.expect_error("--slurm without sbatch", &["sbatch", "PATH"]);
+    assert!(!slurm.join("slurm/submissions.json").exists());
+
+    let cluster = timed("starting the cluster", Cluster::start);
+    let env = cluster.env();
+
+    // --dry-run writes the script and the job table and submits nothing.
+    let dry = reproduce(
+        &slurm,
+        &[
+            "--slurm",
+            "--dry-run",
+            "--cpus-per-task",
+            "1",
+            "--time",
+            "00:30:00",
+        ],
+        &env,
+    )
+    .expect_success("--slurm --dry-run");
+    assert!(dry.stdout.contains("nothing submitted"), "{}", dry.stdout);
+    let script = std::fs::read_to_string(slurm.join("slurm/reproduce.sbatch")).unwrap();
+    for line in [
+        format!("#SBATCH --array=0-{}", JOBS - 1),
+        "#SBATCH --cpus-per-task=1".into(),
+        "#SBATCH --time=00:30:00".into(),
+    ] {
+        assert!(
+            script.lines().any(|l| l == line),
+            "no `{line}` in\n{script}"
+        );
+    }
+    let table = std::fs::read_to_string(slurm.join("slurm/jobs.tsv")).unwrap();
+    assert_eq!(table.lines().count(), JOBS + 1, "{table}");
+    assert!(
+        !slurm.join("slurm/submissions.json").exists(),
+        "dry run submitted"
+    );
+    cluster.wait_idle(Duration::from_secs(1));
+
+    // sbatch refusing the job (an unknown partition): its message, exit 1, nothing recorded.
+    reproduce(
+        &slurm,
+        &["--slurm", "--partition", "nosuch", "--quiet"],
+        &env,
+    )
+    .expect_error(
+        "--slurm into an unknown partition",
+        &["sbatch", "failed", "partition"],
+    );
+    assert!(!slurm.join("slurm/submissions.json").exists());
+
+    // The real thing: submitted, waited for, reported; equal to the local run.
+    let run = timed("reproduce --quick --slurm", || {
+        reproduce(&slurm, &["--slurm", "--poll-seconds", "1"], &env)
+            .expect_success("reproduce --slurm")
+    });
+    assert!(run.stdout.contains("claims hold"), "{}", run.stdout);
+    assert!(
+        run.stderr.contains("submitted 2 array tasks as Slurm job"),
+        "{}",
+        run.stderr
+    );
+    assert_eq!(results(&slurm), reference, "Slurm and local results differ");
+    let summary = read_json(&slurm.join("results.json"));
+    assert_eq!(summary["failed_jobs"], serde_json::json!([]));
+    assert!(summary["command"].as_str().unwrap().contains("--slurm"));
+    for k in 0..JOBS {
+        let marker = slurm.join(format!("slurm/exit/{k}"));
+        assert_eq!(
+            std::fs::read_to_string(&marker).unwrap().trim(),
+            "0",
+            "{}",
+            marker.display()
+        );
+    }
+
+    // A job made to fail (its eval report's path is a folder) is listed with its Slurm log.
+    let plan = read_json(&slurm.join("plan.json"));
+    let (k, job) = plan["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .find(|(_, j)| j["method"] == "hand_designed")
+        .map(|(k, j)| {
+            (
+                k,
+                format!(
+                    "{}_{}_seed{}",
+                    j["task"].as_str().unwrap(),
+                    j["method"].as_str().unwrap(),
+                    j["seed"]
+                ),
+            )
+        })
+        .unwrap();
+    std::fs::remove_file(slurm.join(format!("jobs/{job}.json"))).unwrap();
+    std::fs::remove_file(slurm.join(format!("eval/{job}.json"))).unwrap();
+    std::fs::create_dir(slurm.join(format!("eval/{job}.json"))).unwrap();
+    let log = format!("slurm/logs/task_{k}.log");
+    reproduce(
+        &slurm,
+        &["--resubmit-failed", "--poll-seconds", "1", "--quiet"],
+        &env,
+    )
+    .expect_error("a failing array task", &["1 of 2 jobs failed", &job, &log]);
+    let failed = &read_json(&slurm.join("results.json"))["failed_jobs"];
+    assert_eq!(failed.as_array().unwrap().len(), 1, "{failed}");
+    assert_eq!(failed[0]["job"], job.as_str());
+    assert_eq!(failed[0]["log"], log.as_str());
+    let error = failed[0]["error"].as_str().unwrap();
+    assert!(
+        error.contains("cannot write") && error.contains(&job),
+        "{error}"
+    );
+    assert!(std::fs::read_to_string(slurm.join(&log))
+        .unwrap()
+        .contains("gps-cli: error:"));
+    assert_ne!(
+        std::fs::read_to_string(slurm.join(format!("slurm/exit/{k}")))
+            .unwrap()
+            .trim(),
+        "0"
+    );
+    let md = std::fs::read_to_string(slurm.join("report.md")).unwrap();
+    assert!(md.contains("## Failed jobs") && md.contains(&log), "{md}");
+    let submissions = read_json(&slurm.join("slurm/submissions.json"));
+    assert_eq!(submissions.as_array().unwrap().len(), 2);
+    assert_eq!(
+        submissions[1]["tasks"],
+        serde_json::json!([k]),
+        "only the failed job resubmitted"
+    );
+
+    // Fixed, resubmitted without waiting, then collected: the same results as locally.
+    std::fs::remove_dir(slurm.join(format!("eval/{job}.json"))).unwrap();
+    let submitted = reproduce(&slurm, &["--resubmit-failed", "--no-wait"], &env)
+        .expect_success("--resubmit-failed --no-wait");
+    assert!(
+        submitted.stdout.contains("submitted 1 jobs as Slurm job"),
+        "{}",
+        submitted.stdout
+    );
+    assert!(
+        submitted.stdout.contains("--collect"),
+        "{}",
+        submitted.stdout
+    );
+    cluster.wait_idle(Duration::from_secs(300));
+    reproduce(&slurm, &["--collect"], &env).expect_success("--collect");
+    assert_eq!(
+        results(&slurm),
+        reference,
+        "collected and local results differ"
+    );
+    drop(cluster);
+}
+
+#[test]
+fn slurm_options_need_a_slurm_mode_and_collect_needs_a_reproduce() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("none");
+    reproduce(&out, &["--partition", "cpu"], &[])
+        .expect_error("--partition without --slurm", &["--partition", "--slurm"]);
+    reproduce(&out, &["--no-wait"], &[]).expect_error("--no-wait alone", &["--no-wait", "--slurm"]);
+    reproduce(&out, &["--collect"], &[]).expect_error("--collect of nothing", &["plan.json"]);
+    reproduce(&out, &["--resubmit-failed"], &[])
+        .expect_error("--resubmit-failed of nothing", &["plan.json"]);
+    assert!(!out.exists(), "nothing written");
+}
