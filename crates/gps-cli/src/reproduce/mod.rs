@@ -365,7 +365,7 @@ pub struct SlurmRun {
 /// How an invocation of reproduce ended.
 pub enum Finished {
     /// Every job ran (or failed) and the report is written.
-    Report(ReproduceSummary),
+    Report(Box<ReproduceSummary>),
     /// Jobs were submitted to Slurm and not waited for (`--no-wait`).
     Submitted {
         submission: slurm::Submission,
@@ -413,7 +413,8 @@ pub fn run(args: &ReproduceArgs) -> Result<Finished, CliError> {
             let errors = run_locally(&layout, &plan, *jobs, args.quiet)?;
             let flags = format!("--jobs {jobs}");
             let failure = |_: &Layout, plan: &Plan, k: usize| local_failure(plan, k, &errors);
-            report(&layout, &plan, commit, started, &flags, *jobs, &failure).map(Finished::Report)
+            report(&layout, &plan, commit, started, &flags, *jobs, &failure)
+                .map(|s| Finished::Report(Box::new(s)))
         }
         Executor::Slurm(run) => run_on_slurm(&layout, &plan, run, commit, started, args.quiet),
     }
@@ -514,7 +515,7 @@ fn run_on_slurm(
         tasks,
         &slurm_failure,
     )
-    .map(Finished::Report)
+    .map(|s| Finished::Report(Box::new(s)))
 }
 
 /// Refuses to act on a folder whose last Slurm submission still has tasks in the queue:
