@@ -496,6 +496,12 @@ fn a_slurm_reproduce_equals_the_local_one_and_resubmits_its_failed_tasks() {
         "{}",
         submitted.stdout
     );
+    // While that task runs (a hand-designed evaluation takes seconds), nothing is submitted
+    // again into the folder.
+    reproduce(&slurm, &["--resubmit-failed", "--no-wait"], &env).expect_error(
+        "a resubmission while the last one runs",
+        &["still has 1 array tasks queued or running", "scancel"],
+    );
     cluster.wait_idle(Duration::from_secs(300));
     reproduce(&slurm, &["--collect"], &env).expect_success("--collect");
     assert_eq!(
@@ -517,4 +523,140 @@ fn slurm_options_need_a_slurm_mode_and_collect_needs_a_reproduce() {
     reproduce(&out, &["--resubmit-failed"], &[])
         .expect_error("--resubmit-failed of nothing", &["plan.json"]);
     assert!(!out.exists(), "nothing written");
+}
+
+/// A two-point sweep of the bottle (one seed, one iteration, two policy epoch counts).
+const SWEEP: &str = "\
+tasks = [\"bottle\"]
+seeds = [1]
+samples = 1
+iterations = 1
+[config]
+samples.per_condition = 2
+[grid]
+\"policy.epochs\" = [5, 10]
+";
+
+fn sweep(file: &str, out: &Path, extra: &[&str], env: &[(&'static str, String)]) -> Run {
+    let mut args: Vec<String> = ["reproduce", "--quiet", "--sweep", file, "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    args.push(out.display().to_string());
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    gps_cli_with_env(args, &env)
+}
+
+#[test]
+fn a_sweep_on_slurm_gives_the_local_sweep_s_table_per_grid_point() {
+    if !slurm_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_file(dir.path(), "sweep.toml", SWEEP);
+    let local = dir.path().join("local");
+    timed("local sweep", || {
+        sweep(&file, &local, &["--jobs", "2"], &[]).expect_success("local sweep")
+    });
+    let cluster = Cluster::start();
+    let slurm = dir.path().join("slurm");
+    let run = timed("Slurm sweep", || {
+        sweep(
+            &file,
+            &slurm,
+            &["--slurm", "--poll-seconds", "1"],
+            &cluster.env(),
+        )
+        .expect_success("Slurm sweep")
+    });
+    assert!(
+        run.stdout.contains("swept 2 grid points at 1 seeds"),
+        "{}",
+        run.stdout
+    );
+    drop(cluster);
+
+    let (a, b) = (results(&local), results(&slurm));
+    assert_eq!(a.0, b.0, "measurements");
+    assert_eq!(a.1, b.1, "eval reports");
+    let points = |out: &Path| read_json(&out.join("results.json"))["points"].clone();
+    assert_eq!(points(&local), points(&slurm), "results per grid point");
+    let p = points(&slurm);
+    assert_eq!(p.as_array().unwrap().len(), 2);
+    assert_eq!(p[1]["point"], "bottle_ours_g1");
+    assert_eq!(p[1]["settings"]["policy.epochs"], "10");
+    assert_eq!(p[1]["seeds"], serde_json::json!([1]));
+    let success = &p[1]["measures"]["success"];
+    let (mean, low, high) = (
+        success["mean"].as_f64().unwrap(),
+        success["low"].as_f64().unwrap(),
+        success["high"].as_f64().unwrap(),
+    );
+    assert!(
+        (0.0..=1.0).contains(&mean) && low <= mean && mean <= high,
+        "{success}"
+    );
+    // Each point trained with its own grid value.
+    for (point, epochs) in [("bottle_ours_g0", 5), ("bottle_ours_g1", 10)] {
+        let config =
+            std::fs::read_to_string(slurm.join(format!("runs/{point}_seed1/config.toml"))).unwrap();
+        let table: toml::Table = config.parse().unwrap();
+        assert_eq!(
+            table["policy"]["epochs"].as_integer(),
+            Some(epochs),
+            "{point}"
+        );
+        assert_eq!(table["iterations"].as_integer(), Some(1), "{point}");
+    }
+    let md = std::fs::read_to_string(slurm.join("sweep.md")).unwrap();
+    for needle in [
+        "## bottle",
+        "| point | method | `policy.epochs` | seeds | height_m | success |",
+        "| bottle_ours_g0 | ours | 5 | 1 | ",
+        "| bottle_ours_g1 | ours | 10 | 1 | ",
+    ] {
+        assert!(md.contains(needle), "sweep.md lacks `{needle}`:\n{md}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(slurm.join("sweep.toml")).unwrap(),
+        SWEEP
+    );
+}
+
+#[test]
+fn a_bad_sweep_file_names_the_file_and_key_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    for (text, needles) in [
+        (
+            "tasks = [\"bottle\"]\nseeds = [1]\nseed = 3\n",
+            &["bad.toml", "seed"][..],
+        ),
+        (
+            "tasks = [\"bottle\"]\nseeds = [1]\n[grid]\n\"policy.epochz\" = [3]\n",
+            &["bad.toml", "epochz"][..],
+        ),
+        (
+            "tasks = [\"bottle\"]\nmethods = [\"oracle\"]\nseeds = [1]\n",
+            &["bad.toml", "methods", "oracle"][..],
+        ),
+        (
+            "tasks = \"bottle\"\nseeds = [1]\n",
+            &["bad.toml", "tasks"][..],
+        ),
+        ("tasks = [\"bottle\"\n", &["bad.toml"][..]),
+    ] {
+        let file = write_file(dir.path(), "bad.toml", text);
+        sweep(&file, &out, &[], &[]).expect_error(text, needles);
+        assert!(!out.exists(), "{text}: nothing written");
+    }
+    sweep(
+        &dir.path().join("missing.toml").display().to_string(),
+        &out,
+        &[],
+        &[],
+    )
+    .expect_error("a missing sweep file", &["missing.toml", "cannot read"]);
+    assert!(!out.exists());
 }

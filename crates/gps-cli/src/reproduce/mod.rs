@@ -489,6 +489,7 @@ fn run_on_slurm(
         });
     }
     if !pending.is_empty() {
+        ensure_nothing_queued(layout)?;
         let submission = slurm::submit(layout, &pending)?;
         if !quiet {
             eprintln!(
@@ -552,7 +553,6 @@ pub fn resubmit_failed(out: &Path, run: &SlurmRun, quiet: bool) -> Result<Finish
             "no Slurm script to resubmit (run `gps-cli reproduce --slurm` first)",
         ));
     }
-    ensure_nothing_queued(&layout)?;
     run_on_slurm(&layout, &plan, run, commit, started, quiet)
 }
 

@@ -15,6 +15,9 @@ use super::plan::{Layout, Plan};
 use super::slurm::{failure_message, Submission};
 use crate::error::CliError;
 
+/// Consecutive failed `squeue` calls tolerated while waiting.
+const MAX_SQUEUE_FAILURES: u32 = 5;
+
 /// squeue's states of an array task that has not ended yet.
 const ACTIVE_STATES: [&str; 12] = [
     "PENDING",
@@ -112,8 +115,23 @@ pub fn wait(
     // A task gone from the queue whose outcome is not there yet gets one more poll: a shared
     // filesystem may show the files a little later than the controller shows the end.
     let mut missing_once: BTreeSet<usize> = BTreeSet::new();
+    let mut squeue_failures = 0;
     loop {
-        let active = active_tasks(&submission.job_id)?;
+        // A busy controller may time out now and then; only a persistent failure ends the wait
+        // (the array goes on, and `--collect` reports it later).
+        let active = match active_tasks(&submission.job_id) {
+            Ok(active) => {
+                squeue_failures = 0;
+                active
+            }
+            Err(e) if squeue_failures < MAX_SQUEUE_FAILURES => {
+                squeue_failures += 1;
+                bar.set_message(format!("{e}; retrying"));
+                std::thread::sleep(poll);
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
         let ended: Vec<usize> = open
             .iter()
             .copied()
