@@ -51,20 +51,26 @@ fn slurm_available() -> bool {
         .into_iter()
         .filter(|p| find_program(p).is_none())
         .collect();
-    if missing.is_empty() {
-        return true;
-    }
+    // The test's cluster runs its daemons and jobs as root (SlurmUser=root).
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let root = unsafe { libc::geteuid() } == 0;
+    let problem = match (missing.is_empty(), root) {
+        (true, true) => return true,
+        (false, _) => format!(
+            "{} not found: install Slurm (`apt-get install slurm-wlm munge`, as .ci/run does)",
+            missing.join(", ")
+        ),
+        (true, false) => {
+            "the test's one-node Slurm cluster runs slurmd as root, and this is not root".into()
+        }
+    };
     if std::env::var("SKIP_SLURM_TESTS").as_deref() == Ok("1") {
         eprintln!(
-            "\n!!!!! SKIP_SLURM_TESTS=1: {} not installed, reproduce --slurm was NOT tested against a Slurm cluster !!!!!\n",
-            missing.join(", ")
+            "\n!!!!! SKIP_SLURM_TESTS=1: {problem}; reproduce --slurm was NOT tested against a Slurm cluster !!!!!\n"
         );
         return false;
     }
-    panic!(
-        "{} not found: install Slurm (`apt-get install slurm-wlm munge`, as .ci/run does) or set SKIP_SLURM_TESTS=1 to skip the Slurm tests",
-        missing.join(", ")
-    );
+    panic!("{problem}; or set SKIP_SLURM_TESTS=1 to skip the Slurm tests");
 }
 
 /// A free TCP port on the loopback interface (bound, then released for the daemon).
@@ -75,13 +81,11 @@ fn free_port() -> u16 {
         .port()
 }
 
+/// The host's name up to its first dot: the node name slurmd finds for itself.
 fn short_hostname() -> String {
-    let out = Command::new("hostname")
-        .arg("-s")
-        .output()
-        .expect("hostname runs");
-    let name = String::from_utf8_lossy(&out.stdout).trim().to_string();
-    assert!(!name.is_empty(), "hostname -s printed nothing");
+    let full = std::fs::read_to_string("/proc/sys/kernel/hostname").expect("the host name");
+    let name = full.trim().split('.').next().unwrap_or("").to_string();
+    assert!(!name.is_empty(), "the host has no name");
     name
 }
 
@@ -231,7 +235,13 @@ impl Drop for Cluster {
     fn drop(&mut self) {
         // Cancel what may still run (a failed assertion mid-job), then stop the daemons this
         // test started, by their process ids, the controller's clients first.
-        let _ = self.command("scancel").args(["--user", "root"]).status();
+        if let Ok(ids) = self.command("squeue").args(["-h", "-o", "%A"]).output() {
+            let ids = String::from_utf8_lossy(&ids.stdout).into_owned();
+            let ids: Vec<&str> = ids.split_whitespace().collect();
+            if !ids.is_empty() {
+                let _ = self.command("scancel").args(&ids).status();
+            }
+        }
         for (_, child) in self.daemons.iter_mut().rev() {
             let _ = child.kill();
             let _ = child.wait();
