@@ -424,6 +424,13 @@ fn a_slurm_reproduce_equals_the_local_one_and_resubmits_its_failed_tasks() {
     let summary = read_json(&slurm.join("results.json"));
     assert_eq!(summary["failed_jobs"], serde_json::json!([]));
     assert!(summary["command"].as_str().unwrap().contains("--slurm"));
+    assert_eq!(summary["ran_on"], "slurm_array");
+    let md = std::fs::read_to_string(slurm.join("report.md")).unwrap();
+    assert!(md.contains("as a Slurm array of 2 tasks"), "{md}");
+    assert_eq!(
+        read_json(&local.join("results.json"))["ran_on"],
+        "local_pool"
+    );
     for k in 0..JOBS {
         let marker = slurm.join(format!("slurm/exit/{k}"));
         assert_eq!(

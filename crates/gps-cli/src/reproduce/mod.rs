@@ -93,6 +93,22 @@ pub struct JobTiming {
     pub eval_seconds: f64,
 }
 
+/// Where a report's jobs ran.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RanOn {
+    LocalPool,
+    SlurmArray,
+}
+
+/// How the jobs of a report ran, as the report tells it.
+struct RunInfo {
+    /// The command-line flags that say it (`--jobs 2`, `--slurm`, `--collect`).
+    flags: String,
+    workers: usize,
+    ran_on: RanOn,
+}
+
 /// A job that failed in this invocation.
 #[derive(Debug, Clone, Serialize)]
 pub struct FailedJob {
@@ -115,8 +131,9 @@ pub struct ReproduceSummary {
     pub samples: usize,
     pub training_iterations: Option<usize>,
     pub seeds: Vec<u64>,
-    /// Jobs run at once.
+    /// Jobs run at once by a local pool; the array tasks of the last submission on Slurm.
     pub workers: usize,
+    pub ran_on: RanOn,
     pub wall_seconds: f64,
     pub timings: Vec<JobTiming>,
     pub claims: Vec<ClaimOverSeeds>,
@@ -411,9 +428,13 @@ pub fn run(args: &ReproduceArgs) -> Result<Finished, CliError> {
     match &args.executor {
         Executor::Local { jobs } => {
             let errors = run_locally(&layout, &plan, *jobs, args.quiet)?;
-            let flags = format!("--jobs {jobs}");
+            let how = RunInfo {
+                flags: format!("--jobs {jobs}"),
+                workers: *jobs,
+                ran_on: RanOn::LocalPool,
+            };
             let failure = |_: &Layout, plan: &Plan, k: usize| local_failure(plan, k, &errors);
-            report(&layout, &plan, commit, started, &flags, *jobs, &failure)
+            report(&layout, &plan, commit, started, &how, &failure)
                 .map(|s| Finished::Report(Box::new(s)))
         }
         Executor::Slurm(run) => run_on_slurm(&layout, &plan, run, commit, started, args.quiet),
@@ -512,8 +533,11 @@ fn run_on_slurm(
         plan,
         commit,
         started,
-        "--slurm",
-        tasks,
+        &RunInfo {
+            flags: "--slurm".into(),
+            workers: tasks,
+            ran_on: RanOn::SlurmArray,
+        },
         &slurm_failure,
     )
     .map(|s| Finished::Report(Box::new(s)))
@@ -586,8 +610,11 @@ pub fn collect(out: &Path) -> Result<ReproduceSummary, CliError> {
         &plan,
         commit,
         started,
-        "--collect",
-        tasks,
+        &RunInfo {
+            flags: "--collect".into(),
+            workers: tasks,
+            ran_on: RanOn::SlurmArray,
+        },
         &slurm_failure,
     )
 }
@@ -599,8 +626,7 @@ fn report(
     plan: &Plan,
     commit: String,
     started: Instant,
-    flags: &str,
-    workers: usize,
+    how: &RunInfo,
     failure: &dyn Fn(&Layout, &Plan, usize) -> FailedJob,
 ) -> Result<ReproduceSummary, CliError> {
     let outcomes = finished_outcomes(layout, plan)?;
@@ -615,15 +641,13 @@ fn report(
         &outcomes,
         failed_jobs,
         started,
-        flags,
-        workers,
+        how,
     );
     write_outputs(layout, plan, &summary)?;
     Ok(summary)
 }
 
 /// The summary of a reproduce from its jobs' outcomes, in report order.
-#[allow(clippy::too_many_arguments)]
 fn summarise(
     out: &Path,
     plan: &Plan,
@@ -631,8 +655,7 @@ fn summarise(
     outcomes: &BTreeMap<usize, job::JobOutcome>,
     failed_jobs: Vec<FailedJob>,
     started: Instant,
-    flags: &str,
-    workers: usize,
+    how: &RunInfo,
 ) -> ReproduceSummary {
     let finished: Vec<&job::JobOutcome> = plan
         .report_order()
@@ -659,16 +682,18 @@ fn summarise(
     }
     let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
     let mut command = format!(
-        "gps-cli reproduce --out {} --samples {} --seeds {} {flags}",
+        "gps-cli reproduce --out {} --samples {} --seeds {} {}",
         out.display(),
         plan.samples,
         seeds.join(","),
+        how.flags
     );
     if !plan.points.is_empty() {
         command = format!(
-            "gps-cli reproduce --sweep {} --out {} {flags}",
+            "gps-cli reproduce --sweep {} --out {} {}",
             out.join(SWEEP_COPY).display(),
-            out.display()
+            out.display(),
+            how.flags
         );
     } else if plan.tasks != plan::TASKS {
         let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
@@ -687,7 +712,8 @@ fn summarise(
         samples: plan.samples,
         training_iterations: plan.quick_iterations,
         seeds: plan.seeds.clone(),
-        workers,
+        workers: how.workers,
+        ran_on: how.ran_on,
         wall_seconds: started.elapsed().as_secs_f64(),
         timings: finished
             .iter()

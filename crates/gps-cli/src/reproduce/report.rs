@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::stats::{seed_sample_bootstrap, Interval};
 use super::verdicts::ClaimOverSeeds;
-use super::ReproduceSummary;
+use super::{RanOn, ReproduceSummary};
 use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use crate::error::CliError;
 use crate::eval::{EvalReport, PlacementReport};
@@ -291,10 +291,10 @@ fn header(s: &mut String, summary: &ReproduceSummary) {
     );
     let _ = writeln!(
         s,
-        "- total wall time: {:.1} min ({:.0} s), {} jobs at a time",
+        "- total wall time: {:.1} min ({:.0} s), {}",
         summary.wall_seconds / 60.0,
         summary.wall_seconds,
-        summary.workers
+        concurrency(summary)
     );
     let seeds: Vec<String> = summary.seeds.iter().map(u64::to_string).collect();
     let _ = writeln!(s, "- training seeds: {}", seeds.join(", "));
@@ -576,6 +576,15 @@ fn failures(s: &mut String, summary: &ReproduceSummary) {
     s.push('\n');
 }
 
+/// How many jobs ran at once: a local pool's workers, or the Slurm array's size (the
+/// cluster decides how many of its tasks run at once).
+fn concurrency(summary: &ReproduceSummary) -> String {
+    match summary.ran_on {
+        RanOn::LocalPool => format!("{} jobs at a time", summary.workers),
+        RanOn::SlurmArray => format!("as a Slurm array of {} tasks", summary.workers),
+    }
+}
+
 fn timings(s: &mut String, summary: &ReproduceSummary) {
     let _ = writeln!(s, "## Time per job\n\n| task | method | seed | training (s) | evaluation (s) |\n|---|---|---|---|---|");
     let mut by_task: BTreeMap<&str, f64> = BTreeMap::new();
@@ -589,9 +598,9 @@ fn timings(s: &mut String, summary: &ReproduceSummary) {
     }
     let _ = writeln!(
         s,
-        "\nTotal wall time: {:.0} s with {} jobs at a time (the jobs' own times add up to {:.0} s).",
+        "\nTotal wall time: {:.0} s, {} (the jobs' own times add up to {:.0} s).",
         summary.wall_seconds,
-        summary.workers,
+        concurrency(summary),
         by_task.values().sum::<f64>()
     );
 }
