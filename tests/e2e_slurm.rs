@@ -536,6 +536,12 @@ fn slurm_options_need_a_slurm_mode_and_collect_needs_a_reproduce() {
     reproduce(&out, &["--partition", "cpu"], &[])
         .expect_error("--partition without --slurm", &["--partition", "--slurm"]);
     reproduce(&out, &["--no-wait"], &[]).expect_error("--no-wait alone", &["--no-wait", "--slurm"]);
+    reproduce(&out, &["--slurm", "--time", "1:00\n#SBATCH --x"], &[]).expect_error(
+        "a resource of two lines",
+        &["--time", "one word", "02:00:00"],
+    );
+    reproduce(&out, &["--slurm", "--cpus-per-task", "0"], &[])
+        .expect_error("no CPUs", &["--cpus-per-task", "at least 1"]);
     reproduce(&out, &["--collect"], &[]).expect_error("--collect of nothing", &["plan.json"]);
     reproduce(&out, &["--resubmit-failed"], &[])
         .expect_error("--resubmit-failed of nothing", &["plan.json"]);

@@ -117,6 +117,21 @@ impl ReproduceCli {
                 "{flag}: only with --slurm or --resubmit-failed"
             )));
         }
+        // They become `#SBATCH` lines of the script: one word each, nothing that could end
+        // the line or the option.
+        for (flag, value, example) in [
+            ("--partition", &self.partition, "cpu"),
+            ("--mem", &self.mem, "4G"),
+            ("--time", &self.time, "02:00:00"),
+        ] {
+            if let Some(v) = value {
+                if v.is_empty() || v.chars().any(|c| c.is_whitespace() || c.is_control()) {
+                    return Err(CliError::Usage(format!(
+                        "{flag}: expected one word as sbatch takes it (such as {example}), got {v:?}"
+                    )));
+                }
+            }
+        }
         if self.cpus_per_task == Some(0) {
             return Err(CliError::Usage(
                 "--cpus-per-task: expected at least 1".into(),

@@ -11,6 +11,7 @@
 
 pub mod cli;
 pub mod job;
+pub mod on_slurm;
 pub mod plan;
 pub mod pool;
 pub mod queue;
@@ -24,11 +25,12 @@ pub mod verdicts;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use crate::atomic::write_atomic;
 use crate::baselines::MethodKind;
 use crate::error::CliError;
+pub use on_slurm::{collect, resubmit_failed, SlurmRun};
 use plan::{Layout, Plan};
 use pool::Ended;
 use report::{CellInterval, SeededReport};
@@ -271,8 +273,7 @@ fn clear(layout: &Layout) -> Result<(), CliError> {
 
 /// Prepares the output folder for `plan`: a new or emptied folder gets the plan and the
 /// trained baselines' configs; a folder holding the same plan is resumed as it is; anything
-/// else needs `--force`.
-/// A sweep's file is copied into the folder as `sweep.toml`.
+/// else needs `--force`. A sweep's file is copied into the folder as `sweep.toml`.
 fn prepare(
     layout: &Layout,
     plan: &Plan,
@@ -367,18 +368,6 @@ pub enum Executor {
     Slurm(SlurmRun),
 }
 
-/// The settings of `--slurm` (and `--resubmit-failed`).
-pub struct SlurmRun {
-    /// What each array task asks for; `None` keeps the script already in `OUT/slurm/`
-    /// (`--resubmit-failed` without resource options).
-    pub resources: Option<slurm::Resources>,
-    /// How often to poll the queue while waiting; `None` returns after submitting
-    /// (`--no-wait`).
-    pub wait: Option<Duration>,
-    /// Write the script and the job table without submitting them (`--dry-run`).
-    pub dry_run: bool,
-}
-
 /// How an invocation of reproduce ended.
 pub enum Finished {
     /// Every job ran (or failed) and the report is written.
@@ -437,7 +426,9 @@ pub fn run(args: &ReproduceArgs) -> Result<Finished, CliError> {
             report(&layout, &plan, commit, started, &how, &failure)
                 .map(|s| Finished::Report(Box::new(s)))
         }
-        Executor::Slurm(run) => run_on_slurm(&layout, &plan, run, commit, started, args.quiet),
+        Executor::Slurm(run) => {
+            on_slurm::run_on_slurm(&layout, &plan, run, commit, started, args.quiet)
+        }
     }
 }
 
@@ -474,149 +465,6 @@ fn local_failure(plan: &Plan, k: usize, errors: &BTreeMap<usize, String>) -> Fai
             .unwrap_or_else(|| "the worker exited without writing its outcome".into()),
         log: format!("logs/{}.log", job.name()),
     }
-}
-
-/// A job without an outcome after a Slurm run: its array task's error and Slurm log.
-fn slurm_failure(layout: &Layout, plan: &Plan, k: usize) -> FailedJob {
-    FailedJob {
-        job: plan.jobs[k].name(),
-        error: slurm::failure_message(layout, k),
-        log: slurm::SlurmLayout::log_name(k),
-    }
-}
-
-/// Submits the plan's unfinished jobs as a Slurm array (after writing the script), waits for
-/// them unless told not to, and writes the report.
-fn run_on_slurm(
-    layout: &Layout,
-    plan: &Plan,
-    run: &SlurmRun,
-    commit: String,
-    started: Instant,
-    quiet: bool,
-) -> Result<Finished, CliError> {
-    let script = match &run.resources {
-        Some(resources) => slurm::write_files(plan, layout, &slurm::binary()?, resources)?,
-        None => slurm::SlurmLayout::new(layout).script(),
-    };
-    let outcomes = finished_outcomes(layout, plan)?;
-    let pending: Vec<usize> = (0..plan.jobs.len())
-        .filter(|k| !outcomes.contains_key(k))
-        .collect();
-    if run.dry_run {
-        return Ok(Finished::DryRun {
-            script,
-            tasks: pending.len(),
-        });
-    }
-    if !pending.is_empty() {
-        ensure_nothing_queued(layout)?;
-        let submission = slurm::submit(layout, &pending)?;
-        if !quiet {
-            eprintln!(
-                "reproduce: submitted {} array tasks as Slurm job {} ({})",
-                pending.len(),
-                submission.job_id,
-                script.display()
-            );
-        }
-        let Some(poll) = run.wait else {
-            return Ok(Finished::Submitted { submission, script });
-        };
-        queue::wait(plan, layout, &submission, outcomes.len(), poll, quiet)?;
-    }
-    let tasks = slurm::submissions(layout)?
-        .last()
-        .map_or(0, |s| s.tasks.len());
-    report(
-        layout,
-        plan,
-        commit,
-        started,
-        &RunInfo {
-            flags: "--slurm".into(),
-            workers: tasks,
-            ran_on: RanOn::SlurmArray,
-        },
-        &slurm_failure,
-    )
-    .map(|s| Finished::Report(Box::new(s)))
-}
-
-/// Refuses to act on a folder whose last Slurm submission still has tasks in the queue:
-/// submitting its jobs again would run them twice into the same folders.
-fn ensure_nothing_queued(layout: &Layout) -> Result<(), CliError> {
-    if let Some(last) = slurm::submissions(layout)?.last() {
-        let active = queue::active_tasks(&last.job_id)?;
-        if !active.is_empty() {
-            return Err(CliError::file(
-                &layout.out,
-                format!(
-                    "Slurm job {} still has {} array tasks queued or running; wait for them (or scancel {}) first",
-                    last.job_id,
-                    active.len(),
-                    last.job_id
-                ),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Runs `gps-cli reproduce --resubmit-failed --out OUT`: submits again, as a new array job,
-/// the jobs of the plan in OUT that have no outcome, then waits and reports as `--slurm` does.
-pub fn resubmit_failed(out: &Path, run: &SlurmRun, quiet: bool) -> Result<Finished, CliError> {
-    let started = Instant::now();
-    let commit = current_commit();
-    let layout = Layout { out: out.into() };
-    let plan = plan::load(&layout.plan())?;
-    let script = slurm::SlurmLayout::new(&layout).script();
-    if run.resources.is_none() && !script.exists() {
-        return Err(CliError::file(
-            &script,
-            "no Slurm script to resubmit (run `gps-cli reproduce --slurm` first)",
-        ));
-    }
-    run_on_slurm(&layout, &plan, run, commit, started, quiet)
-}
-
-/// Runs `gps-cli reproduce --collect --out OUT`: writes the report of the plan in OUT from
-/// the jobs finished so far (after a `--slurm --no-wait`), listing the others as failed.
-pub fn collect(out: &Path) -> Result<ReproduceSummary, CliError> {
-    let commit = current_commit();
-    let layout = Layout { out: out.into() };
-    let plan = plan::load(&layout.plan())?;
-    let submissions = slurm::submissions(&layout)?;
-    let tasks = submissions.last().map_or(0, |s| s.tasks.len());
-    // The wall time from the first submission to the last finished job.
-    let first = submissions.first().map_or(0, |s| s.submitted_at);
-    let last = finished_outcomes(&layout, &plan)?
-        .values()
-        .filter_map(|o| {
-            std::fs::metadata(layout.result(&o.job))
-                .ok()?
-                .modified()
-                .ok()
-        })
-        .max()
-        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-        .map_or(first, |d| d.as_secs());
-    let wall = Duration::from_secs(last.saturating_sub(first));
-    let started = Instant::now()
-        .checked_sub(wall)
-        .unwrap_or_else(Instant::now);
-    report(
-        &layout,
-        &plan,
-        commit,
-        started,
-        &RunInfo {
-            flags: "--collect".into(),
-            workers: tasks,
-            ran_on: RanOn::SlurmArray,
-        },
-        &slurm_failure,
-    )
 }
 
 /// The report step every way of running ends with: reads every finished job's outcome from
