@@ -286,6 +286,29 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_failed_task_is_described_by_its_error_line_else_its_status_else_as_killed() {
+        let dir = tempfile::tempdir().unwrap();
+        let layout = Layout {
+            out: dir.path().into(),
+        };
+        let sl = SlurmLayout::new(&layout);
+        std::fs::create_dir_all(sl.dir.join("logs")).unwrap();
+        std::fs::create_dir_all(sl.dir.join("exit")).unwrap();
+        assert!(failure_message(&layout, 3).contains("killed by Slurm"));
+        std::fs::write(sl.exit_marker(3), "137\n").unwrap();
+        assert_eq!(
+            failure_message(&layout, 3),
+            "the job exited with status 137"
+        );
+        std::fs::write(
+            sl.log(3),
+            "gps-cli: error: first\nnoise\ngps-cli: error: runs/x: cannot write\n",
+        )
+        .unwrap();
+        assert_eq!(failure_message(&layout, 3), "runs/x: cannot write");
+    }
+
+    #[test]
     fn array_specs_join_runs_of_indices() {
         assert_eq!(array_spec(&[0, 1, 2, 3]), "0-3");
         assert_eq!(array_spec(&[7, 0, 1, 9, 10, 3]), "0-1,3,7,9-10");
