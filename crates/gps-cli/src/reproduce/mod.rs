@@ -9,11 +9,17 @@
 //! started again with the same `--out` keeps the finished jobs and resumes the others from
 //! their training checkpoints.
 
+pub mod cli;
 pub mod job;
+pub mod on_slurm;
 pub mod plan;
 pub mod pool;
+pub mod queue;
 pub mod report;
+pub mod slurm;
 pub mod stats;
+pub mod sweep;
+pub mod sweep_report;
 pub mod verdicts;
 
 use serde::Serialize;
@@ -24,6 +30,7 @@ use std::time::Instant;
 use crate::atomic::write_atomic;
 use crate::baselines::MethodKind;
 use crate::error::CliError;
+pub use on_slurm::{collect, resubmit_failed, SlurmRun};
 use plan::{Layout, Plan};
 use pool::Ended;
 use report::{CellInterval, SeededReport};
@@ -42,12 +49,17 @@ pub const DEFAULT_SEEDS: [u64; 3] = [1, 2, 3];
 
 /// The files `reproduce` writes at the top of its output folder (besides the folders of
 /// [`Layout::folders`] and `plan.json`).
-const OUTPUT_FILES: [&str; 4] = [
+const OUTPUT_FILES: [&str; 6] = [
     "measurements.csv",
     "valve_rotation.svg",
     "results.json",
     "report.md",
+    "sweep.md",
+    SWEEP_COPY,
 ];
+
+/// The copy of the sweep file a sweep's output folder keeps (what its jobs were planned from).
+const SWEEP_COPY: &str = "sweep.toml";
 
 /// The parsed `reproduce` arguments.
 pub struct ReproduceArgs {
@@ -64,8 +76,11 @@ pub struct ReproduceArgs {
     pub seeds: Vec<u64>,
     /// Task names (`--tasks`); empty means every task.
     pub tasks: Vec<String>,
-    /// Jobs run at once.
-    pub jobs: usize,
+    /// A sweep file to run instead of the paper's reproduce (`--sweep`); the settings above
+    /// then come from it.
+    pub sweep: Option<PathBuf>,
+    /// Where the jobs run.
+    pub executor: Executor,
     pub quiet: bool,
 }
 
@@ -78,6 +93,22 @@ pub struct JobTiming {
     /// 0 for the hand-designed baselines.
     pub train_seconds: f64,
     pub eval_seconds: f64,
+}
+
+/// Where a report's jobs ran.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RanOn {
+    LocalPool,
+    SlurmArray,
+}
+
+/// How the jobs of a report ran, as the report tells it.
+struct RunInfo {
+    /// The command-line flags that say it (`--jobs 2`, `--slurm`, `--collect`).
+    flags: String,
+    workers: usize,
+    ran_on: RanOn,
 }
 
 /// A job that failed in this invocation.
@@ -102,14 +133,18 @@ pub struct ReproduceSummary {
     pub samples: usize,
     pub training_iterations: Option<usize>,
     pub seeds: Vec<u64>,
-    /// Jobs run at once.
+    /// Jobs run at once by a local pool; the array tasks of the last submission on Slurm.
     pub workers: usize,
+    pub ran_on: RanOn,
     pub wall_seconds: f64,
     pub timings: Vec<JobTiming>,
     pub claims: Vec<ClaimOverSeeds>,
     pub intervals: Vec<CellInterval>,
     pub failed_jobs: Vec<FailedJob>,
     pub reports: Vec<SeededReport>,
+    /// A sweep's results per grid point (none for the paper's reproduce).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<sweep_report::PointResult>,
 }
 
 /// The commit of the working directory's git checkout (with `-dirty` when tracked files
@@ -155,6 +190,12 @@ pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, CliError> {
 
 /// The plan these arguments ask for, after checking them.
 fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
+    if matches!(args.executor, Executor::Local { jobs: 0 }) {
+        return Err(CliError::Usage("--jobs: expected at least 1".into()));
+    }
+    if let Some(file) = &args.sweep {
+        return sweep::load(file);
+    }
     let samples = args
         .samples
         .unwrap_or(if args.quick { QUICK_SAMPLES } else { 10 });
@@ -175,9 +216,6 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
         return Err(CliError::Usage(format!(
             "--seeds: seed {s} is given twice (expected distinct seeds)"
         )));
-    }
-    if args.jobs == 0 {
-        return Err(CliError::Usage("--jobs: expected at least 1".into()));
     }
     let tasks = requested_tasks(&args.tasks)?;
     let iterations = args.quick.then_some(QUICK_ITERATIONS);
@@ -235,8 +273,13 @@ fn clear(layout: &Layout) -> Result<(), CliError> {
 
 /// Prepares the output folder for `plan`: a new or emptied folder gets the plan and the
 /// trained baselines' configs; a folder holding the same plan is resumed as it is; anything
-/// else needs `--force`.
-fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
+/// else needs `--force`. A sweep's file is copied into the folder as `sweep.toml`.
+fn prepare(
+    layout: &Layout,
+    plan: &Plan,
+    force: bool,
+    sweep: Option<&Path>,
+) -> Result<(), CliError> {
     let non_empty = std::fs::read_dir(&layout.out).is_ok_and(|mut d| d.next().is_some());
     if non_empty && !force {
         let path = layout.plan();
@@ -259,7 +302,19 @@ fn prepare(layout: &Layout, plan: &Plan, force: bool) -> Result<(), CliError> {
         std::fs::create_dir_all(&dir)
             .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
     }
-    for &task in &plan.tasks {
+    if let Some(file) = sweep {
+        let text = std::fs::read(file).map_err(|e| CliError::file(file, e))?;
+        write_atomic(&layout.out.join(SWEEP_COPY), &text)?;
+    }
+    for point in &plan.points {
+        write_atomic(&layout.point_config(&point.name), point.config.as_bytes())?;
+    }
+    let reproduce_tasks = if plan.points.is_empty() {
+        &plan.tasks[..]
+    } else {
+        &[]
+    };
+    for &task in reproduce_tasks {
         for method in crate::baselines::methods(task) {
             if let MethodKind::Trained { variant } = method.kind {
                 if let Some(text) = job_config(
@@ -308,8 +363,44 @@ pub fn run_job(out: &Path, index: usize) -> Result<(), CliError> {
     job::run(&plan, &layout, index).map(|_| ())
 }
 
-/// Runs `gps-cli reproduce`.
-pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
+/// Where a reproduce's jobs run.
+pub enum Executor {
+    /// A pool of this many worker processes on this machine (`--jobs`).
+    Local { jobs: usize },
+    /// Array tasks of a Slurm job (`--slurm`).
+    Slurm(SlurmRun),
+}
+
+/// How an invocation of reproduce ended.
+pub enum Finished {
+    /// Every job ran (or failed) and the report is written.
+    Report(Box<ReproduceSummary>),
+    /// Jobs were submitted to Slurm and not waited for (`--no-wait`).
+    Submitted {
+        submission: slurm::Submission,
+        script: PathBuf,
+    },
+    /// The script was written, not submitted (`--dry-run`); `tasks` jobs were to run.
+    DryRun { script: PathBuf, tasks: usize },
+}
+
+/// The outcomes of the plan's finished jobs, by index.
+fn finished_outcomes(
+    layout: &Layout,
+    plan: &Plan,
+) -> Result<BTreeMap<usize, job::JobOutcome>, CliError> {
+    let mut outcomes = BTreeMap::new();
+    for (k, job) in plan.jobs.iter().enumerate() {
+        if let Some(outcome) = job::load_outcome(layout, job)? {
+            outcomes.insert(k, outcome);
+        }
+    }
+    Ok(outcomes)
+}
+
+/// Runs `gps-cli reproduce`: plans, prepares (or resumes) the output folder and runs the
+/// unfinished jobs where `args.executor` says.
+pub fn run(args: &ReproduceArgs) -> Result<Finished, CliError> {
     let started = Instant::now();
     // The tree as the run found it: edits made while it runs do not change what it ran.
     let commit = current_commit();
@@ -317,66 +408,105 @@ pub fn run(args: &ReproduceArgs) -> Result<ReproduceSummary, CliError> {
     let layout = Layout {
         out: args.out.clone(),
     };
-    prepare(&layout, &plan, args.force)?;
-    let mut outcomes = BTreeMap::new();
-    for (k, job) in plan.jobs.iter().enumerate() {
-        if let Some(outcome) = job::load_outcome(&layout, job)? {
-            outcomes.insert(k, outcome);
-        }
-    }
-    let pending: Vec<usize> = (0..plan.jobs.len())
-        .filter(|k| !outcomes.contains_key(k))
-        .collect();
-    if !args.quiet && !outcomes.is_empty() {
+    prepare(&layout, &plan, args.force, args.sweep.as_deref())?;
+    let done = finished_outcomes(&layout, &plan)?.len();
+    if !args.quiet && done > 0 {
         eprintln!(
-            "reproduce: resuming {}: {} of {} jobs already done",
+            "reproduce: resuming {}: {done} of {} jobs already done",
             layout.out.display(),
-            outcomes.len(),
             plan.jobs.len()
         );
     }
-    let ended = pool::run(
-        &plan,
-        &layout,
-        &pending,
-        outcomes.len(),
-        args.jobs,
-        args.quiet,
-    )?;
-    let mut failed_jobs = Vec::new();
-    for (k, how) in ended {
-        let job = &plan.jobs[k];
-        match how {
-            Ended::Finished => match job::load_outcome(&layout, job)? {
-                Some(outcome) => {
-                    outcomes.insert(k, outcome);
-                }
-                None => failed_jobs.push(FailedJob {
-                    job: job.name(),
-                    error: "the worker exited without writing its outcome".into(),
-                    log: format!("logs/{}.log", job.name()),
-                }),
-            },
-            Ended::Failed(error) => failed_jobs.push(FailedJob {
-                job: job.name(),
-                error,
-                log: format!("logs/{}.log", job.name()),
-            }),
+    match &args.executor {
+        Executor::Local { jobs } => {
+            let errors = run_locally(&layout, &plan, *jobs, args.quiet)?;
+            let how = RunInfo {
+                flags: format!("--jobs {jobs}"),
+                workers: *jobs,
+                ran_on: RanOn::LocalPool,
+            };
+            let failure = |_: &Layout, plan: &Plan, k: usize| local_failure(plan, k, &errors);
+            report(&layout, &plan, commit, started, &how, &failure)
+                .map(|s| Finished::Report(Box::new(s)))
+        }
+        Executor::Slurm(run) => {
+            on_slurm::run_on_slurm(&layout, &plan, run, commit, started, args.quiet)
         }
     }
-    let summary = summarise(args, &plan, commit, &outcomes, failed_jobs, started);
-    write_outputs(&layout, &summary)?;
+}
+
+/// Runs the plan's unfinished jobs in a local pool of `jobs` workers and returns the error
+/// of each worker that failed, by job index.
+fn run_locally(
+    layout: &Layout,
+    plan: &Plan,
+    jobs: usize,
+    quiet: bool,
+) -> Result<BTreeMap<usize, String>, CliError> {
+    let outcomes = finished_outcomes(layout, plan)?;
+    let pending: Vec<usize> = (0..plan.jobs.len())
+        .filter(|k| !outcomes.contains_key(k))
+        .collect();
+    let ended = pool::run(plan, layout, &pending, outcomes.len(), jobs, quiet)?;
+    Ok(ended
+        .into_iter()
+        .filter_map(|(k, how)| match how {
+            Ended::Failed(error) => Some((k, error)),
+            Ended::Finished => None,
+        })
+        .collect())
+}
+
+/// A job without an outcome after a local pool run, with its worker's error.
+fn local_failure(plan: &Plan, k: usize, errors: &BTreeMap<usize, String>) -> FailedJob {
+    let job = &plan.jobs[k];
+    FailedJob {
+        job: job.name(),
+        error: errors
+            .get(&k)
+            .cloned()
+            .unwrap_or_else(|| "the worker exited without writing its outcome".into()),
+        log: format!("logs/{}.log", job.name()),
+    }
+}
+
+/// The report step every way of running ends with: reads every finished job's outcome from
+/// the folder, lists the others as failed (described by `failure`), and writes the outputs.
+fn report(
+    layout: &Layout,
+    plan: &Plan,
+    commit: String,
+    started: Instant,
+    how: &RunInfo,
+    failure: &dyn Fn(&Layout, &Plan, usize) -> FailedJob,
+) -> Result<ReproduceSummary, CliError> {
+    let outcomes = finished_outcomes(layout, plan)?;
+    let failed_jobs: Vec<FailedJob> = (0..plan.jobs.len())
+        .filter(|k| !outcomes.contains_key(k))
+        .map(|k| failure(layout, plan, k))
+        .collect();
+    let summary = summarise(
+        &layout.out,
+        plan,
+        commit,
+        &outcomes,
+        failed_jobs,
+        started,
+        how,
+    );
+    write_outputs(layout, plan, &summary)?;
     Ok(summary)
 }
 
 /// The summary of a reproduce from its jobs' outcomes, in report order.
 fn summarise(
-    args: &ReproduceArgs,
+    out: &Path,
     plan: &Plan,
     commit: String,
     outcomes: &BTreeMap<usize, job::JobOutcome>,
     failed_jobs: Vec<FailedJob>,
     started: Instant,
+    how: &RunInfo,
 ) -> ReproduceSummary {
     let finished: Vec<&job::JobOutcome> = plan
         .report_order()
@@ -387,6 +517,7 @@ fn summarise(
         .iter()
         .map(|o| SeededReport {
             seed: o.job.seed,
+            point: o.job.point.clone(),
             report: o.report.clone(),
         })
         .collect();
@@ -396,17 +527,25 @@ fn summarise(
     }
     let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
     let mut command = format!(
-        "gps-cli reproduce --out {} --samples {} --seeds {} --jobs {}",
-        args.out.display(),
+        "gps-cli reproduce --out {} --samples {} --seeds {} {}",
+        out.display(),
         plan.samples,
         seeds.join(","),
-        args.jobs
+        how.flags
     );
-    if plan.tasks != plan::TASKS {
+    if !plan.points.is_empty() {
+        command = format!(
+            "gps-cli reproduce --sweep {} --out {} {}",
+            out.join(SWEEP_COPY).display(),
+            out.display(),
+            how.flags
+        );
+    } else if plan.tasks != plan::TASKS {
         let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
         command.push_str(&format!(" --tasks {}", tasks.join(",")));
     }
-    if args.quick {
+    let quick = plan.quick_iterations.is_some();
+    if quick {
         command.push_str(" --quick");
     }
     ReproduceSummary {
@@ -414,11 +553,12 @@ fn summarise(
         commit,
         cpu: cpu_model(),
         libtorch_kernels: crate::libtorch_cpu::selection(),
-        quick: args.quick,
+        quick,
         samples: plan.samples,
         training_iterations: plan.quick_iterations,
         seeds: plan.seeds.clone(),
-        workers: args.jobs,
+        workers: how.workers,
+        ran_on: how.ran_on,
         wall_seconds: started.elapsed().as_secs_f64(),
         timings: finished
             .iter()
@@ -430,24 +570,32 @@ fn summarise(
                 eval_seconds: o.eval_seconds,
             })
             .collect(),
-        claims: verdicts::claims_over_seeds(&plan.seeds, &by_seed),
+        claims: if plan.points.is_empty() {
+            verdicts::claims_over_seeds(&plan.seeds, &by_seed)
+        } else {
+            Vec::new()
+        },
+        points: sweep_report::point_results(plan, &reports),
         intervals: report::cell_intervals(&reports),
         failed_jobs,
         reports,
     }
 }
 
-fn write_outputs(layout: &Layout, summary: &ReproduceSummary) -> Result<(), CliError> {
+fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Result<(), CliError> {
     let out = &layout.out;
     write_atomic(
         &out.join("measurements.csv"),
         report::measurements_csv(&summary.reports).as_bytes(),
     )?;
-    if summary
-        .reports
-        .iter()
-        .any(|r| r.report.task == hand_sim::Task::Valve)
-    {
+    if !plan.points.is_empty() {
+        write_atomic(&out.join("results.json"), &to_json(summary)?)?;
+        return write_atomic(
+            &out.join("sweep.md"),
+            sweep_report::markdown(summary).as_bytes(),
+        );
+    }
+    if summary.reports.iter().any(|r| r.report.task == hand_sim::Task::Valve) {
         report::write_valve_plot(&out.join("valve_rotation.svg"), &summary.reports)?;
     }
     write_atomic(&out.join("results.json"), &to_json(summary)?)?;

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::stats::{seed_sample_bootstrap, Interval};
 use super::verdicts::ClaimOverSeeds;
-use super::ReproduceSummary;
+use super::{RanOn, ReproduceSummary};
 use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use crate::error::CliError;
 use crate::eval::{EvalReport, PlacementReport};
@@ -22,6 +22,9 @@ pub const ABACUS_TARGET_CM: [f64; 3] = [8.4, 0.0, 0.0];
 #[derive(Debug, Clone, Serialize)]
 pub struct SeededReport {
     pub seed: u64,
+    /// In a sweep, the grid point the report is of (several points share a method).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub point: Option<String>,
     #[serde(flatten)]
     pub report: EvalReport,
 }
@@ -51,7 +54,13 @@ fn split_name(p: &PlacementReport) -> &'static str {
 /// measure); `seed` is the evaluation sample's seed.
 pub fn measurements_csv(reports: &[SeededReport]) -> String {
     let mut s = String::from("task,method,train_seed,placement,split,sample,seed,measure,value\n");
-    for SeededReport { seed, report: r } in reports {
+    for SeededReport {
+        seed,
+        point,
+        report: r,
+    } in reports
+    {
+        let method = point.clone().unwrap_or_else(|| r.method.name());
         for p in &r.placements {
             for (n, sample) in p.samples.iter().enumerate() {
                 for (key, value) in &sample.measures {
@@ -59,7 +68,7 @@ pub fn measurements_csv(reports: &[SeededReport]) -> String {
                         s,
                         "{},{},{seed},{},{},{n},{},{key},{value}",
                         r.task,
-                        r.method,
+                        method,
                         p.name,
                         split_name(p),
                         sample.seed
@@ -293,10 +302,10 @@ fn header(s: &mut String, summary: &ReproduceSummary) {
     );
     let _ = writeln!(
         s,
-        "- total wall time: {:.1} min ({:.0} s), {} jobs at a time",
+        "- total wall time: {:.1} min ({:.0} s), {}",
         summary.wall_seconds / 60.0,
         summary.wall_seconds,
-        summary.workers
+        concurrency(summary)
     );
     let seeds: Vec<String> = summary.seeds.iter().map(u64::to_string).collect();
     let _ = writeln!(s, "- training seeds: {}", seeds.join(", "));
@@ -585,6 +594,15 @@ fn failures(s: &mut String, summary: &ReproduceSummary) {
     s.push('\n');
 }
 
+/// How many jobs ran at once: a local pool's workers, or the Slurm array's size (the
+/// cluster decides how many of its tasks run at once).
+fn concurrency(summary: &ReproduceSummary) -> String {
+    match summary.ran_on {
+        RanOn::LocalPool => format!("{} jobs at a time", summary.workers),
+        RanOn::SlurmArray => format!("as a Slurm array of {} tasks", summary.workers),
+    }
+}
+
 fn timings(s: &mut String, summary: &ReproduceSummary) {
     let _ = writeln!(s, "## Time per job\n\n| task | method | seed | training (s) | evaluation (s) |\n|---|---|---|---|---|");
     let mut job_seconds = 0.0;
@@ -598,9 +616,9 @@ fn timings(s: &mut String, summary: &ReproduceSummary) {
     }
     let _ = writeln!(
         s,
-        "\nTotal wall time: {:.0} s with {} jobs at a time (the jobs' own times add up to {:.0} s).",
+        "\nTotal wall time: {:.0} s, {} (the jobs' own times add up to {:.0} s).",
         summary.wall_seconds,
-        summary.workers,
+        concurrency(summary),
         job_seconds
     );
 }
