@@ -1,5 +1,5 @@
 //! Benchmark of the solver steps the reference times, on reference case files:
-//! `cargo run --release -p lfd-core --example solver_bench -- FILE...`.
+//! `cargo run --release -p lfd-core --example solver_bench -- [--python PY --gps-src DIR] FILE...`.
 //!
 //! For each file, `main` dispatches on `config.kind` to one `bench_*` function that runs the
 //! operation on the file's inputs repeatedly and prints one JSON line
@@ -12,6 +12,13 @@
 //! loaded machine it is the steadier figure), `reference_s` the Python reference's time for
 //! the same operation on the project's 2-core development machine and
 //! `speedup = reference_s / median_s`.
+//!
+//! With `--python PY --gps-src DIR` (an interpreter with numpy and scipy, and cbfinn/gps's
+//! `python/` folder) each case is also timed in the Python reference right after the Rust
+//! side, in the same run, by `scripts/time_gps_reference.py` (single-threaded BLAS); the
+//! line then also holds `python_median_s` and `python_median_cpu_s` and the ratios of the
+//! same-run timings, `python_speedup = python_median_s / median_s` and `python_speedup_cpu
+//! = python_median_cpu_s / median_cpu_s` (the CPU ratio is the steadier one under load).
 
 use std::path::Path;
 use std::time::Instant;
@@ -221,27 +228,93 @@ fn run(path: &Path) -> Result<Option<(String, Timing, f64)>, String> {
     Ok(Some((kind, timing, reference_s)))
 }
 
-fn main() {
-    let files: Vec<String> = std::env::args().skip(1).collect();
-    if files.is_empty() {
-        eprintln!("usage: solver_bench FILE...");
-        std::process::exit(2);
+/// The Python reference to time in the same run: the interpreter and cbfinn/gps's `python/`.
+struct PythonReference {
+    python: String,
+    gps_src: String,
+}
+
+/// Median wall and CPU seconds of the Python reference on `file`, from
+/// `scripts/time_gps_reference.py`'s JSON line.
+fn time_python(py: &PythonReference, file: &str) -> Result<(f64, f64), String> {
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scripts/time_gps_reference.py"
+    );
+    let output = std::process::Command::new(&py.python)
+        .args([script, "--gps-src", &py.gps_src, file])
+        .output()
+        .map_err(|e| format!("{}: {e}", py.python))?;
+    if !output.status.success() {
+        return Err(format!(
+            "python reference failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        ));
     }
+    let line: Value = serde_json::from_slice(&output.stdout).map_err(|e| e.to_string())?;
+    Ok((number(&line, "median_s")?, number(&line, "median_cpu_s")?))
+}
+
+/// The case files and the optional `--python PY --gps-src DIR` pair.
+fn parse_args() -> Result<(Vec<String>, Option<PythonReference>), String> {
+    let (mut files, mut python, mut gps_src) = (Vec::new(), None, None);
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--python" => python = Some(args.next().ok_or("--python needs a value")?),
+            "--gps-src" => gps_src = Some(args.next().ok_or("--gps-src needs a value")?),
+            _ => files.push(arg),
+        }
+    }
+    let reference = match (python, gps_src) {
+        (Some(python), Some(gps_src)) => Some(PythonReference { python, gps_src }),
+        (None, None) => None,
+        _ => return Err("--python and --gps-src go together".into()),
+    };
+    if files.is_empty() {
+        return Err("no case file".into());
+    }
+    Ok((files, reference))
+}
+
+/// The JSON line of one timed case, with the same-run Python timing when there is one.
+fn report(file: &str, kind: &str, timing: &Timing, reference_s: f64, python: Option<(f64, f64)>) {
+    let mut line = serde_json::json!({
+        "file": file,
+        "kind": kind,
+        "reps": timing.reps,
+        "median_s": timing.median_s,
+        "median_cpu_s": timing.median_cpu_s,
+        "reference_s": reference_s,
+        "speedup": reference_s / timing.median_s,
+    });
+    if let Some((wall, cpu)) = python {
+        line["python_median_s"] = wall.into();
+        line["python_median_cpu_s"] = cpu.into();
+        line["python_speedup"] = (wall / timing.median_s).into();
+        line["python_speedup_cpu"] = timing.median_cpu_s.map(|c| cpu / c).into();
+    }
+    println!("{line}");
+}
+
+fn main() {
+    let (files, python) = parse_args().unwrap_or_else(|e| {
+        eprintln!("solver_bench: {e}\nusage: solver_bench [--python PY --gps-src DIR] FILE...");
+        std::process::exit(2);
+    });
     let mut failed = false;
     for file in &files {
-        match run(Path::new(file)) {
-            Ok(Some((kind, timing, reference_s))) => println!(
-                "{}",
-                serde_json::json!({
-                    "file": file,
-                    "kind": kind,
-                    "reps": timing.reps,
-                    "median_s": timing.median_s,
-                    "median_cpu_s": timing.median_cpu_s,
-                    "reference_s": reference_s,
-                    "speedup": reference_s / timing.median_s,
-                })
-            ),
+        let timed = run(Path::new(file)).and_then(|t| match (t, &python) {
+            (Some((kind, timing, reference_s)), Some(py)) => {
+                let measured = time_python(py, file)?;
+                Ok(Some((kind, timing, reference_s, Some(measured))))
+            }
+            (t, _) => Ok(t.map(|(kind, timing, reference_s)| (kind, timing, reference_s, None))),
+        });
+        match timed {
+            Ok(Some((kind, timing, reference_s, measured))) => {
+                report(file, &kind, &timing, reference_s, measured)
+            }
             Ok(None) => eprintln!("{file}: not a case of a benchmarked kind, skipped"),
             Err(e) => {
                 eprintln!("{file}: {e}");
