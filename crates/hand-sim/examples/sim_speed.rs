@@ -1,7 +1,13 @@
 //! Simulation speed: random-action rollouts of every scene on one thread, one JSON line per
-//! scene: {"scene", "sim_seconds", "wall_seconds", "realtime_factor"}.
+//! scene: {"scene", "sim_seconds", "wall_seconds", "realtime_factor", "cpu_seconds",
+//! "realtime_factor_cpu"}. `cpu_seconds` is the time the thread ran on a CPU (Linux's
+//! schedstat; null elsewhere): on a shared, loaded machine the wall time also counts the
+//! time the thread waited for a core, and `realtime_factor_cpu = sim_seconds / cpu_seconds`
+//! is the steadier figure.
 //!
-//! Run with `cargo run --release -p hand-sim --example sim_speed`.
+//! Run with `cargo run --release -p hand-sim --example sim_speed [-- --dt S --iterations N]`;
+//! the overrides of the physics step and solver iterations are for measuring a candidate
+//! physics setting (defaults: `HandParams::default()`).
 
 use std::time::Instant;
 
@@ -20,11 +26,36 @@ impl Policy for RandomActions {
     }
 }
 
+/// CPU time the calling thread has run so far (s): the first field of
+/// `/proc/thread-self/schedstat`, in nanoseconds. None where there is no such file.
+fn thread_cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// `HandParams::default()` with the `--dt` and `--iterations` overrides.
+fn params_from_args() -> Result<HandParams, Box<dyn std::error::Error>> {
+    let mut params = HandParams::default();
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        let value = args.next().ok_or(format!("{arg} needs a value"))?;
+        match arg.as_str() {
+            "--dt" => params.physics_dt_s = value.parse()?,
+            "--iterations" => params.solver_iterations = value.parse()?,
+            _ => return Err(format!("unknown argument {arg}").into()),
+        }
+    }
+    Ok(params)
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let params = params_from_args()?;
     let rollouts_per_condition = 2;
     for task in Task::ALL {
-        let scene = Scene::new(task, HandParams::default())?;
+        let scene = Scene::new(task, params.clone())?;
         let mut sim_seconds = 0.0;
+        let cpu_start = thread_cpu_seconds();
         let start = Instant::now();
         for c in 0..scene.conditions().len() {
             for seed in 0..rollouts_per_condition {
@@ -33,6 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         let wall_seconds = start.elapsed().as_secs_f64();
+        let cpu_seconds = cpu_start.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
         println!(
             "{}",
             serde_json::json!({
@@ -40,6 +72,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "sim_seconds": sim_seconds,
                 "wall_seconds": wall_seconds,
                 "realtime_factor": sim_seconds / wall_seconds,
+                "cpu_seconds": cpu_seconds,
+                "realtime_factor_cpu": cpu_seconds.map(|c| sim_seconds / c),
             })
         );
     }

@@ -1,0 +1,69 @@
+//! The hand-designed baselines' outcomes under a physics setting: every named open-loop
+//! sequence of every task at every condition, 5 seeded rollouts each, one JSON line per
+//! (task, sequence, condition) with the mean of each success measure, and at the end one
+//! line with the wall time. For judging a change of the physics step or solver iterations
+//! by what it does to the tasks (compare the lines of two settings).
+//!
+//! `cargo run --release -p hand-sim --example baseline_outcomes -- [--dt S] [--iterations N]`
+//! (defaults: `HandParams::default()`).
+
+use std::time::Instant;
+
+use hand_sim::scripted::{open_loop_policy, sequence_names};
+use hand_sim::{HandParams, Scene, Task};
+use serde_json::json;
+
+const SEEDS: u64 = 5;
+
+/// `HandParams::default()` with the `--dt` and `--iterations` overrides.
+fn params_from_args() -> Result<HandParams, Box<dyn std::error::Error>> {
+    let mut params = HandParams::default();
+    let mut args = std::env::args().skip(1);
+    while let Some(arg) = args.next() {
+        let value = args.next().ok_or(format!("{arg} needs a value"))?;
+        match arg.as_str() {
+            "--dt" => params.physics_dt_s = value.parse()?,
+            "--iterations" => params.solver_iterations = value.parse()?,
+            _ => return Err(format!("unknown argument {arg}").into()),
+        }
+    }
+    Ok(params)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let params = params_from_args()?;
+    let start = Instant::now();
+    for task in Task::ALL {
+        let scene = Scene::new(task, params.clone())?;
+        for &sequence in sequence_names(task) {
+            let policy = open_loop_policy(task, sequence)?;
+            for (c, placement) in scene.placements().iter().enumerate() {
+                let mut sums = std::collections::BTreeMap::<String, f64>::new();
+                for seed in 0..SEEDS {
+                    let (_, measures) = scene.rollout_measured(c, &policy, seed)?;
+                    for (name, value) in measures {
+                        *sums.entry(name).or_default() += value / SEEDS as f64;
+                    }
+                }
+                println!(
+                    "{}",
+                    json!({
+                        "task": task.name(),
+                        "sequence": sequence,
+                        "condition": placement.name,
+                        "mean": sums,
+                    })
+                );
+            }
+        }
+    }
+    println!(
+        "{}",
+        json!({
+            "physics_dt_s": params.physics_dt_s,
+            "solver_iterations": params.solver_iterations,
+            "wall_seconds": start.elapsed().as_secs_f64(),
+        })
+    );
+    Ok(())
+}
