@@ -25,7 +25,7 @@ pub fn checks() -> Vec<(&'static str, Check)> {
     ]
 }
 
-fn sizes(case: &Case) -> Result<(usize, usize, usize), String> {
+pub fn sizes(case: &Case) -> Result<(usize, usize, usize), String> {
     let get = |k: &str| {
         case.config[k]
             .as_u64()
@@ -40,7 +40,7 @@ fn err<E: std::fmt::Display>(what: &str) -> impl Fn(E) -> String + '_ {
 }
 
 /// A controller from inputs `{prefix}K`, `{prefix}k`, `{prefix}pol_covar`.
-fn controller(
+pub fn controller(
     case: &Case,
     prefix: &str,
     t: usize,
@@ -53,7 +53,7 @@ fn controller(
     LinearGaussianController::new(t, dx, du, gain, bias, cov).map_err(err(prefix))
 }
 
-fn dynamics_from(
+pub fn dynamics_from(
     v: &serde_json::Value,
     t: usize,
     dx: usize,
@@ -73,7 +73,7 @@ fn dynamics_from(
     LinearDynamics::new(t, dx, du, arr("Fm")?, arr("fv")?, cov).map_err(err("dynamics"))
 }
 
-fn cost(case: &Case, t: usize, dx: usize, du: usize) -> Result<QuadraticCost, String> {
+pub fn cost(case: &Case, t: usize, dx: usize, du: usize) -> Result<QuadraticCost, String> {
     QuadraticCost::new(
         t,
         dx,
@@ -85,7 +85,7 @@ fn cost(case: &Case, t: usize, dx: usize, du: usize) -> Result<QuadraticCost, St
     .map_err(err("cost"))
 }
 
-fn max_ent(case: &Case) -> f64 {
+pub fn max_ent(case: &Case) -> f64 {
     case.inputs["max_ent_traj"]
         .as_f64()
         .or_else(|| case.config["max_ent_traj"].as_f64())

@@ -5,6 +5,7 @@
 
 mod common;
 mod dynamics_checks;
+mod fingerprint;
 mod lqr_checks;
 
 use common::{Case, Check};
