@@ -595,7 +595,11 @@ fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Re
             sweep_report::markdown(summary).as_bytes(),
         );
     }
-    if summary.reports.iter().any(|r| r.report.task == hand_sim::Task::Valve) {
+    if summary
+        .reports
+        .iter()
+        .any(|r| r.report.task == hand_sim::Task::Valve)
+    {
         report::write_valve_plot(&out.join("valve_rotation.svg"), &summary.reports)?;
     }
     write_atomic(&out.join("results.json"), &to_json(summary)?)?;
