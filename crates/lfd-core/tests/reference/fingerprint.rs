@@ -3,6 +3,8 @@
 //! `dynamics_fit_realistic.json`), pinned to the values lfd-core produced before it was
 //! sped up (issue 17). The reference checks allow a tolerance; these catch any change of
 //! any bit (a deliberate change of the summation order must update them and say why).
+//! The inputs are parsed with serde_json's `float_roundtrip` (the workspace's setting), so
+//! they are the nearest f64 to the file's decimals however the test is built.
 
 use crate::common::Case;
 use crate::dynamics_checks::{batch_of, fitted_prior};
@@ -83,7 +85,7 @@ fn pinned_case(name: &str, seed: &str) -> Option<Case> {
 fn benchmarked_eta_search_output_is_bit_identical_to_the_pinned_one() {
     if let Some(case) = pinned_case("lqr_dgd_realistic.json", "[20240611,5,1]") {
         let got = dgd_fingerprint(&case);
-        assert_eq!(got, 0x8911_b704_00ad_e10c, "now 0x{got:016x}");
+        assert_eq!(got, 0xe3e7_5801_bb29_56d2, "now 0x{got:016x}");
     }
 }
 
@@ -91,6 +93,6 @@ fn benchmarked_eta_search_output_is_bit_identical_to_the_pinned_one() {
 fn benchmarked_dynamics_fit_output_is_bit_identical_to_the_pinned_one() {
     if let Some(case) = pinned_case("dynamics_fit_realistic.json", "[20240611,9,1]") {
         let got = dynamics_fingerprint(&case);
-        assert_eq!(got, 0x8637_90e7_cc01_9a7b, "now 0x{got:016x}");
+        assert_eq!(got, 0xed92_5168_b7ef_2436, "now 0x{got:016x}");
     }
 }
