@@ -71,9 +71,9 @@ fn dynamics_fingerprint(case: &Case) -> u64 {
 /// The case `name` of the reference folder if it is the one the fingerprints were taken
 /// on (its `config.input_seed` is `seed`); another set of vectors (the held-out realistic
 /// set) has other inputs and is skipped.
-fn pinned_case(name: &str, seed: &str) -> Option<Case> {
+fn pinned_case(name: &str, seed: [u64; 3]) -> Option<Case> {
     let case = Case::load(&crate::reference_dir().join(name)).ok()?;
-    if case.config["input_seed"].to_string() == seed {
+    if case.config["input_seed"] == serde_json::json!(seed) {
         Some(case)
     } else {
         eprintln!("{name}: not the pinned inputs, fingerprint skipped");
@@ -83,7 +83,7 @@ fn pinned_case(name: &str, seed: &str) -> Option<Case> {
 
 #[test]
 fn benchmarked_eta_search_output_is_bit_identical_to_the_pinned_one() {
-    if let Some(case) = pinned_case("lqr_dgd_realistic.json", "[20240611,5,1]") {
+    if let Some(case) = pinned_case("lqr_dgd_realistic.json", [20240611, 5, 1]) {
         let got = dgd_fingerprint(&case);
         assert_eq!(got, 0xe3e7_5801_bb29_56d2, "now 0x{got:016x}");
     }
@@ -91,7 +91,7 @@ fn benchmarked_eta_search_output_is_bit_identical_to_the_pinned_one() {
 
 #[test]
 fn benchmarked_dynamics_fit_output_is_bit_identical_to_the_pinned_one() {
-    if let Some(case) = pinned_case("dynamics_fit_realistic.json", "[20240611,9,1]") {
+    if let Some(case) = pinned_case("dynamics_fit_realistic.json", [20240611, 9, 1]) {
         let got = dynamics_fingerprint(&case);
         assert_eq!(got, 0xed92_5168_b7ef_2436, "now 0x{got:016x}");
     }
