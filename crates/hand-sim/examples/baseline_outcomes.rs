@@ -10,25 +10,14 @@
 use std::time::Instant;
 
 use hand_sim::scripted::{open_loop_policy, sequence_names};
-use hand_sim::{HandParams, Scene, Task};
+use hand_sim::{Scene, Task};
 use serde_json::json;
 
-const SEEDS: u64 = 5;
+#[path = "common/physics_args.rs"]
+mod physics_args;
+use physics_args::params_from_args;
 
-/// `HandParams::default()` with the `--dt` and `--iterations` overrides.
-fn params_from_args() -> Result<HandParams, Box<dyn std::error::Error>> {
-    let mut params = HandParams::default();
-    let mut args = std::env::args().skip(1);
-    while let Some(arg) = args.next() {
-        let value = args.next().ok_or(format!("{arg} needs a value"))?;
-        match arg.as_str() {
-            "--dt" => params.physics_dt_s = value.parse()?,
-            "--iterations" => params.solver_iterations = value.parse()?,
-            _ => return Err(format!("unknown argument {arg}").into()),
-        }
-    }
-    Ok(params)
-}
+const SEEDS: u64 = 5;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let params = params_from_args()?;

@@ -11,8 +11,12 @@
 
 use std::time::Instant;
 
-use hand_sim::{HandParams, Scene, Task};
+use hand_sim::{Scene, Task};
 use lfd_core::{Environment, Policy};
+
+#[path = "common/physics_args.rs"]
+mod physics_args;
+use physics_args::params_from_args;
 
 /// Actions u_t = 2 n_t from the environment's standard-normal noise: valves opening and
 /// closing at random.
@@ -32,21 +36,6 @@ fn thread_cpu_seconds() -> Option<f64> {
     let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
     let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
     Some(ns * 1e-9)
-}
-
-/// `HandParams::default()` with the `--dt` and `--iterations` overrides.
-fn params_from_args() -> Result<HandParams, Box<dyn std::error::Error>> {
-    let mut params = HandParams::default();
-    let mut args = std::env::args().skip(1);
-    while let Some(arg) = args.next() {
-        let value = args.next().ok_or(format!("{arg} needs a value"))?;
-        match arg.as_str() {
-            "--dt" => params.physics_dt_s = value.parse()?,
-            "--iterations" => params.solver_iterations = value.parse()?,
-            _ => return Err(format!("unknown argument {arg}").into()),
-        }
-    }
-    Ok(params)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

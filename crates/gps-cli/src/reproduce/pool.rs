@@ -119,13 +119,15 @@ fn eta_seconds(
     Some(total / workers as f64)
 }
 
-fn progress(quiet: bool, total: usize, done: usize) -> ProgressBar {
+/// The jobs' progress bar (hidden with `quiet`), `done` of `total` finished already: the
+/// local pool's and the Slurm queue's.
+pub(super) fn progress(quiet: bool, total: usize, done: usize) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(total as u64);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} jobs {pos}/{len} [{bar:30}] {msg}")
+        ProgressStyle::with_template("{spinner} jobs {pos}/{len} [{bar:30}] {elapsed} {msg}")
             .expect("valid template")
             .progress_chars("=> "),
     );

@@ -6,7 +6,6 @@
 //! outcome file, else the exit marker and log of [`super::slurm`]). Interrupting the wait
 //! leaves the array running; `gps-cli reproduce --collect` writes the report later.
 
-use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -84,20 +83,6 @@ fn parse_squeue(text: &str) -> BTreeMap<usize, String> {
     active
 }
 
-fn progress(quiet: bool, total: usize, done: usize) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(total as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} jobs {pos}/{len} [{bar:30}] {elapsed} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar.set_position(done as u64);
-    bar
-}
-
 /// Waits until no task of `submission` is queued or running, polling every `poll`, and says
 /// as each one ends whether its job finished (its outcome exists) or failed, and why.
 /// `already_done` counts the plan's jobs finished before this submission.
@@ -109,7 +94,7 @@ pub fn wait(
     poll: Duration,
     quiet: bool,
 ) -> Result<(), CliError> {
-    let bar = progress(quiet, plan.jobs.len(), already_done);
+    let bar = super::pool::progress(quiet, plan.jobs.len(), already_done);
     let started = Instant::now();
     let mut open: BTreeSet<usize> = submission.tasks.iter().copied().collect();
     // A task gone from the queue whose outcome is not there yet gets one more poll: a shared

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::stats::{seed_sample_bootstrap, Interval};
 use super::verdicts::ClaimOverSeeds;
-use super::{RanOn, ReproduceSummary};
+use super::{FailedJob, RanOn, ReproduceSummary};
 use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use crate::error::CliError;
 use crate::eval::{EvalReport, PlacementReport};
@@ -582,7 +582,13 @@ fn failures(s: &mut String, summary: &ReproduceSummary) {
         s,
         "## Failed jobs\n\nTheir cells are missing above, and the claims that need them do not hold at their seeds. Run the same command again to retry them; finished jobs are kept.\n\n| job | error | log |\n|---|---|---|"
     );
-    for f in &summary.failed_jobs {
+    failed_job_rows(s, &summary.failed_jobs);
+    s.push('\n');
+}
+
+/// One table row per failed job: its name, its error (pipes escaped) and its log.
+pub fn failed_job_rows(s: &mut String, failed: &[FailedJob]) {
+    for f in failed {
         let _ = writeln!(
             s,
             "| {} | {} | `{}` |",
@@ -591,7 +597,6 @@ fn failures(s: &mut String, summary: &ReproduceSummary) {
             f.log
         );
     }
-    s.push('\n');
 }
 
 /// How many jobs ran at once: a local pool's workers, or the Slurm array's size (the

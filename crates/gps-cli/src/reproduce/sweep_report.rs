@@ -114,15 +114,7 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
     }
     if !summary.failed_jobs.is_empty() {
         let _ = writeln!(s, "## Failed jobs\n\n| job | error | log |\n|---|---|---|");
-        for f in &summary.failed_jobs {
-            let _ = writeln!(
-                s,
-                "| {} | {} | `{}` |",
-                f.job,
-                f.error.replace('|', "\\|"),
-                f.log
-            );
-        }
+        super::report::failed_job_rows(&mut s, &summary.failed_jobs);
     }
     s
 }
