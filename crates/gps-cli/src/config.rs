@@ -235,6 +235,21 @@ pub struct PolicyConfig {
     pub weight_decay: f64,
     /// "cpu" or "cuda" (falls back to an error when CUDA is asked for and absent).
     pub device: String,
+    // Kept last: TOML writes this table after the plain keys.
+    /// `[policy.early_stopping]`: stop each update once a held-out share of its rows stops
+    /// improving; absent (the default), every update runs all `epochs`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub early_stopping: Option<EarlyStoppingConfig>,
+}
+
+/// `[policy.early_stopping]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EarlyStoppingConfig {
+    /// The share of each update's rows held out, in (0, 1).
+    pub validation_fraction: f64,
+    /// Epochs without a better held-out loss before the update stops, at least 1.
+    pub patience: usize,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -283,6 +298,14 @@ impl TrainConfig {
                 batch_size: self.policy.batch_size,
                 learning_rate: self.policy.learning_rate,
                 weight_decay: self.policy.weight_decay,
+                early_stopping: self
+                    .policy
+                    .early_stopping
+                    .as_ref()
+                    .map(|e| gps::EarlyStopping {
+                        validation_fraction: e.validation_fraction,
+                        patience: e.patience,
+                    }),
             },
         }
     }
@@ -471,6 +494,15 @@ impl TrainConfig {
         positive("policy.learning_rate", self.policy.learning_rate)?;
         at_least("policy.epochs", self.policy.epochs, 1)?;
         at_least("policy.batch_size", self.policy.batch_size, 1)?;
+        if let Some(stopping) = &self.policy.early_stopping {
+            at_least("policy.early_stopping.patience", stopping.patience, 1)?;
+            let f = stopping.validation_fraction;
+            if !(f > 0.0 && f < 1.0) {
+                return Err(format!(
+                    "key `policy.early_stopping.validation_fraction`: expected a number between 0 and 1 (exclusive), got {f}"
+                ));
+            }
+        }
         non_negative("policy.weight_decay", self.policy.weight_decay)?;
         if !matches!(self.policy.device.as_str(), "cpu" | "cuda") {
             return Err(format!(
@@ -540,5 +572,34 @@ mod tests {
         controller.smooth_noise_renormalize = false;
         let smoothing = controller.noise_smoothing().unwrap();
         assert_eq!((smoothing.sigma_steps, smoothing.renormalize), (1.5, false));
+    }
+
+    #[test]
+    fn early_stopping_is_off_in_the_presets_and_its_values_are_checked() {
+        let mut valve = TrainConfig::load(Task::Valve, None).unwrap();
+        assert_eq!(valve.gps_settings().policy.early_stopping, None);
+        for (fraction, patience, key) in [
+            (0.0, 5, "validation_fraction"),
+            (1.0, 5, "validation_fraction"),
+            (f64::NAN, 5, "validation_fraction"),
+            (0.1, 0, "patience"),
+        ] {
+            valve.policy.early_stopping = Some(EarlyStoppingConfig {
+                validation_fraction: fraction,
+                patience,
+            });
+            let message = valve.validate().unwrap_err();
+            assert!(
+                message.contains(&format!("policy.early_stopping.{key}")),
+                "{message}"
+            );
+        }
+        valve.policy.early_stopping = Some(EarlyStoppingConfig {
+            validation_fraction: 0.1,
+            patience: 10,
+        });
+        assert!(valve.validate().is_ok());
+        let stopping = valve.gps_settings().policy.early_stopping.unwrap();
+        assert_eq!((stopping.validation_fraction, stopping.patience), (0.1, 10));
     }
 }

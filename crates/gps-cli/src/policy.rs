@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
-use gps::{FitSettings, GlobalPolicy, PolicyLearner, RegressionBatch};
+use gps::{EarlyStopping, FitSettings, GlobalPolicy, PolicyLearner, RegressionBatch};
 
 /// Why the policy network could not be built, restored or trained.
 #[derive(Debug, thiserror::Error)]
@@ -419,8 +419,16 @@ impl PolicyNetwork {
         batch: &RegressionBatch,
         settings: &FitSettings,
     ) -> Result<f64, PolicyError> {
-        use rand::seq::SliceRandom;
-        use rand::SeedableRng;
+        self.train_counted(batch, settings).map(|(loss, _)| loss)
+    }
+
+    /// [`PolicyNetwork::train`], also returning how many epochs ran (fewer than
+    /// `settings.epochs` when early stopping ended the update).
+    pub fn train_counted(
+        &mut self,
+        batch: &RegressionBatch,
+        settings: &FitSettings,
+    ) -> Result<(f64, usize), PolicyError> {
         let (dx, du) = (self.snapshot.state_dim, self.snapshot.action_dim);
         let n = batch.weights.len();
         if n == 0
@@ -475,38 +483,15 @@ impl PolicyNetwork {
         let offset = Tensor::from_slice(&to_f32(&self.snapshot.action_offset)).to_device(device);
         let scale = Tensor::from_slice(&to_f32(&self.snapshot.action_scale)).to_device(device);
 
-        let mut optimiser = nn::Adam {
-            wd: settings.weight_decay,
-            ..Default::default()
-        }
-        .build(&self.vars, settings.learning_rate)
-        .map_err(|source| PolicyError::Torch {
-            context: "building the optimiser",
-            source,
-        })?;
-        let mut order: Vec<i64> = (0..n as i64).collect();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.shuffle_seed);
-        let mut last_loss = f64::NAN;
-        for _ in 0..settings.epochs {
-            order.shuffle(&mut rng);
-            let (mut sum, mut count) = (0.0, 0.0);
-            for chunk in order.chunks(settings.batch_size) {
-                let idx = Tensor::from_slice(chunk).to_device(device);
-                let mean = self.mlp.forward(&inputs.index_select(0, &idx)) * &scale + &offset;
-                let diff = mean - targets.index_select(0, &idx);
-                let prec_diff = precisions
-                    .index_select(0, &idx)
-                    .matmul(&diff.unsqueeze(-1))
-                    .squeeze_dim(-1);
-                let per_row =
-                    (&diff * prec_diff).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
-                let loss = (per_row * weights.index_select(0, &idx)).mean(Kind::Float);
-                optimiser.backward_step(&loss);
-                sum += loss.double_value(&[]) * chunk.len() as f64;
-                count += chunk.len() as f64;
-            }
-            last_loss = sum / count;
-        }
+        let data = RegressionTensors {
+            inputs,
+            targets,
+            precisions,
+            weights,
+            offset,
+            scale,
+        };
+        let (last_loss, epochs) = self.optimise(&data, n, settings)?;
         // σ² = 1 / diag(Σ_n w_n P_n / Σ_n w_n).
         let mut mean_precision = vec![0.0; du];
         for (p, w) in batch.precisions.chunks(du * du).zip(&batch.weights) {
@@ -521,7 +506,115 @@ impl PolicyNetwork {
                 "training diverged (loss {last_loss})"
             )));
         }
-        Ok(last_loss)
+        Ok((last_loss, epochs))
+    }
+}
+
+/// A regression batch on the network's device: normalised inputs z_n, targets u_n,
+/// precisions P_n, weights w_n scaled to average one, and the action normalisation.
+struct RegressionTensors {
+    inputs: Tensor,
+    targets: Tensor,
+    precisions: Tensor,
+    weights: Tensor,
+    offset: Tensor,
+    scale: Tensor,
+}
+
+/// Rows `0..n` split for early stopping: a held-out share drawn by a generator of its own
+/// (seeded from the update's shuffle seed), and the rest, in ascending order, to train on.
+fn split_rows(n: usize, stopping: &EarlyStopping, seed: u64) -> (Vec<i64>, Vec<i64>) {
+    use rand::seq::SliceRandom;
+    use rand::SeedableRng;
+    let mut rows: Vec<i64> = (0..n as i64).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x4845_4c44_4f55_5400);
+    rows.shuffle(&mut rng);
+    let held = ((n as f64 * stopping.validation_fraction).round() as usize).clamp(1, n - 1);
+    let mut train = rows[held..].to_vec();
+    train.sort_unstable();
+    let mut held_out = rows[..held].to_vec();
+    held_out.sort_unstable();
+    (train, held_out)
+}
+
+impl PolicyNetwork {
+    /// Σ_rows w_n (μ_θ(x_n) - u_n)ᵀ P_n (μ_θ(x_n) - u_n) / |rows| over the rows `idx`.
+    fn rows_loss(&self, data: &RegressionTensors, idx: &Tensor) -> Tensor {
+        let mean = self.mlp.forward(&data.inputs.index_select(0, idx)) * &data.scale + &data.offset;
+        let diff = mean - data.targets.index_select(0, idx);
+        let prec_diff = data
+            .precisions
+            .index_select(0, idx)
+            .matmul(&diff.unsqueeze(-1))
+            .squeeze_dim(-1);
+        let per_row = (&diff * prec_diff).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
+        (per_row * data.weights.index_select(0, idx)).mean(Kind::Float)
+    }
+
+    /// Adam on minibatches of the `n` rows for `settings.epochs` epochs, in an order seeded
+    /// by the shuffle seed; with early stopping, on the training share only, stopping once
+    /// the held-out loss has not improved for `patience` epochs and keeping the weights of
+    /// its best epoch. Returns the last epoch's mean training loss and the epochs run.
+    fn optimise(
+        &mut self,
+        data: &RegressionTensors,
+        n: usize,
+        settings: &FitSettings,
+    ) -> Result<(f64, usize), PolicyError> {
+        use rand::seq::SliceRandom;
+        use rand::SeedableRng;
+        let device = self.vars.device();
+        let mut optimiser = nn::Adam {
+            wd: settings.weight_decay,
+            ..Default::default()
+        }
+        .build(&self.vars, settings.learning_rate)
+        .map_err(|source| PolicyError::Torch {
+            context: "building the optimiser",
+            source,
+        })?;
+        // A batch of one row has nothing to hold out: it trains on all of it.
+        let stopping = settings.early_stopping.filter(|_| n >= 2);
+        let (mut order, held_out) = match &stopping {
+            None => ((0..n as i64).collect(), Vec::new()),
+            Some(stopping) => split_rows(n, stopping, settings.shuffle_seed),
+        };
+        let held_out = Tensor::from_slice(&held_out).to_device(device);
+        let mut best: Option<(f64, Vec<DenseLayer>)> = None;
+        let mut since_best = 0;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.shuffle_seed);
+        let mut last_loss = f64::NAN;
+        let mut epochs = 0;
+        for _ in 0..settings.epochs {
+            epochs += 1;
+            order.shuffle(&mut rng);
+            let (mut sum, mut count) = (0.0, 0.0);
+            for chunk in order.chunks(settings.batch_size) {
+                let idx = Tensor::from_slice(chunk).to_device(device);
+                let loss = self.rows_loss(data, &idx);
+                optimiser.backward_step(&loss);
+                sum += loss.double_value(&[]) * chunk.len() as f64;
+                count += chunk.len() as f64;
+            }
+            last_loss = sum / count;
+            let Some(stopping) = &stopping else {
+                continue;
+            };
+            let held = tch::no_grad(|| self.rows_loss(data, &held_out)).double_value(&[]);
+            if best.as_ref().is_none_or(|(b, _)| held < *b) {
+                best = Some((held, self.read_layers()?));
+                since_best = 0;
+            } else {
+                since_best += 1;
+                if since_best >= stopping.patience {
+                    break;
+                }
+            }
+        }
+        if let Some((_, layers)) = best {
+            self.write_layers(&layers)?;
+        }
+        Ok((last_loss, epochs))
     }
 }
 
@@ -599,6 +692,7 @@ mod tests {
             learning_rate: 3e-3,
             weight_decay: 0.0,
             shuffle_seed: 1,
+            early_stopping: None,
         };
         let loss = net.train(&batch, &settings).unwrap();
         assert!(loss < 0.01, "loss {loss}");
@@ -650,6 +744,55 @@ mod tests {
         assert_ne!(obs, net.snapshot().observe(&object_moved));
     }
 
+    /// With early stopping an update trains on part of the rows and ends with its best
+    /// held-out epoch's weights: a different network from the full update's, as
+    /// deterministic, and still fitting the linear target.
+    #[test]
+    fn early_stopping_ends_an_update_when_the_held_out_loss_stalls() {
+        let n = 400;
+        let states: Vec<f64> = (0..n)
+            .flat_map(|i| [(i as f64 * 0.37).sin(), i as f64 / n as f64])
+            .collect();
+        let targets: Vec<f64> = states.chunks(2).map(|x| 0.5 * x[0] - x[1]).collect();
+        let batch = RegressionBatch {
+            states,
+            targets,
+            precisions: vec![1.0; n],
+            weights: vec![1.0; n],
+        };
+        let settings = |early_stopping| FitSettings {
+            epochs: 300,
+            batch_size: 16,
+            learning_rate: 3e-3,
+            weight_decay: 0.0,
+            shuffle_seed: 5,
+            early_stopping,
+        };
+        let stopping = Some(EarlyStopping {
+            validation_fraction: 0.2,
+            patience: 3,
+        });
+        let fit = |settings: &FitSettings| {
+            let mut net = PolicyNetwork::new(2, 1, &[16], 3, "cpu", None).unwrap();
+            net.fit_normalisation(&batch);
+            let (_, epochs) = net.train_counted(&batch, settings).unwrap();
+            (net.snapshot().clone(), epochs)
+        };
+        let (early, early_epochs) = fit(&settings(stopping));
+        let (full, full_epochs) = fit(&settings(None));
+        assert_ne!(early.layers, full.layers, "early stopping changed nothing");
+        assert_eq!(full_epochs, 300);
+        assert!(early_epochs < 300, "{early_epochs} epochs");
+        assert_eq!(fit(&settings(stopping)).0, early);
+        let mut u = [0.0];
+        early.mean_action(&batch.states[2..4], &mut u);
+        assert!(
+            (u[0] - batch.targets[1]).abs() < 0.05,
+            "{u:?} against {}",
+            batch.targets[1]
+        );
+    }
+
     #[test]
     fn training_is_deterministic() {
         let batch = RegressionBatch {
@@ -664,6 +807,7 @@ mod tests {
             learning_rate: 1e-3,
             weight_decay: 1e-4,
             shuffle_seed: 3,
+            early_stopping: None,
         };
         let run = || {
             let mut net = PolicyNetwork::new(2, 1, &[8], 11, "cpu", None).unwrap();

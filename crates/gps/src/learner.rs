@@ -57,6 +57,21 @@ pub struct FitSettings {
     pub weight_decay: f64,
     /// Seeds the minibatch order.
     pub shuffle_seed: u64,
+    /// Stop before `epochs` once a held-out share of the batch stops improving; None runs
+    /// every epoch.
+    pub early_stopping: Option<EarlyStopping>,
+}
+
+/// Early stopping of a policy update on a held-out share of its batch: fewer optimiser
+/// steps once the warm-started network fits, since each step's cost is libtorch's per-call
+/// overhead, not arithmetic (docs/experiments.md, "Valve training, e6e7410 against the
+/// merged main").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EarlyStopping {
+    /// The share of the rows held out, in (0, 1).
+    pub validation_fraction: f64,
+    /// Epochs without a better held-out loss before the update stops.
+    pub patience: usize,
 }
 
 /// A global policy π_θ(u | x) = N(μ_θ(x), Σ_π) with diagonal Σ_π.

@@ -28,7 +28,9 @@ pub mod trajectory_step;
 pub use condition::{ConditionState, PreviousIteration};
 pub use error::GpsError;
 pub use iteration::{run_iteration, Phase};
-pub use learner::{FitSettings, GlobalPolicy, MeanPolicy, PolicyLearner, RegressionBatch};
+pub use learner::{
+    EarlyStopping, FitSettings, GlobalPolicy, MeanPolicy, PolicyLearner, RegressionBatch,
+};
 pub use outcome::{
     rejection_of, within_trust_region, ConditionOutcome, IterationOutcome, Timings, UpdateRejection,
 };

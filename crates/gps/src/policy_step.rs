@@ -83,6 +83,7 @@ pub fn policy_update<L: PolicyLearner>(
             learning_rate: settings.learning_rate,
             weight_decay: settings.weight_decay,
             shuffle_seed: derive(run_seed, Stream::PolicyShuffle, k, i, 0),
+            early_stopping: settings.early_stopping,
         },
     )
 }

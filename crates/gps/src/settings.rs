@@ -59,6 +59,7 @@ pub struct PolicyFitSettings {
     pub batch_size: usize,
     pub learning_rate: f64,
     pub weight_decay: f64,
+    pub early_stopping: Option<crate::learner::EarlyStopping>,
 }
 
 /// Everything the outer iteration depends on besides the environment, the demonstrations and

@@ -278,6 +278,7 @@ fn settings(seed: u64) -> GpsSettings {
             batch_size: 1,
             learning_rate: 0.0,
             weight_decay: 0.0,
+            early_stopping: None,
         },
     }
 }
