@@ -119,6 +119,19 @@ fn eta_seconds(
     Some(total / workers as f64)
 }
 
+/// A line about a job that ended, above the progress bar; on stderr when the bar draws
+/// nothing (not a terminal: a log file, CI); nothing with `quiet`.
+pub(super) fn say(bar: &ProgressBar, quiet: bool, line: &str) {
+    if quiet {
+        return;
+    }
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
+}
+
 /// The jobs' progress bar (hidden with `quiet`), `done` of `total` finished already: the
 /// local pool's and the Slurm queue's.
 pub(super) fn progress(quiet: bool, total: usize, done: usize) -> ProgressBar {
@@ -186,13 +199,7 @@ pub fn run(
                 Ended::Finished => format!("{}: done in {seconds:.1} s", job.name()),
                 Ended::Failed(e) => format!("{}: FAILED after {seconds:.1} s: {e}", job.name()),
             };
-            if quiet {
-            } else if bar.is_hidden() {
-                // Not a terminal (a log file, CI): the bar draws nothing, the lines still go out.
-                eprintln!("{line}");
-            } else {
-                bar.println(line);
-            }
+            say(&bar, quiet, &line);
             bar.inc(1);
             ended.insert(r.index, outcome);
         }

@@ -137,12 +137,7 @@ pub fn wait(
                 )
             };
             open.remove(&k);
-            if quiet {
-            } else if bar.is_hidden() {
-                eprintln!("{line}");
-            } else {
-                bar.println(line);
-            }
+            super::pool::say(&bar, quiet, &line);
             bar.inc(1);
         }
         if open.is_empty() {
