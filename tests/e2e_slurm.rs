@@ -289,23 +289,24 @@ PartitionName=debug Nodes={host} Default=YES MaxTime=INFINITE State=UP
     )
 }
 
-fn reproduce(out: &Path, extra: &[&str], env: &[(&'static str, String)]) -> Run {
-    let mut args: Vec<String> = [
-        "reproduce",
-        "--quick",
-        "--seeds",
-        "1",
-        "--tasks",
-        TASK,
-        "--out",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+/// `gps-cli <leading> --out OUT <extra>` with the environment `env`.
+fn gps_cli_out(
+    leading: &[&str],
+    out: &Path,
+    extra: &[&str],
+    env: &[(&'static str, String)],
+) -> Run {
+    let mut args: Vec<String> = leading.iter().map(|s| s.to_string()).collect();
+    args.push("--out".into());
     args.push(out.display().to_string());
     args.extend(extra.iter().map(|s| s.to_string()));
     let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
     gps_cli_with_env(args, &env)
+}
+
+fn reproduce(out: &Path, extra: &[&str], env: &[(&'static str, String)]) -> Run {
+    let leading = ["reproduce", "--quick", "--seeds", "1", "--tasks", TASK];
+    gps_cli_out(&leading, out, extra, env)
 }
 
 fn read_json(path: &Path) -> Value {
@@ -561,14 +562,7 @@ samples.per_condition = 2
 ";
 
 fn sweep(file: &str, out: &Path, extra: &[&str], env: &[(&'static str, String)]) -> Run {
-    let mut args: Vec<String> = ["reproduce", "--quiet", "--sweep", file, "--out"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    args.push(out.display().to_string());
-    args.extend(extra.iter().map(|s| s.to_string()));
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    gps_cli_with_env(args, &env)
+    gps_cli_out(&["reproduce", "--quiet", "--sweep", file], out, extra, env)
 }
 
 #[test]
