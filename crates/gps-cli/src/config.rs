@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use crate::error::CliError;
+use crate::policy::Trainer;
 
 use hand_sim::Task;
 
@@ -233,7 +234,12 @@ pub struct PolicyConfig {
     pub epochs: usize,
     pub batch_size: usize,
     pub weight_decay: f64,
-    /// "cpu" or "cuda" (falls back to an error when CUDA is asked for and absent).
+    /// What runs the optimiser steps: "libtorch" (absent: configs written before the key load
+    /// as they trained) or "native" (plain Rust on the CPU; docs/design.md 4.5).
+    #[serde(default)]
+    pub trainer: Trainer,
+    /// "cpu" or "cuda" (falls back to an error when CUDA is asked for and absent); "cuda" needs
+    /// the libtorch trainer.
     pub device: String,
     // Kept last: TOML writes this table after the plain keys.
     /// `[policy.early_stopping]`: stop each update once a held-out share of its rows stops
@@ -509,6 +515,11 @@ impl TrainConfig {
                 "key `policy.device`: expected \"cpu\" or \"cuda\", got \"{}\"",
                 self.policy.device
             ));
+        }
+        if self.policy.device == "cuda" && self.policy.trainer != Trainer::Libtorch {
+            return Err(
+                "key `policy.device`: \"cuda\" needs `policy.trainer = \"libtorch\"`".into(),
+            );
         }
         positive(
             "badmm.initial_policy_weight",

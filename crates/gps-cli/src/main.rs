@@ -17,6 +17,7 @@ mod eval;
 mod import_demo;
 mod libtorch_cpu;
 mod method;
+mod native_mlp;
 mod plots;
 mod policy;
 mod reproduce;

@@ -13,6 +13,8 @@ use tch::{Device, Kind, Tensor};
 
 use gps::{EarlyStopping, FitSettings, GlobalPolicy, PolicyLearner, RegressionBatch};
 
+use crate::native_mlp::{NativeMlp, RegressionRows};
+
 /// Why the policy network could not be built, restored or trained.
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
@@ -187,6 +189,22 @@ pub struct PolicyNetwork {
     snapshot: PolicySnapshot,
     /// Whether the normalisation has been fitted (at the first update).
     normalised: bool,
+    /// What runs the updates' optimiser steps.
+    trainer: Trainer,
+}
+
+/// What runs a policy update's forward passes, gradients and Adam steps. Both compute the same
+/// loss, gradient and Adam update; their sums are ordered differently, so they agree to
+/// rounding, not to the bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Trainer {
+    /// libtorch's autograd and Adam, on the CPU or on CUDA (`policy.device`).
+    #[default]
+    Libtorch,
+    /// [`crate::native_mlp`]: the same arithmetic in plain Rust on the CPU, without
+    /// libtorch's per-call dispatch.
+    Native,
 }
 
 fn device_from_name(name: &str) -> Result<Device, PolicyError> {
@@ -269,6 +287,7 @@ impl PolicyNetwork {
             mlp,
             hidden: hidden.to_vec(),
             normalised: false,
+            trainer: Trainer::Libtorch,
             snapshot: PolicySnapshot {
                 format_version: POLICY_FORMAT_VERSION,
                 state_dim,
@@ -312,6 +331,12 @@ impl PolicyNetwork {
         net.snapshot = snapshot.clone();
         net.normalised = normalised;
         Ok(net)
+    }
+
+    /// The network with its updates run by `trainer` (libtorch unless set).
+    pub fn with_trainer(mut self, trainer: Trainer) -> PolicyNetwork {
+        self.trainer = trainer;
+        self
     }
 
     /// The current policy as plain data.
@@ -411,6 +436,40 @@ impl PolicyNetwork {
         self.normalised
     }
 
+    /// The batch in f32 as the network sees it: normalised observations z_n, and weights
+    /// scaled by N / Σ w so that they average one.
+    fn regression_rows(&self, batch: &RegressionBatch, total_weight: f64) -> RegressionRows {
+        let snapshot = &self.snapshot;
+        let n = batch.weights.len();
+        let inputs = batch
+            .states
+            .chunks(snapshot.state_dim)
+            .flat_map(|x| {
+                snapshot
+                    .observe(x)
+                    .into_iter()
+                    .zip(snapshot.state_mean.iter().zip(&snapshot.state_std))
+                    .map(|(v, (m, s))| ((v - m) / s) as f32)
+            })
+            .collect();
+        let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        let scaled: Vec<f64> = batch
+            .weights
+            .iter()
+            .map(|w| w * n as f64 / total_weight)
+            .collect();
+        RegressionRows {
+            state_dim: snapshot.state_dim,
+            action_dim: snapshot.action_dim,
+            inputs,
+            targets: to_f32(&batch.targets),
+            precisions: to_f32(&batch.precisions),
+            weights: to_f32(&scaled),
+            offset: to_f32(&snapshot.action_offset),
+            scale: to_f32(&snapshot.action_scale),
+        }
+    }
+
     /// One supervised update (BADMM step 2) with a fresh Adam optimiser; returns the final
     /// epoch's mean loss. Afterwards σ² = 1 / diag(mean weighted precision), as in the public
     /// GPS code, and the snapshot holds the new weights.
@@ -440,58 +499,31 @@ impl PolicyNetwork {
                 "regression batch has inconsistent sizes".into(),
             ));
         }
-        let device = self.vars.device();
         let total_weight: f64 = batch.weights.iter().sum();
         if total_weight.is_nan() || total_weight <= 0.0 {
             return Err(PolicyError::Invalid(
                 "regression weights sum to zero".into(),
             ));
         }
-        // Normalised inputs, and weights scaled so that they average to one.
-        let z: Vec<f32> = batch
-            .states
-            .chunks(dx)
-            .flat_map(|x| {
-                self.snapshot
-                    .observe(x)
-                    .into_iter()
-                    .zip(
-                        self.snapshot
-                            .state_mean
-                            .iter()
-                            .zip(&self.snapshot.state_std),
-                    )
-                    .map(|(v, (m, s))| ((v - m) / s) as f32)
-            })
-            .collect();
-        let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
-        let inputs = Tensor::from_slice(&z)
-            .reshape([n as i64, dx as i64])
-            .to_device(device);
-        let targets = Tensor::from_slice(&to_f32(&batch.targets))
-            .reshape([n as i64, du as i64])
-            .to_device(device);
-        let precisions = Tensor::from_slice(&to_f32(&batch.precisions))
-            .reshape([n as i64, du as i64, du as i64])
-            .to_device(device);
-        let scaled: Vec<f64> = batch
-            .weights
-            .iter()
-            .map(|w| w * n as f64 / total_weight)
-            .collect();
-        let weights = Tensor::from_slice(&to_f32(&scaled)).to_device(device);
-        let offset = Tensor::from_slice(&to_f32(&self.snapshot.action_offset)).to_device(device);
-        let scale = Tensor::from_slice(&to_f32(&self.snapshot.action_scale)).to_device(device);
-
-        let data = RegressionTensors {
-            inputs,
-            targets,
-            precisions,
-            weights,
-            offset,
-            scale,
+        let data = self.regression_rows(batch, total_weight);
+        let (last_loss, epochs) = match self.trainer {
+            Trainer::Libtorch => {
+                let tensors = RegressionTensors::new(&data, self.vars.device());
+                let mut backend = LibtorchSteps::new(self, tensors, settings)?;
+                let result = optimise(&mut backend, n, settings)?;
+                drop(backend);
+                self.snapshot.layers = self.read_layers()?;
+                result
+            }
+            Trainer::Native => {
+                let layers = self.snapshot.layers.clone();
+                let mlp = NativeMlp::new(layers, settings.learning_rate, settings.weight_decay);
+                let mut backend = NativeSteps { mlp, data: &data };
+                let result = optimise(&mut backend, n, settings)?;
+                self.snapshot.layers = backend.mlp.layers().to_vec();
+                result
+            }
         };
-        let (last_loss, epochs) = self.optimise(&data, n, settings)?;
         // σ² = 1 / diag(Σ_n w_n P_n / Σ_n w_n).
         let mut mean_precision = vec![0.0; du];
         for (p, w) in batch.precisions.chunks(du * du).zip(&batch.weights) {
@@ -500,7 +532,6 @@ impl PolicyNetwork {
             }
         }
         self.snapshot.action_variance = mean_precision.iter().map(|p| 1.0 / p).collect();
-        self.snapshot.layers = self.read_layers()?;
         if !last_loss.is_finite() {
             return Err(PolicyError::Invalid(format!(
                 "training diverged (loss {last_loss})"
@@ -521,6 +552,25 @@ struct RegressionTensors {
     scale: Tensor,
 }
 
+impl RegressionTensors {
+    fn new(rows: &RegressionRows, device: Device) -> RegressionTensors {
+        let (n, dx, du) = (
+            rows.weights.len() as i64,
+            rows.state_dim as i64,
+            rows.action_dim as i64,
+        );
+        let tensor = |v: &[f32]| Tensor::from_slice(v).to_device(device);
+        RegressionTensors {
+            inputs: tensor(&rows.inputs).reshape([n, dx]),
+            targets: tensor(&rows.targets).reshape([n, du]),
+            precisions: tensor(&rows.precisions).reshape([n, du, du]),
+            weights: tensor(&rows.weights),
+            offset: tensor(&rows.offset),
+            scale: tensor(&rows.scale),
+        }
+    }
+}
+
 /// Rows `0..n` split for early stopping: a held-out share drawn by a generator of its own
 /// (seeded from the update's shuffle seed), and the rest, in ascending order, to train on.
 fn split_rows(n: usize, stopping: &EarlyStopping, seed: u64) -> (Vec<i64>, Vec<i64>) {
@@ -537,10 +587,105 @@ fn split_rows(n: usize, stopping: &EarlyStopping, seed: u64) -> (Vec<i64>, Vec<i
     (train, held_out)
 }
 
-impl PolicyNetwork {
+/// What the epoch loop of a policy update needs of a [`Trainer`].
+trait OptimiserSteps {
+    /// One Adam step on the minibatch `rows`; returns its loss before the step.
+    fn step(&mut self, rows: &[i64]) -> Result<f64, PolicyError>;
+    /// The loss on `rows`, without a gradient.
+    fn loss(&mut self, rows: &[i64]) -> Result<f64, PolicyError>;
+    fn layers(&self) -> Result<Vec<DenseLayer>, PolicyError>;
+    fn set_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError>;
+}
+
+/// Adam on minibatches of the `n` rows for `settings.epochs` epochs, in an order seeded by the
+/// shuffle seed; with early stopping, on the training share only, stopping once the held-out
+/// loss has not improved for `patience` epochs and keeping the weights of its best epoch.
+/// Returns the last epoch's mean training loss and the epochs run.
+fn optimise(
+    steps: &mut impl OptimiserSteps,
+    n: usize,
+    settings: &FitSettings,
+) -> Result<(f64, usize), PolicyError> {
+    use rand::seq::SliceRandom;
+    use rand::SeedableRng;
+    // A batch of one row has nothing to hold out: it trains on all of it.
+    let stopping = settings.early_stopping.filter(|_| n >= 2);
+    let (mut order, held_out) = match &stopping {
+        None => ((0..n as i64).collect(), Vec::new()),
+        Some(stopping) => split_rows(n, stopping, settings.shuffle_seed),
+    };
+    let mut best: Option<(f64, Vec<DenseLayer>)> = None;
+    let mut since_best = 0;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.shuffle_seed);
+    let mut last_loss = f64::NAN;
+    let mut epochs = 0;
+    for _ in 0..settings.epochs {
+        epochs += 1;
+        order.shuffle(&mut rng);
+        let (mut sum, mut count) = (0.0, 0.0);
+        for chunk in order.chunks(settings.batch_size) {
+            sum += steps.step(chunk)? * chunk.len() as f64;
+            count += chunk.len() as f64;
+        }
+        last_loss = sum / count;
+        let Some(stopping) = &stopping else {
+            continue;
+        };
+        let held = steps.loss(&held_out)?;
+        if best.as_ref().is_none_or(|(b, _)| held < *b) {
+            best = Some((held, steps.layers()?));
+            since_best = 0;
+        } else {
+            since_best += 1;
+            if since_best >= stopping.patience {
+                break;
+            }
+        }
+    }
+    if let Some((_, layers)) = best {
+        steps.set_layers(&layers)?;
+    }
+    Ok((last_loss, epochs))
+}
+
+/// [`Trainer::Libtorch`]: the network's tensors, its Adam optimiser and the batch on its device.
+struct LibtorchSteps<'a> {
+    net: &'a mut PolicyNetwork,
+    optimiser: nn::Optimizer,
+    data: RegressionTensors,
+}
+
+impl<'a> LibtorchSteps<'a> {
+    fn new(
+        net: &'a mut PolicyNetwork,
+        data: RegressionTensors,
+        settings: &FitSettings,
+    ) -> Result<LibtorchSteps<'a>, PolicyError> {
+        let optimiser = nn::Adam {
+            wd: settings.weight_decay,
+            ..Default::default()
+        }
+        .build(&net.vars, settings.learning_rate)
+        .map_err(|source| PolicyError::Torch {
+            context: "building the optimiser",
+            source,
+        })?;
+        Ok(LibtorchSteps {
+            net,
+            optimiser,
+            data,
+        })
+    }
+
+    fn index(&self, rows: &[i64]) -> Tensor {
+        Tensor::from_slice(rows).to_device(self.net.vars.device())
+    }
+
     /// Σ_rows w_n (μ_θ(x_n) - u_n)ᵀ P_n (μ_θ(x_n) - u_n) / |rows| over the rows `idx`.
-    fn rows_loss(&self, data: &RegressionTensors, idx: &Tensor) -> Tensor {
-        let mean = self.mlp.forward(&data.inputs.index_select(0, idx)) * &data.scale + &data.offset;
+    fn rows_loss(&self, idx: &Tensor) -> Tensor {
+        let data = &self.data;
+        let mean =
+            self.net.mlp.forward(&data.inputs.index_select(0, idx)) * &data.scale + &data.offset;
         let diff = mean - data.targets.index_select(0, idx);
         let prec_diff = data
             .precisions
@@ -550,71 +695,51 @@ impl PolicyNetwork {
         let per_row = (&diff * prec_diff).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
         (per_row * data.weights.index_select(0, idx)).mean(Kind::Float)
     }
+}
 
-    /// Adam on minibatches of the `n` rows for `settings.epochs` epochs, in an order seeded
-    /// by the shuffle seed; with early stopping, on the training share only, stopping once
-    /// the held-out loss has not improved for `patience` epochs and keeping the weights of
-    /// its best epoch. Returns the last epoch's mean training loss and the epochs run.
-    fn optimise(
-        &mut self,
-        data: &RegressionTensors,
-        n: usize,
-        settings: &FitSettings,
-    ) -> Result<(f64, usize), PolicyError> {
-        use rand::seq::SliceRandom;
-        use rand::SeedableRng;
-        let device = self.vars.device();
-        let mut optimiser = nn::Adam {
-            wd: settings.weight_decay,
-            ..Default::default()
-        }
-        .build(&self.vars, settings.learning_rate)
-        .map_err(|source| PolicyError::Torch {
-            context: "building the optimiser",
-            source,
-        })?;
-        // A batch of one row has nothing to hold out: it trains on all of it.
-        let stopping = settings.early_stopping.filter(|_| n >= 2);
-        let (mut order, held_out) = match &stopping {
-            None => ((0..n as i64).collect(), Vec::new()),
-            Some(stopping) => split_rows(n, stopping, settings.shuffle_seed),
-        };
-        let held_out = Tensor::from_slice(&held_out).to_device(device);
-        let mut best: Option<(f64, Vec<DenseLayer>)> = None;
-        let mut since_best = 0;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.shuffle_seed);
-        let mut last_loss = f64::NAN;
-        let mut epochs = 0;
-        for _ in 0..settings.epochs {
-            epochs += 1;
-            order.shuffle(&mut rng);
-            let (mut sum, mut count) = (0.0, 0.0);
-            for chunk in order.chunks(settings.batch_size) {
-                let idx = Tensor::from_slice(chunk).to_device(device);
-                let loss = self.rows_loss(data, &idx);
-                optimiser.backward_step(&loss);
-                sum += loss.double_value(&[]) * chunk.len() as f64;
-                count += chunk.len() as f64;
-            }
-            last_loss = sum / count;
-            let Some(stopping) = &stopping else {
-                continue;
-            };
-            let held = tch::no_grad(|| self.rows_loss(data, &held_out)).double_value(&[]);
-            if best.as_ref().is_none_or(|(b, _)| held < *b) {
-                best = Some((held, self.read_layers()?));
-                since_best = 0;
-            } else {
-                since_best += 1;
-                if since_best >= stopping.patience {
-                    break;
-                }
-            }
-        }
-        if let Some((_, layers)) = best {
-            self.write_layers(&layers)?;
-        }
-        Ok((last_loss, epochs))
+impl OptimiserSteps for LibtorchSteps<'_> {
+    fn step(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
+        let loss = self.rows_loss(&self.index(rows));
+        self.optimiser.backward_step(&loss);
+        Ok(loss.double_value(&[]))
+    }
+
+    fn loss(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
+        let idx = self.index(rows);
+        Ok(tch::no_grad(|| self.rows_loss(&idx)).double_value(&[]))
+    }
+
+    fn layers(&self) -> Result<Vec<DenseLayer>, PolicyError> {
+        self.net.read_layers()
+    }
+
+    fn set_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError> {
+        self.net.write_layers(layers)
+    }
+}
+
+/// [`Trainer::Native`]: the network's layers under [`NativeMlp`]'s Adam, and the batch.
+struct NativeSteps<'a> {
+    mlp: NativeMlp,
+    data: &'a RegressionRows,
+}
+
+impl OptimiserSteps for NativeSteps<'_> {
+    fn step(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
+        Ok(self.mlp.step(self.data, rows))
+    }
+
+    fn loss(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
+        Ok(self.mlp.loss(self.data, rows))
+    }
+
+    fn layers(&self) -> Result<Vec<DenseLayer>, PolicyError> {
+        Ok(self.mlp.layers().to_vec())
+    }
+
+    fn set_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError> {
+        self.mlp.set_layers(layers);
+        Ok(())
     }
 }
 
@@ -793,6 +918,128 @@ mod tests {
         );
     }
 
+    /// A batch with the structure of BADMM's: random inputs and targets, symmetric positive
+    /// definite precisions that differ by row, and uneven weights.
+    fn random_batch(n: usize, dx: usize, du: usize, seed: u64) -> RegressionBatch {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut draw =
+            |k: usize| -> Vec<f64> { (0..k).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let states = draw(n * dx);
+        let targets = draw(n * du);
+        let factors = draw(n * du * du);
+        let precisions = factors
+            .chunks(du * du)
+            .flat_map(|a| {
+                // P = A Aᵀ + 0.5 I.
+                let mut p = vec![0.0; du * du];
+                for i in 0..du {
+                    for j in 0..du {
+                        p[i * du + j] = (0..du).map(|k| a[i * du + k] * a[j * du + k]).sum::<f64>()
+                            + if i == j { 0.5 } else { 0.0 };
+                    }
+                }
+                p
+            })
+            .collect();
+        let weights = draw(n).into_iter().map(|w| 1.5 + w).collect();
+        RegressionBatch {
+            states,
+            targets,
+            precisions,
+            weights,
+        }
+    }
+
+    /// The native trainer computes libtorch's loss, gradient and Adam steps: from the same
+    /// initial weights, on the same minibatches, both end at the same weights and losses up
+    /// to f32 rounding (libtorch's autograd and `torch::optim::Adam` are the reference).
+    #[test]
+    fn native_trainer_follows_libtorch_autograd_and_adam() {
+        let (n, dx, du) = (96, 5, 3);
+        let batch = random_batch(n, dx, du, 4);
+        let settings = FitSettings {
+            epochs: 4,
+            batch_size: 20,
+            learning_rate: 1e-3,
+            weight_decay: 1e-3,
+            shuffle_seed: 9,
+            early_stopping: None,
+        };
+        let fit = |trainer: Trainer| {
+            let mut net = PolicyNetwork::new(dx, du, &[16, 12], 2, "cpu", None)
+                .unwrap()
+                .with_trainer(trainer);
+            net.fit_normalisation(&batch);
+            let mut losses = Vec::new();
+            for update in 0..3 {
+                let settings = FitSettings {
+                    shuffle_seed: settings.shuffle_seed + update,
+                    ..settings
+                };
+                losses.push(net.train(&batch, &settings).unwrap());
+            }
+            (net.snapshot().clone(), losses)
+        };
+        let (torch, torch_losses) = fit(Trainer::Libtorch);
+        let (native, native_losses) = fit(Trainer::Native);
+        for (a, b) in torch_losses.iter().zip(&native_losses) {
+            assert!(
+                (a - b).abs() <= 1e-5 * a.abs(),
+                "losses {torch_losses:?} against {native_losses:?}"
+            );
+        }
+        assert!(torch_losses[2] < torch_losses[0], "{torch_losses:?}");
+        let mut largest = 0.0f32;
+        for (t, m) in torch.layers.iter().zip(&native.layers) {
+            for (a, b) in t
+                .weight
+                .iter()
+                .chain(&t.bias)
+                .zip(m.weight.iter().chain(&m.bias))
+            {
+                largest = largest.max((a - b).abs());
+            }
+        }
+        assert!(largest < 1e-5, "weights differ by up to {largest}");
+        assert_ne!(
+            torch.layers,
+            PolicyNetwork::new(dx, du, &[16, 12], 2, "cpu", None)
+                .unwrap()
+                .snapshot()
+                .layers
+        );
+        assert_eq!(torch.action_variance, native.action_variance);
+    }
+
+    /// Early stopping keeps the best held-out epoch with either trainer, and both stop after
+    /// the same number of epochs on a batch whose held-out loss stalls clearly.
+    #[test]
+    fn native_trainer_early_stopping_matches_libtorch() {
+        let batch = random_batch(200, 4, 2, 6);
+        let settings = FitSettings {
+            epochs: 300,
+            batch_size: 32,
+            learning_rate: 1e-2,
+            weight_decay: 0.0,
+            shuffle_seed: 3,
+            early_stopping: Some(EarlyStopping {
+                validation_fraction: 0.25,
+                patience: 5,
+            }),
+        };
+        let fit = |trainer: Trainer| {
+            let mut net = PolicyNetwork::new(4, 2, &[32], 8, "cpu", None)
+                .unwrap()
+                .with_trainer(trainer);
+            net.fit_normalisation(&batch);
+            net.train_counted(&batch, &settings).unwrap().1
+        };
+        let (torch, native) = (fit(Trainer::Libtorch), fit(Trainer::Native));
+        assert!(torch < 300, "random targets never stalled ({torch} epochs)");
+        assert_eq!(torch, native);
+    }
+
     #[test]
     fn training_is_deterministic() {
         let batch = RegressionBatch {
@@ -809,12 +1056,16 @@ mod tests {
             shuffle_seed: 3,
             early_stopping: None,
         };
-        let run = || {
-            let mut net = PolicyNetwork::new(2, 1, &[8], 11, "cpu", None).unwrap();
+        let run = |trainer| {
+            let mut net = PolicyNetwork::new(2, 1, &[8], 11, "cpu", None)
+                .unwrap()
+                .with_trainer(trainer);
             net.fit_normalisation(&batch);
             net.train(&batch, &settings).unwrap();
             net.snapshot().clone()
         };
-        assert_eq!(run(), run());
+        for trainer in [Trainer::Libtorch, Trainer::Native] {
+            assert_eq!(run(trainer), run(trainer));
+        }
     }
 }

@@ -145,7 +145,8 @@ fn initial_state(
         derive(config.seed, Stream::PolicyInit, 0, 0, 0),
         &config.policy.device,
         hand_relative,
-    )?;
+    )?
+    .with_trainer(config.policy.trainer);
     Ok(TrainState {
         format_version: CHECKPOINT_FORMAT_VERSION,
         config: config.clone(),
@@ -314,7 +315,8 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         &state.policy,
         &config.policy.device,
         state.policy_normalised,
-    )?;
+    )?
+    .with_trainer(config.policy.trainer);
     let settings = config.gps_settings();
     let problem = gps::Problem {
         environment: &scene,
