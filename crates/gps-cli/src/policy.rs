@@ -506,24 +506,7 @@ impl PolicyNetwork {
             ));
         }
         let data = self.regression_rows(batch, total_weight);
-        let (last_loss, epochs) = match self.trainer {
-            Trainer::Libtorch => {
-                let tensors = RegressionTensors::new(&data, self.vars.device());
-                let mut backend = LibtorchSteps::new(self, tensors, settings)?;
-                let result = optimise(&mut backend, n, settings)?;
-                drop(backend);
-                self.snapshot.layers = self.read_layers()?;
-                result
-            }
-            Trainer::Native => {
-                let layers = self.snapshot.layers.clone();
-                let mlp = NativeMlp::new(layers, settings.learning_rate, settings.weight_decay);
-                let mut backend = NativeSteps { mlp, data: &data };
-                let result = optimise(&mut backend, n, settings)?;
-                self.snapshot.layers = backend.mlp.layers().to_vec();
-                result
-            }
-        };
+        let (last_loss, epochs) = self.optimise(&data, settings)?;
         // σ² = 1 / diag(Σ_n w_n P_n / Σ_n w_n).
         let mut mean_precision = vec![0.0; du];
         for (p, w) in batch.precisions.chunks(du * du).zip(&batch.weights) {
@@ -538,6 +521,34 @@ impl PolicyNetwork {
             )));
         }
         Ok((last_loss, epochs))
+    }
+
+    /// Runs the update's epochs with the network's [`Trainer`] and leaves the new weights in
+    /// the snapshot; returns the last epoch's mean loss and the epochs run.
+    fn optimise(
+        &mut self,
+        data: &RegressionRows,
+        settings: &FitSettings,
+    ) -> Result<(f64, usize), PolicyError> {
+        let n = data.weights.len();
+        match self.trainer {
+            Trainer::Libtorch => {
+                let tensors = RegressionTensors::new(data, self.vars.device());
+                let mut backend = LibtorchSteps::new(self, tensors, settings)?;
+                let result = run_epochs(&mut backend, n, settings)?;
+                drop(backend);
+                self.snapshot.layers = self.read_layers()?;
+                Ok(result)
+            }
+            Trainer::Native => {
+                let layers = self.snapshot.layers.clone();
+                let mlp = NativeMlp::new(layers, settings.learning_rate, settings.weight_decay);
+                let mut backend = NativeSteps { mlp, data };
+                let result = run_epochs(&mut backend, n, settings)?;
+                self.snapshot.layers = backend.mlp.layers().to_vec();
+                Ok(result)
+            }
+        }
     }
 }
 
@@ -601,7 +612,7 @@ trait OptimiserSteps {
 /// shuffle seed; with early stopping, on the training share only, stopping once the held-out
 /// loss has not improved for `patience` epochs and keeping the weights of its best epoch.
 /// Returns the last epoch's mean training loss and the epochs run.
-fn optimise(
+fn run_epochs(
     steps: &mut impl OptimiserSteps,
     n: usize,
     settings: &FitSettings,
