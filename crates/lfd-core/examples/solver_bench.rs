@@ -1,5 +1,8 @@
 //! Benchmark of the solver steps the reference times, on reference case files:
-//! `cargo run --release -p lfd-core --example solver_bench -- [--python PY --gps-src DIR] FILE...`.
+//! `cargo run --release -p lfd-core --example solver_bench -- [--python PY --gps-src DIR] [FILE...]`.
+//! Without files it times the two cases issue 17 tracks, `lqr_dgd_realistic.json` and
+//! `dynamics_fit_realistic.json` of the reference folder (`LFD_REFERENCE_DIR`, by default
+//! `../shared/reference/gps` next to the repository, as for the reference tests).
 //!
 //! For each file, `main` dispatches on `config.kind` to one `bench_*` function that runs the
 //! operation on the file's inputs repeatedly and prints one JSON line
@@ -255,7 +258,20 @@ fn time_python(py: &PythonReference, file: &str) -> Result<(f64, f64), String> {
     Ok((number(&line, "median_s")?, number(&line, "median_cpu_s")?))
 }
 
-/// The case files and the optional `--python PY --gps-src DIR` pair.
+/// The reference folder's cases timed when no file is given (see the module doc).
+fn default_files() -> Vec<String> {
+    let dir = match std::env::var_os("LFD_REFERENCE_DIR") {
+        Some(dir) => std::path::PathBuf::from(dir),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/gps"),
+    };
+    ["lqr_dgd_realistic.json", "dynamics_fit_realistic.json"]
+        .iter()
+        .map(|name| dir.join(name).to_string_lossy().into_owned())
+        .collect()
+}
+
+/// The case files (by default [`default_files`]) and the optional `--python PY --gps-src
+/// DIR` pair.
 fn parse_args() -> Result<(Vec<String>, Option<PythonReference>), String> {
     let (mut files, mut python, mut gps_src) = (Vec::new(), None, None);
     let mut args = std::env::args().skip(1);
@@ -272,7 +288,7 @@ fn parse_args() -> Result<(Vec<String>, Option<PythonReference>), String> {
         _ => return Err("--python and --gps-src go together".into()),
     };
     if files.is_empty() {
-        return Err("no case file".into());
+        files = default_files();
     }
     Ok((files, reference))
 }
@@ -299,7 +315,7 @@ fn report(file: &str, kind: &str, timing: &Timing, reference_s: f64, python: Opt
 
 fn main() {
     let (files, python) = parse_args().unwrap_or_else(|e| {
-        eprintln!("solver_bench: {e}\nusage: solver_bench [--python PY --gps-src DIR] FILE...");
+        eprintln!("solver_bench: {e}\nusage: solver_bench [--python PY --gps-src DIR] [FILE...]");
         std::process::exit(2);
     });
     let mut failed = false;
