@@ -27,7 +27,7 @@ use super::forward::{
     check_controller_dynamics, check_initial_state, forward_into, ForwardWorkspace,
     StateActionMarginals,
 };
-use super::kl::trajectory_kl;
+use super::kl::{trajectory_kl_with, KlAnchor, KlWorkspace};
 
 /// Settings of the η search; [`Default`] gives the reference's defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -154,6 +154,9 @@ pub fn dual_gradient_descent(
 
     let mut backward_work = BackwardWorkspace::new(horizon, dx, du, false);
     let mut forward_work = ForwardWorkspace::new(dx, du);
+    // Computed once per η search: the anchor does not change between trials.
+    let kl_anchor = KlAnchor::new(anchor);
+    let mut kl_work = KlWorkspace::new(dx, du);
     let mut marginals = StateActionMarginals {
         horizon,
         state_dim: dx,
@@ -192,7 +195,11 @@ pub fn dual_gradient_descent(
                 )
             },
         );
-        let kl_to_anchor = trajectory_kl(&marginals, &backward.controller, anchor)?;
+        let kl_to_anchor = dispatch(
+            arch,
+            #[inline(always)]
+            || trajectory_kl_with(&marginals, &backward.controller, &kl_anchor, &mut kl_work),
+        )?;
         let kl = kl_to_anchor.total;
         let con = kl - kl_step;
         trace.push(DualIteration {

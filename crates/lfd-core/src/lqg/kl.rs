@@ -26,6 +26,7 @@
 
 use crate::controller::LinearGaussianController;
 use crate::error::{LfdError, Result};
+use crate::kernels::axpy;
 
 use super::dense::{gemm, view, view_mut};
 use super::forward::StateActionMarginals;
@@ -155,16 +156,86 @@ pub fn trajectory_kl(
     new: &LinearGaussianController,
     prev: &LinearGaussianController,
 ) -> Result<TrajectoryKl> {
-    let mut per_step = expected_conditional_kl(
+    let anchor = KlAnchor::new(prev);
+    let mut work = KlWorkspace::new(prev.state_dim(), prev.action_dim());
+    trajectory_kl_with(marginals, new, &anchor, &mut work)
+}
+
+/// [`trajectory_kl`] to a prepared anchor, on preallocated scratch.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+pub(crate) fn trajectory_kl_with(
+    marginals: &StateActionMarginals,
+    new: &LinearGaussianController,
+    anchor: &KlAnchor<'_>,
+    work: &mut KlWorkspace,
+) -> Result<TrajectoryKl> {
+    let mut per_step = expected_conditional_kl_with(
         marginals,
         new,
         "new controller",
-        prev,
+        anchor,
         "previous controller",
+        work,
     )?;
     per_step.iter_mut().for_each(|kl| *kl = kl.max(0.0));
     let total = per_step.iter().sum();
     Ok(TrajectoryKl { per_step, total })
+}
+
+/// What the KL needs of the previous controller alone: the controller and ln|Σp_t| of every
+/// step. Built once per η search, as the previous controller does not change between the
+/// trials of η.
+pub(crate) struct KlAnchor<'a> {
+    controller: &'a LinearGaussianController,
+    /// ln|Σp_t| = 2 Σ_i ln Rp_t,ii.
+    log_det: Vec<f64>,
+}
+
+impl<'a> KlAnchor<'a> {
+    pub(crate) fn new(controller: &'a LinearGaussianController) -> Self {
+        let du = controller.action_dim();
+        let log_det = (0..controller.horizon())
+            .map(|t| log_det_from_upper_cholesky(controller.chol_covariance(t), du))
+            .collect();
+        KlAnchor {
+            controller,
+            log_det,
+        }
+    }
+}
+
+/// Scratch of one KL evaluation (dX, dU sized), reusable across evaluations.
+pub(crate) struct KlWorkspace {
+    /// dU rounded up to a multiple of 4: the row length of `diff_cov_t` and `cross`, so
+    /// that their rows are whole SIMD vectors (the entries past dU are never read).
+    padded_du: usize,
+    /// δ = μu - (Kp μx + kp), dU.
+    delta: Vec<f64>,
+    /// Kp μx, dU.
+    prev_gain_mean: Vec<f64>,
+    /// ΔK = Kn - Kp, dU x dX.
+    gain_diff: Vec<f64>,
+    /// ΔK S_xx, dU x dX.
+    diff_cov: Vec<f64>,
+    /// (ΔK S_xx)ᵀ, dX x dU (rows padded).
+    diff_cov_t: Vec<f64>,
+    /// Σ_j ΔK_aj (ΔK S_xx)_bj, dU x dU (rows padded).
+    cross: Vec<f64>,
+}
+
+impl KlWorkspace {
+    pub(crate) fn new(dx: usize, du: usize) -> Self {
+        let padded_du = du.next_multiple_of(4);
+        KlWorkspace {
+            padded_du,
+            delta: vec![0.0; du],
+            prev_gain_mean: vec![0.0; du],
+            gain_diff: vec![0.0; du * dx],
+            diff_cov: vec![0.0; du * dx],
+            diff_cov_t: vec![0.0; dx * padded_du],
+            cross: vec![0.0; du * padded_du],
+        }
+    }
 }
 
 /// The unclamped kl_t of the module doc for every step: the expected KL from `new` to `prev`
@@ -177,51 +248,96 @@ pub(crate) fn expected_conditional_kl(
     prev: &LinearGaussianController,
     prev_what: &str,
 ) -> Result<Vec<f64>> {
+    let anchor = KlAnchor::new(prev);
+    let mut work = KlWorkspace::new(prev.state_dim(), prev.action_dim());
+    expected_conditional_kl_with(marginals, new, new_what, &anchor, prev_what, &mut work)
+}
+
+/// [`expected_conditional_kl`] to a prepared anchor, on preallocated scratch.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn expected_conditional_kl_with(
+    marginals: &StateActionMarginals,
+    new: &LinearGaussianController,
+    new_what: &str,
+    anchor: &KlAnchor<'_>,
+    prev_what: &str,
+    work: &mut KlWorkspace,
+) -> Result<Vec<f64>> {
     check_marginals(new_what, marginals, new)?;
-    check_marginals(prev_what, marginals, prev)?;
+    check_marginals(prev_what, marginals, anchor.controller)?;
+    // A plain loop rather than `map(..).collect()`, whose `fold` would be compiled on its own,
+    // outside the caller's SIMD dispatch.
+    let mut per_step = Vec::with_capacity(marginals.horizon);
+    for t in 0..marginals.horizon {
+        per_step.push(step_kl(marginals, new, anchor, work, t));
+    }
+    Ok(per_step)
+}
+
+/// kl_t of the module doc (unclamped) for one step `t`.
+///
+/// Every sum runs over its terms in the order of the plain formula, starting from -0.0 as
+/// `Iterator::sum` does; the sums that do not depend on one another (one per action
+/// component) are advanced together, so that their additions pipeline instead of each
+/// waiting on the previous one.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn step_kl(
+    marginals: &StateActionMarginals,
+    new: &LinearGaussianController,
+    anchor: &KlAnchor<'_>,
+    w: &mut KlWorkspace,
+    t: usize,
+) -> f64 {
     let (dx, du) = (marginals.state_dim, marginals.action_dim);
     let d = dx + du;
-    let mut delta = vec![0.0; du];
-    let mut gain_diff = vec![0.0; du * dx];
-    let mut diff_cov = vec![0.0; du * dx];
-    Ok((0..marginals.horizon)
-        .map(|t| {
-            let (mu, sigma) = (marginals.mean_at(t), marginals.covariance_at(t));
-            let p = prev.precision(t);
-            let (kp, bp) = (prev.gain(t), prev.bias(t));
-            for a in 0..du {
-                let prev_mean: f64 = bp[a] + (0..dx).map(|j| kp[a * dx + j] * mu[j]).sum::<f64>();
-                delta[a] = mu[dx + a] - prev_mean;
-            }
-            for (g, (n, q)) in gain_diff.iter_mut().zip(new.gain(t).iter().zip(kp)) {
-                *g = n - q;
-            }
-            // ΔK S_xx, then tr(Pp ΔK S_xx ΔKᵀ) = Σ_ab Pp_ab (ΔK S_xx)_b · ΔK_a.
-            gemm(
-                view_mut(&mut diff_cov, du, dx),
-                false,
-                view(&gain_diff, du, dx),
-                view(sigma, d, d).submatrix(0, 0, dx, dx),
-                1.0,
-            );
-            let mut trace_x = 0.0;
-            let mut quad = 0.0;
-            for a in 0..du {
-                for b in 0..du {
-                    let gs: f64 = (0..dx)
-                        .map(|j| diff_cov[b * dx + j] * gain_diff[a * dx + j])
-                        .sum();
-                    trace_x += p[a * du + b] * gs;
-                    quad += delta[a] * p[a * du + b] * delta[b];
-                }
-            }
-            let trace_u: f64 = new.covariance(t).iter().zip(p).map(|(c, q)| c * q).sum();
-            0.5 * quad
-                + 0.5 * trace_x
-                + 0.5 * trace_u
-                + 0.5 * log_det_from_upper_cholesky(prev.chol_covariance(t), du)
-                - 0.5 * log_det_from_upper_cholesky(new.chol_covariance(t), du)
-                - 0.5 * du as f64
-        })
-        .collect())
+    let (mu, sigma) = (marginals.mean_at(t), marginals.covariance_at(t));
+    let prev = anchor.controller;
+    let p = prev.precision(t);
+    let (kp, bp) = (prev.gain(t), prev.bias(t));
+    // δ_a = μu_a - (kp_a + Σ_j Kp_aj μx_j).
+    w.prev_gain_mean.fill(-0.0);
+    for (j, &m) in mu[..dx].iter().enumerate() {
+        for (s, row) in w.prev_gain_mean.iter_mut().zip(kp.chunks_exact(dx)) {
+            *s += row[j] * m;
+        }
+    }
+    for a in 0..du {
+        w.delta[a] = mu[dx + a] - (bp[a] + w.prev_gain_mean[a]);
+    }
+    for (g, (n, q)) in w.gain_diff.iter_mut().zip(new.gain(t).iter().zip(kp)) {
+        *g = n - q;
+    }
+    // ΔK S_xx, then tr(Pp ΔK S_xx ΔKᵀ) = Σ_ab Pp_ab (ΔK S_xx)_b · ΔK_a.
+    gemm(
+        view_mut(&mut w.diff_cov, du, dx),
+        false,
+        view(&w.gain_diff, du, dx),
+        view(sigma, d, d).submatrix(0, 0, dx, dx),
+        1.0,
+    );
+    let pdu = w.padded_du;
+    for (b, row) in w.diff_cov.chunks_exact(dx).enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            w.diff_cov_t[j * pdu + b] = v;
+        }
+    }
+    // cross_ab = Σ_j ΔK_aj (ΔK S_xx)_bj, all a and b advanced together over j.
+    w.cross.fill(-0.0);
+    for (j, column) in w.diff_cov_t.chunks_exact(pdu).enumerate() {
+        for (a, cross_a) in w.cross.chunks_exact_mut(pdu).enumerate() {
+            axpy(cross_a, w.gain_diff[a * dx + j], column);
+        }
+    }
+    let mut trace_x = 0.0;
+    let mut quad = 0.0;
+    for a in 0..du {
+        for b in 0..du {
+            trace_x += p[a * du + b] * w.cross[a * pdu + b];
+            quad += w.delta[a] * p[a * du + b] * w.delta[b];
+        }
+    }
+    let trace_u: f64 = new.covariance(t).iter().zip(p).map(|(c, q)| c * q).sum();
+    0.5 * quad + 0.5 * trace_x + 0.5 * trace_u + 0.5 * anchor.log_det[t]
+        - 0.5 * log_det_from_upper_cholesky(new.chol_covariance(t), du)
+        - 0.5 * du as f64
 }
