@@ -19,7 +19,9 @@ use crate::error::{LfdError, Result};
 use crate::linalg::{cholesky_upper, inverse_from_upper_cholesky};
 
 use super::augment::CostAugmentation;
-use super::dense::{gemm, gemm_upper, gemv, gemv_t, mirror_upper, symmetrize, view, view_mut};
+use super::dense::{
+    gemm, gemm_upper, gemv, gemv_t, mirror_upper, symmetrize, symmetrize_upper, view, view_mut,
+};
 
 /// The first η increment after a non-positive-definite Q_uu (`del0`).
 pub const ETA_INCREMENT_START: f64 = 1e-4;
@@ -232,8 +234,8 @@ fn sweep(
             trace.cost_gradient[t * d..(t + 1) * d].copy_from_slice(qt);
         }
         // Q = sym(C̃ + m FᵀVF) = sym(C̃) + m FᵀVF: FᵀVF is symmetric, so only its upper
-        // triangle is computed and then mirrored.
-        symmetrize(qtt, d);
+        // triangle is computed, added to that of sym(C̃), and then mirrored.
+        symmetrize_upper(qtt, d);
         if t + 1 < horizon {
             let mult = augmentation.value_multiplier(eta, t);
             let fm = dynamics.matrix_at(t);

@@ -74,6 +74,19 @@ pub(crate) fn symmetrize(a: &mut [f64], n: usize) {
     }
 }
 
+/// The upper triangle of (A + Aᵀ)/2 into the upper triangle of the square row-major `n x n`
+/// A; the strict lower triangle is left as it is (for a matrix whose lower triangle is
+/// mirrored from the upper one afterwards, so that [`symmetrize`]'s column-wise stores
+/// would be overwritten anyway).
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+pub(crate) fn symmetrize_upper(a: &mut [f64], n: usize) {
+    for i in 0..n {
+        for j in i + 1..n {
+            a[i * n + j] = 0.5 * (a[i * n + j] + a[j * n + i]);
+        }
+    }
+}
+
 /// The upper triangle (with the diagonal) of dst += alpha · lhs · rhs, for a product known
 /// to be symmetric; the strict lower triangle of dst is left as it is.
 pub(crate) fn gemm_upper(
