@@ -69,7 +69,7 @@ fn a_failure_of_the_policy_network_exits_3() {
     let config = write_file(
         dir.path(),
         "cuda.toml",
-        &format!("{SHORT_CONFIG}device = \"cuda\"\n"),
+        &format!("{SHORT_CONFIG}trainer = \"libtorch\"\ndevice = \"cuda\"\n"),
     );
     let out = dir.path().join("run");
     let run = train_valve(&out, &["--config", &config, "--iterations", "1"]);

@@ -613,4 +613,23 @@ mod tests {
         let stopping = valve.gps_settings().policy.early_stopping.unwrap();
         assert_eq!((stopping.validation_fraction, stopping.patience), (0.1, 10));
     }
+
+    /// A config written before `policy.trainer` existed trains as it did, with libtorch; the
+    /// presets use the native trainer, and CUDA is refused without libtorch.
+    #[test]
+    fn trainer_is_libtorch_when_absent_and_cuda_needs_libtorch() {
+        let mut valve = TrainConfig::load(Task::Valve, None).unwrap();
+        assert_eq!(valve.policy.trainer, Trainer::Native);
+        let mut table = parse_table(&valve.to_toml(), "saved").unwrap();
+        let policy = table
+            .get_mut("policy")
+            .and_then(|p| p.as_table_mut())
+            .unwrap();
+        assert!(policy.remove("trainer").is_some());
+        let saved: TrainConfig = toml::Value::Table(table).try_into().unwrap();
+        assert_eq!(saved.policy.trainer, Trainer::Libtorch);
+        valve.policy.device = "cuda".into();
+        let message = valve.validate().unwrap_err();
+        assert!(message.contains("policy.trainer"), "{message}");
+    }
 }
