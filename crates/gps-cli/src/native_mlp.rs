@@ -2,11 +2,11 @@
 //! BADMM's precision-weighted loss, and Adam, on f32 buffers allocated once per update.
 //!
 //! Why: the valve network (29-64-64-7) at batch 64 costs about 2 MFLOP a step, which libtorch
-//! spends about a hundred dispatched calls on; here a step of a two-hidden-layer network is eight `sgemm` calls
-//! (`matrixmultiply`, single-threaded, so a step is a function of its inputs and the CPU kind)
-//! and a few loops. It computes what [`crate::policy`]'s libtorch path computes, in the same
-//! order of steps; the sums are ordered differently, so the two agree to rounding, not to the bit
-//! (checked in the tests against libtorch's autograd and Adam).
+//! spends about a hundred dispatched calls on; here a step of a two-hidden-layer network is
+//! eight `sgemm` calls (`matrixmultiply`, single-threaded, so a step is a function of its
+//! inputs and the CPU kind) and a few loops. It computes what [`crate::policy`]'s libtorch path
+//! computes, in the same order of steps; the sums are ordered differently, so the two agree to
+//! rounding, not to the bit (checked in the tests against libtorch's autograd and Adam).
 //!
 //! For a minibatch B of rows n with normalised input z_n, network output y_n = MLP(z_n),
 //! action μ_n = o + s ⊙ y_n, target u_n, precision P_n and weight w_n:
