@@ -166,10 +166,12 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
             .map_err(GpsError::Learner)?;
             seconds.policy_training += clock.elapsed().as_secs_f64();
         }
+        let clock = Instant::now();
         let covariance = policy_covariance(learner.policy(), horizon);
         let seeds = (settings.seed, iteration, i);
         result.policy =
             linearise_policy(conditions, learner, models, &samples, &covariance, seeds)?;
+        seconds.policy_linearisation += clock.elapsed().as_secs_f64();
         if policy_trained {
             let last = i + 1 == inner;
             let kl = dual_update(

@@ -51,6 +51,9 @@ pub struct Timings {
     pub dynamics_fit: f64,
     pub trajectory_optimisation: f64,
     pub policy_training: f64,
+    /// The policy's linearisation at every condition (4.6: re-evaluating the policy at the
+    /// samples and fitting its GMM prior and conditional), in every inner iteration.
+    pub policy_linearisation: f64,
 }
 
 /// What one condition did in an iteration.

@@ -162,6 +162,7 @@ pub fn iteration_records(
                 "dynamics_fit": t.dynamics_fit,
                 "trajectory_optimisation": t.trajectory_optimisation,
                 "policy_training": t.policy_training,
+                "policy_linearisation": t.policy_linearisation,
             },
         }),
     });
@@ -257,8 +258,12 @@ fn summary_text(
     );
     if let Some(t) = timings {
         line += &format!(
-            " | {:.1}s sampling, {:.1}s dynamics, {:.1}s trajopt, {:.1}s policy",
-            t.sampling, t.dynamics_fit, t.trajectory_optimisation, t.policy_training
+            " | {:.1}s sampling, {:.1}s dynamics, {:.1}s trajopt, {:.1}s policy, {:.1}s policy linearisation",
+            t.sampling,
+            t.dynamics_fit,
+            t.trajectory_optimisation,
+            t.policy_training,
+            t.policy_linearisation
         );
     }
     let names: Vec<&str> = state.conditions.iter().map(|c| c.name.as_str()).collect();
