@@ -74,6 +74,8 @@ pub struct NativeMlp {
     /// The loss's gradient with respect to the current layer's output, and its input.
     delta: Vec<f32>,
     delta_in: Vec<f32>,
+    /// μ_n - u_n of the row being summed, dU.
+    residual: Vec<f32>,
 }
 
 impl NativeMlp {
@@ -94,6 +96,7 @@ impl NativeMlp {
             activations: vec![Vec::new(); layers.len() + 1],
             delta: Vec::new(),
             delta_in: Vec::new(),
+            residual: vec![0.0; layers.last().map_or(0, |l| l.outputs)],
             layers,
             learning_rate,
             weight_decay: weight_decay as f32,
@@ -162,9 +165,11 @@ impl NativeMlp {
         let du = data.action_dim;
         let b = rows.len() as f32;
         let output = &self.activations[self.layers.len()];
-        self.delta.clear();
-        self.delta.resize(rows.len() * du, 0.0);
-        let mut diff = vec![0.0f32; du];
+        if gradient {
+            self.delta.clear();
+            self.delta.resize(rows.len() * du, 0.0);
+        }
+        let diff = &mut self.residual;
         let mut total = 0.0f32;
         for (k, &r) in rows.iter().enumerate() {
             let r = r as usize;
