@@ -7,12 +7,13 @@
 //! The paper's valve has the property "varying wrist positions along the lever require
 //! different finger motions to rotate it": then no finger set turns it everywhere.
 //!
-//! Run with `cargo run --release -p hand-sim --example valve_finger_choices`.
+//! Run with `cargo run --release -p hand-sim --example valve_finger_choices [-- --dt S
+//! --iterations N]` (a candidate physics setting; defaults: `HandParams::default()`).
 
 use hand_sim::scene::horizon;
 use hand_sim::scripted::{OpenLoop, OPEN};
 use hand_sim::Measure;
-use hand_sim::{HandParams, Scene, Task, CHAMBERS};
+use hand_sim::{Scene, Task, CHAMBERS};
 use lfd_core::Environment;
 use serde_json::json;
 
@@ -23,8 +24,12 @@ const SEEDS: u64 = 3;
 /// The rotation the claims ask of a method at every test placement (degrees).
 const TURNED_DEG: f64 = 20.0;
 
+#[path = "common/physics_args.rs"]
+mod physics_args;
+use physics_args::params_from_args;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let scene = Scene::new(Task::Valve, HandParams::default())?;
+    let scene = Scene::new(Task::Valve, params_from_args()?)?;
     for mask in 1u32..16 {
         let fingers: Vec<usize> = (0..4).filter(|f| mask & (1 << f) != 0).collect();
         let actions = (0..horizon(Task::Valve))
