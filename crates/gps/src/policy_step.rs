@@ -7,6 +7,7 @@ use lfd_core::gmm::GmmInit;
 use lfd_core::policy_linearisation::fit_policy_linearisation;
 use lfd_core::trajectory_batch::TrajectoryBatch;
 use lfd_core::{LinearGaussianController, Sample};
+use rayon::prelude::*;
 
 use crate::condition::ConditionState;
 use crate::dynamics::ConditionModel;
@@ -117,7 +118,9 @@ fn policy_means<P: GlobalPolicy>(policy: &P, samples: &[Sample]) -> Vec<f64> {
 
 /// Linearises the policy around every condition's samples: updates its policy prior with
 /// the samples' (x, μ_θ(x)) (seeded by run seed, outer and inner iteration, index) and fits
-/// the linear-Gaussian policy with covariance `policy_covariance`.
+/// the linear-Gaussian policy with covariance `policy_covariance`. Each condition uses only
+/// its own samples, prior and seed, so the conditions run in parallel and the result does
+/// not depend on the thread count.
 pub fn linearise_policy<E, L>(
     conditions: &mut [ConditionState],
     learner: &L,
@@ -127,38 +130,40 @@ pub fn linearise_policy<E, L>(
     (run_seed, iteration, inner_iteration): (u64, usize, usize),
 ) -> Result<Vec<PolicyAround>, GpsError<E, L::Error>>
 where
-    E: std::error::Error + 'static,
+    E: std::error::Error + Send + 'static,
     L: PolicyLearner,
 {
     let policy = learner.policy();
-    let mut around = Vec::with_capacity(conditions.len());
-    for (c, cond) in conditions.iter_mut().enumerate() {
-        let batch = &models[c].batch;
-        let means = policy_means(policy, samples[c]);
-        let (k, i) = (iteration as u64, inner_iteration as u64);
-        let prior_seed = derive(run_seed, Stream::PolicyPrior, k, i, cond.condition as u64);
-        let act = |x: &[f64], u: &mut [f64]| {
-            policy.mean_action(x, u);
-            Ok(())
-        };
-        cond.policy_prior
-            .update(batch, act, GmmInit::Seeded(prior_seed))
-            .map_err(numerics(format!("policy prior of condition {}", cond.name)))?;
-        let (n, horizon, dx) = (samples[c].len(), batch.horizon(), batch.state_dim());
-        let states = batch.states().to_vec();
-        let policy_batch =
-            TrajectoryBatch::new(n, horizon, dx, policy.action_dim(), states, means.clone())
-                .map_err(numerics("policy batch"))?;
-        let linearisation =
-            fit_policy_linearisation(&policy_batch, policy_covariance, &cond.policy_prior)
-                .map_err(numerics(format!(
-                    "policy linearisation of condition {}",
-                    cond.name
-                )))?;
-        around.push(PolicyAround {
-            linearisation,
-            means,
-        });
-    }
-    Ok(around)
+    let (k, i) = (iteration as u64, inner_iteration as u64);
+    conditions
+        .par_iter_mut()
+        .zip(models.par_iter().zip(samples.par_iter()))
+        .map(|(cond, (model, &cond_samples))| {
+            let batch = &model.batch;
+            let means = policy_means(policy, cond_samples);
+            let prior_seed = derive(run_seed, Stream::PolicyPrior, k, i, cond.condition as u64);
+            let act = |x: &[f64], u: &mut [f64]| {
+                policy.mean_action(x, u);
+                Ok(())
+            };
+            cond.policy_prior
+                .update(batch, act, GmmInit::Seeded(prior_seed))
+                .map_err(numerics(format!("policy prior of condition {}", cond.name)))?;
+            let (n, horizon, dx) = (cond_samples.len(), batch.horizon(), batch.state_dim());
+            let states = batch.states().to_vec();
+            let policy_batch =
+                TrajectoryBatch::new(n, horizon, dx, policy.action_dim(), states, means.clone())
+                    .map_err(numerics("policy batch"))?;
+            let linearisation =
+                fit_policy_linearisation(&policy_batch, policy_covariance, &cond.policy_prior)
+                    .map_err(numerics(format!(
+                        "policy linearisation of condition {}",
+                        cond.name
+                    )))?;
+            Ok(PolicyAround {
+                linearisation,
+                means,
+            })
+        })
+        .collect()
 }

@@ -1,6 +1,7 @@
 //! Algorithm 1, step 1: N samples of every local controller on the environment, in
 //! parallel, each from its own derived seed; beyond the paper, noise-free rollouts of the
-//! policy (they join its regression data) and one of every controller (logged only).
+//! policy (they join its regression data) and one of every controller (logged only), all in
+//! one parallel pass.
 
 use lfd_core::exploration_noise::{smoothed_noise, NoiseSmoothing, PrecomputedNoiseController};
 use lfd_core::{
@@ -26,38 +27,61 @@ pub struct ConditionRollouts<R> {
 /// A sample and the environment's report of it.
 type Rollout<R> = (Sample, R);
 
-/// Rollouts [c][r] of every condition, or the first error.
-type RolloutsOrError<E, L> =
-    Result<Vec<Vec<Rollout<<E as Environment>::Report>>>, IterationError<E, L>>;
+/// Which of an iteration's rollouts a job is, and the seed stream it draws from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// A training sample of the condition's controller.
+    Sample = 0,
+    /// A noise-free rollout of the policy.
+    Policy = 1,
+    /// The noise-free rollout of the condition's controller.
+    ControllerMean = 2,
+}
 
-/// Runs `per_condition` rollouts of every condition in parallel and returns them [c][r].
-/// `rollout(c, r, seed)` runs rollout r of condition c with the seed derived from (run seed,
-/// `stream`, iteration, environment index of c, r), so the order of execution does not
-/// matter, and a condition draws the same seeds whichever other conditions are trained with it.
-fn rollouts_by_condition<R: Send, Err: Send>(
+impl Kind {
+    fn stream(self) -> Stream {
+        match self {
+            Kind::Sample => Stream::Rollout,
+            Kind::Policy => Stream::PolicyRollout,
+            Kind::ControllerMean => Stream::ControllerMeanRollout,
+        }
+    }
+}
+
+/// One rollout to run: its kind, the condition's position c and its number r in (c, kind).
+type Job = (Kind, usize, usize);
+
+/// Every rollout of one iteration: `samples` training samples and `policy` policy rollouts of
+/// every condition, then one noise-free controller rollout of each, in that order (the order
+/// in which their errors are reported).
+fn jobs(conditions: usize, samples: usize, policy: usize) -> Vec<Job> {
+    let kind =
+        |kind: Kind, n: usize| (0..conditions).flat_map(move |c| (0..n).map(move |r| (kind, c, r)));
+    kind(Kind::Sample, samples)
+        .chain(kind(Kind::Policy, policy))
+        .chain(kind(Kind::ControllerMean, 1))
+        .collect()
+}
+
+/// Runs every job in one parallel pass, so that no core idles at the end of one kind of
+/// rollout while the next waits, and returns the results in job order. `rollout(job, seed)`
+/// runs one job with the seed derived from (run seed, the kind's stream, iteration,
+/// environment index of c, r): the order of execution does not matter, and a condition draws
+/// the same seeds whichever other conditions are trained with it.
+fn run_jobs<R: Send, Err: Send>(
     run_seed: u64,
     conditions: &[ConditionState],
     iteration: usize,
-    per_condition: usize,
-    stream: Stream,
-    rollout: impl Fn(usize, usize, u64) -> Result<R, Err> + Sync,
-) -> Result<Vec<Vec<R>>, Err> {
-    let jobs: Vec<(usize, usize)> = (0..conditions.len())
-        .flat_map(|c| (0..per_condition).map(move |r| (c, r)))
-        .collect();
-    let results: Vec<_> = jobs
-        .par_iter()
-        .map(|&(c, r)| {
+    jobs: &[Job],
+    rollout: impl Fn(Job, u64) -> Result<R, Err> + Sync,
+) -> Vec<Result<R, Err>> {
+    jobs.par_iter()
+        .map(|&(kind, c, r)| {
             let index = conditions[c].condition as u64;
-            let seed = derive(run_seed, stream, iteration as u64, index, r as u64);
-            rollout(c, r, seed)
+            let seed = derive(run_seed, kind.stream(), iteration as u64, index, r as u64);
+            rollout((kind, c, r), seed)
         })
-        .collect();
-    let mut grouped: Vec<Vec<R>> = (0..conditions.len()).map(|_| Vec::new()).collect();
-    for (&(c, _), result) in jobs.iter().zip(results) {
-        grouped[c].push(result?);
-    }
-    Ok(grouped)
+        .collect()
 }
 
 /// `controller` exploring with one episode of noise smoothed by `smoothing`, drawn from `seed`.
@@ -88,102 +112,98 @@ fn rollout<E: Environment, L: PolicyLearner>(
         })
 }
 
-/// N samples of every controller; sample 0 of each condition is recorded. With noise
-/// smoothing each sample explores with its own smoothed noise sequence, seeded from (run
+/// Sample r of `cond`'s controller, from `seed`; sample 0 of each condition is recorded. With
+/// noise smoothing each sample explores with its own smoothed noise sequence, seeded from (run
 /// seed, [`Stream::SmoothedNoise`], iteration, index of c, r), instead of the environment's
 /// per-step draws (which it still makes, so its sensor noise is the same either way).
-fn controller_samples<E: Environment, L: PolicyLearner>(
+fn controller_sample<E: Environment, L: PolicyLearner>(
     problem: &Problem<E>,
-    conditions: &[ConditionState],
-    iteration: usize,
-) -> RolloutsOrError<E, L> {
+    cond: &ConditionState,
+    (iteration, r): (usize, usize),
+    seed: u64,
+) -> Result<Rollout<E::Report>, IterationError<E, L>> {
     let settings = problem.settings;
-    let smoothing = settings.samples.noise_smoothing;
-    rollouts_by_condition(
+    let context = || format!("condition {}", cond.name);
+    let Some(smoothing) = settings.samples.noise_smoothing else {
+        let environment = problem.environment;
+        return rollout::<E, L>(environment, cond, &cond.controller, seed, r == 0, context);
+    };
+    let index = cond.condition as u64;
+    let noise_seed = derive(
         settings.seed,
-        conditions,
-        iteration,
-        settings.samples.per_condition,
-        Stream::Rollout,
-        |c, r, seed| {
-            let cond = &conditions[c];
-            let context = || format!("condition {}", cond.name);
-            let Some(smoothing) = smoothing else {
-                return rollout::<E, L>(
-                    problem.environment,
-                    cond,
-                    &cond.controller,
-                    seed,
-                    r == 0,
-                    context,
-                );
-            };
-            let index = cond.condition as u64;
-            let noise_seed = derive(
-                settings.seed,
-                Stream::SmoothedNoise,
-                iteration as u64,
-                index,
-                r as u64,
-            );
-            let policy = smoothed_noise_controller(&cond.controller, smoothing, noise_seed)
-                .map_err(numerics(format!("smoothed noise at {}", cond.name)))?;
-            rollout::<E, L>(problem.environment, cond, &policy, seed, r == 0, context)
-        },
-    )
+        Stream::SmoothedNoise,
+        iteration as u64,
+        index,
+        r as u64,
+    );
+    let policy = smoothed_noise_controller(&cond.controller, smoothing, noise_seed)
+        .map_err(numerics(format!("smoothed noise at {}", cond.name)))?;
+    rollout::<E, L>(problem.environment, cond, &policy, seed, r == 0, context)
 }
 
 /// Runs this iteration's rollouts of every condition: the controllers' samples, the current
 /// policy's noise-free rollouts (from the second iteration on; before that the policy is
-/// untrained) and one noise-free rollout of every controller.
+/// untrained) and one noise-free rollout of every controller, all in one parallel pass.
 pub fn collect_rollouts<E: Environment, L: PolicyLearner>(
     problem: &Problem<E>,
     conditions: &[ConditionState],
     learner: &L,
     iteration: usize,
 ) -> Result<Vec<ConditionRollouts<E::Report>>, IterationError<E, L>> {
-    let (environment, seed) = (problem.environment, problem.settings.seed);
-    let samples = controller_samples::<E, L>(problem, conditions, iteration)?;
-    let per_condition = if iteration == 0 {
+    let (environment, settings) = (problem.environment, problem.settings);
+    let policy_rollouts = if iteration == 0 {
         0
     } else {
-        problem.settings.samples.policy_rollouts
+        settings.samples.policy_rollouts
     };
     let policy = MeanPolicy(learner.policy());
-    let policy_rollouts = rollouts_by_condition(
-        seed,
+    let jobs = jobs(
+        conditions.len(),
+        settings.samples.per_condition,
+        policy_rollouts,
+    );
+    let results = run_jobs(
+        settings.seed,
         conditions,
         iteration,
-        per_condition,
-        Stream::PolicyRollout,
-        |c, _, seed| {
+        &jobs,
+        |(kind, c, r), seed| {
             let cond = &conditions[c];
-            rollout::<E, L>(environment, cond, &policy, seed, false, || {
-                format!("policy at {}", cond.name)
-            })
+            match kind {
+                Kind::Sample => controller_sample::<E, L>(problem, cond, (iteration, r), seed),
+                Kind::Policy => rollout::<E, L>(environment, cond, &policy, seed, false, || {
+                    format!("policy at {}", cond.name)
+                }),
+                Kind::ControllerMean => {
+                    let controller = NoiseFreeController(&cond.controller);
+                    rollout::<E, L>(environment, cond, &controller, seed, false, || {
+                        format!("noise-free controller at {}", cond.name)
+                    })
+                }
+            }
         },
-    )?;
-    let means = rollouts_by_condition(
-        seed,
-        conditions,
-        iteration,
-        1,
-        Stream::ControllerMeanRollout,
-        |c, _, seed| {
-            let cond = &conditions[c];
-            let controller = NoiseFreeController(&cond.controller);
-            rollout::<E, L>(environment, cond, &controller, seed, false, || {
-                format!("noise-free controller at {}", cond.name)
-            })
-        },
-    )?;
-    Ok(samples
+    );
+    group(conditions.len(), &jobs, results)
+}
+
+/// The results of `jobs`, grouped by condition into its rollouts, or the first error in job
+/// order. `jobs` holds one [`Kind::ControllerMean`] job per condition.
+fn group<R, Err>(
+    conditions: usize,
+    jobs: &[Job],
+    results: Vec<Result<Rollout<R>, Err>>,
+) -> Result<Vec<ConditionRollouts<R>>, Err> {
+    let mut by_kind: Vec<[Vec<Rollout<R>>; 3]> = (0..conditions)
+        .map(|_| [Vec::new(), Vec::new(), Vec::new()])
+        .collect();
+    for (&(kind, c, _), result) in jobs.iter().zip(results) {
+        by_kind[c][kind as usize].push(result?);
+    }
+    Ok(by_kind
         .into_iter()
-        .zip(policy_rollouts)
-        .zip(means)
-        .map(|((samples, policy_rollouts), mut mean)| {
+        .map(|[samples, policy, mut mean]| {
             let (samples, sample_reports) = samples.into_iter().unzip();
-            let (policy_samples, policy_reports) = policy_rollouts.into_iter().unzip();
+            let (policy_samples, policy_reports) = policy.into_iter().unzip();
             ConditionRollouts {
                 samples,
                 sample_reports,
