@@ -214,3 +214,50 @@ fn group<R, Err>(
         })
         .collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A one-step sample whose seed names the job it came from.
+    fn sample(tag: u64) -> Sample {
+        Sample::new(0, tag, 1, 1, vec![0.0], vec![0.0]).unwrap()
+    }
+
+    fn tag((kind, c, r): Job) -> u64 {
+        100 * kind as u64 + 10 * c as u64 + r as u64
+    }
+
+    #[test]
+    fn every_rollout_is_one_job_and_each_lands_with_its_condition_and_kind() {
+        let jobs = jobs(2, 3, 2);
+        assert_eq!(jobs.len(), 2 * (3 + 2 + 1));
+        let results: Vec<Result<Rollout<u64>, ()>> =
+            jobs.iter().map(|&j| Ok((sample(tag(j)), tag(j)))).collect();
+        let grouped = group(2, &jobs, results).unwrap();
+        for (c, g) in grouped.iter().enumerate() {
+            let c = c as u64;
+            let seeds = |s: &[Sample]| s.iter().map(|s| s.seed).collect::<Vec<_>>();
+            assert_eq!(seeds(&g.samples), [10 * c, 10 * c + 1, 10 * c + 2]);
+            assert_eq!(g.sample_reports, [10 * c, 10 * c + 1, 10 * c + 2]);
+            assert_eq!(seeds(&g.policy_samples), [100 + 10 * c, 101 + 10 * c]);
+            assert_eq!(g.policy_reports, [100 + 10 * c, 101 + 10 * c]);
+            assert_eq!(g.controller_mean, 200 + 10 * c);
+        }
+    }
+
+    #[test]
+    fn the_error_reported_is_the_first_in_job_order() {
+        let jobs = jobs(2, 2, 1);
+        // A policy rollout of condition 0 and a sample of condition 1 fail; the samples come
+        // first, as when they ran before the policy's rollouts.
+        let results: Vec<Result<Rollout<u64>, u64>> = jobs
+            .iter()
+            .map(|&j| match j {
+                (Kind::Policy, 0, 0) | (Kind::Sample, 1, 1) => Err(tag(j)),
+                _ => Ok((sample(tag(j)), tag(j))),
+            })
+            .collect();
+        assert_eq!(group(2, &jobs, results).err(), Some(11));
+    }
+}
