@@ -121,7 +121,94 @@ fn eval_all_placements_includes_the_training_ones() {
         assert!(splits.contains(&(c, "train")), "{splits:?}");
     }
     assert_eq!(splits.iter().filter(|(_, s)| *s == "test").count(), 4);
+    assert_eq!(splits.iter().filter(|(_, s)| *s == "validation").count(), 6);
     assert!(out.join("report.json").exists() && out.join("report.md").exists());
+}
+
+/// `--placements train,validation` (what settings are chosen on) evaluates exactly those
+/// splits, and a placement's samples are the same whichever set it is evaluated in (its
+/// seeds depend on its index only); an unknown split is refused with the valid ones listed.
+#[test]
+fn eval_placements_take_a_comma_list_of_splits() {
+    let chosen = eval_json(trained_run(), &["--placements", "train,validation"]);
+    let all = eval_json(trained_run(), &["--placements", "all"]);
+    let chosen = chosen["placements"].as_array().unwrap();
+    let splits: Vec<&str> = chosen.iter().map(|p| p["split"].as_str().unwrap()).collect();
+    assert_eq!(splits.len(), 9, "{splits:?}");
+    assert!(splits.iter().all(|s| *s == "train" || *s == "validation"), "{splits:?}");
+    for p in chosen {
+        let same = all["placements"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|q| q["name"] == p["name"])
+            .unwrap();
+        assert_eq!(p["samples"], same["samples"], "{}", p["name"]);
+    }
+    let bad = gps_cli([
+        "eval",
+        "--task",
+        "valve",
+        "--run",
+        trained_run().to_str().unwrap(),
+        "--placements",
+        "train,held_out",
+    ]);
+    expect_unparsed(bad, &["held_out", "train, validation, test, all"]);
+}
+
+/// A command line clap refuses: exit 2, no panic, every needle in the message.
+fn expect_unparsed(run: Run, needles: &[&str]) {
+    assert_eq!(run.status.code(), Some(2), "{}", run.stderr);
+    assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
+    for needle in needles {
+        assert!(run.stderr.contains(needle), "no `{needle}` in:\n{}", run.stderr);
+    }
+}
+
+/// `--offsets` evaluates the generalization curve's placements (`offset_<cm>`, split
+/// `offset`) and draws generalization.svg; the abacus, which has no placement axis, and a
+/// malformed range get clear errors.
+#[test]
+fn eval_offsets_draw_the_generalization_curve() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("curve");
+    let report = eval_json(
+        trained_run(),
+        &["--offsets=-4.25:-1.25:1.5", "--out", out.to_str().unwrap()],
+    );
+    let names: Vec<(&str, &str)> = report["placements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["name"].as_str().unwrap(), p["split"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        names,
+        [
+            ("offset_-4.25", "offset"),
+            ("offset_-2.75", "offset"),
+            ("offset_-1.25", "offset")
+        ]
+    );
+    let svg = std::fs::read_to_string(out.join("generalization.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("ours"), "{}", &svg[..200]);
+    gps_cli(["eval", "--task", "abacus", "--method", "hand_designed_1", "--offsets", "0,1"])
+        .expect_error("abacus", &["abacus", "no placement axis"]);
+    expect_unparsed(
+        gps_cli([
+            "eval",
+            "--task",
+            "valve",
+            "--method",
+            "hand_designed",
+            "--offsets",
+            "1:0:0.5",
+        ]),
+        &["--offsets", "START:STOP:STEP"],
+    );
+    gps_cli(["eval", "--task", "valve", "--method", "hand_designed", "--vent", "pinky"])
+        .expect_error("unknown chamber", &["pinky", "little"]);
 }
 
 /// `--trace` writes one file per sample whose steps are the rollout's, whose signed simulator

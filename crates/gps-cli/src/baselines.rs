@@ -186,8 +186,7 @@ pub fn evaluate_hand_designed(
 ) -> Result<EvalReport, CliError> {
     let policy =
         hand_sim::scripted::open_loop_policy(task, sequence).map_err(CliError::simulator)?;
-    let scene =
-        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
+    let scene = crate::eval::scene_for(task, settings)?;
     evaluate(
         &scene,
         &policy,

@@ -11,7 +11,7 @@ use crate::error::CliError;
 pub const KEY: &str = "conditions";
 
 /// The names of `task`'s training placements in the scene's order: the default `conditions`.
-pub fn training_placements(task: hand_sim::Task) -> Vec<&'static str> {
+pub fn training_placements(task: hand_sim::Task) -> Vec<String> {
     hand_sim::scene::placements(task)
         .into_iter()
         .filter(|p| p.split == Split::Train)
@@ -35,7 +35,7 @@ pub fn insert_default(table: &mut toml::Table) {
     };
     let names = training_placements(task)
         .into_iter()
-        .map(|n| toml::Value::String(n.to_string()))
+        .map(toml::Value::String)
         .collect();
     table.insert(KEY.into(), toml::Value::Array(names));
 }
@@ -54,9 +54,14 @@ pub fn validate(task: hand_sim::Task, names: &[String]) -> Result<(), String> {
     }
     let placements = hand_sim::scene::placements(task);
     for (i, name) in names.iter().enumerate() {
-        let problem = match placements.iter().find(|p| p.name == name) {
+        let problem = match placements.iter().find(|p| p.name == *name) {
             None => "is not a placement",
-            Some(p) if p.split != Split::Train => "is a test placement",
+            Some(p) if p.split != Split::Train => {
+                return Err(format!(
+                    "key `{KEY}`: `{name}` is a {} placement; {expected}",
+                    p.split
+                ))
+            }
             Some(_) if names[..i].contains(name) => "is listed twice",
             Some(_) => continue,
         };

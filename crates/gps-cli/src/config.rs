@@ -196,6 +196,14 @@ pub struct TrajectoryConfig {
     pub action_penalty: f64,
     /// Entropy bonus weight of the maximum-entropy LQG (0 = none).
     pub max_entropy_weight: f64,
+    /// w of ½ w Σ_c p_c² on the chamber pressures (bar), beyond the paper (0 = absent, the
+    /// paper's cost; then the key is not written, and configs without it read the same).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub pressure_penalty: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// The per-step dynamics fit, always under each condition's Normal-inverse-Wishart prior from
@@ -292,6 +300,7 @@ impl TrainConfig {
                 max_step_multiplier: self.trajectory.max_step_multiplier,
                 inner_iterations: self.trajectory.inner_iterations,
                 action_penalty: self.trajectory.action_penalty,
+                pressure_penalty: self.trajectory.pressure_penalty,
                 max_entropy_weight: self.trajectory.max_entropy_weight,
             },
             dynamics_regularization: self.dynamics.regularization,
@@ -395,10 +404,7 @@ impl TrainConfig {
     /// error of [`TrainConfig::validate`], never filled in).
     pub fn fill_default_conditions(&mut self) {
         if self.conditions.is_empty() {
-            self.conditions = crate::conditions::training_placements(self.task)
-                .into_iter()
-                .map(String::from)
-                .collect();
+            self.conditions = crate::conditions::training_placements(self.task);
         }
     }
 
@@ -477,6 +483,10 @@ impl TrainConfig {
             1,
         )?;
         non_negative("trajectory.action_penalty", self.trajectory.action_penalty)?;
+        non_negative(
+            "trajectory.pressure_penalty",
+            self.trajectory.pressure_penalty,
+        )?;
         non_negative(
             "trajectory.max_entropy_weight",
             self.trajectory.max_entropy_weight,

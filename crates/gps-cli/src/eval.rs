@@ -10,28 +10,94 @@ use std::path::{Path, PathBuf};
 use crate::atomic::write_atomic;
 use crate::config::Selection;
 use crate::error::CliError;
+pub use crate::generalization::Offsets;
 use crate::method::Method;
 use crate::policy::{MeanPolicy, PolicySnapshot};
 use gps::seeds::{derive, Stream};
 
-/// Which placements to evaluate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PlacementSet {
-    Test,
-    Train,
-    All,
+/// Which of a scene's own placements to evaluate: a set of its fixed splits, written
+/// `train`, `validation`, `test`, `all` or a comma list of them (`train,validation`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlacementSet {
+    train: bool,
+    validation: bool,
+    test: bool,
+}
+
+impl PlacementSet {
+    /// Every fixed split: training, validation and test placements.
+    pub const ALL: PlacementSet = PlacementSet {
+        train: true,
+        validation: true,
+        test: true,
+    };
+    /// The placements settings are chosen on: training and validation.
+    pub const SELECTION: PlacementSet = PlacementSet {
+        train: true,
+        validation: true,
+        test: false,
+    };
+
+    /// Whether placements of `split` are in the set (never the generalization curve's
+    /// `offset` placements, which `--offsets` makes).
+    pub fn contains(self, split: Split) -> bool {
+        match split {
+            Split::Train => self.train,
+            Split::Validation => self.validation,
+            Split::Test => self.test,
+            Split::Offset => false,
+        }
+    }
+
+    /// The set's splits, in report order.
+    pub fn splits(self) -> Vec<Split> {
+        Split::FIXED
+            .into_iter()
+            .filter(|&s| self.contains(s))
+            .collect()
+    }
+}
+
+impl std::str::FromStr for PlacementSet {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<PlacementSet, String> {
+        let mut set = PlacementSet {
+            train: false,
+            validation: false,
+            test: false,
+        };
+        for word in text.split(',').map(str::trim) {
+            match word {
+                "all" => set = PlacementSet::ALL,
+                "train" => set.train = true,
+                "validation" => set.validation = true,
+                "test" => set.test = true,
+                _ => {
+                    return Err(format!(
+                        "unknown placement split `{word}`: expected train, validation, test, \
+                         all or a comma list of them (e.g. train,validation)"
+                    ))
+                }
+            }
+        }
+        Ok(set)
+    }
+}
+
+impl std::fmt::Display for PlacementSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = self.splits().into_iter().map(Split::name).collect();
+        f.write_str(&names.join(","))
+    }
 }
 
 /// The parsed `eval --run DIR` arguments.
 pub struct EvalArgs {
     pub task: hand_sim::Task,
     pub run: PathBuf,
-    pub samples: usize,
-    pub placements: PlacementSet,
     pub out: Option<PathBuf>,
-    pub seed: u64,
-    /// Also write every rollout's trace (see [`RolloutTrace`]) under `OUT/traces/`.
-    pub trace: bool,
+    pub settings: EvalSettings,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -198,7 +264,7 @@ pub fn method_of(config: &crate::config::TrainConfig) -> Method {
 /// `report.json` and `report.md` into the report folder (default `RUN/eval`).
 pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     // The ghosts first: a missing demonstration fails before the rollouts, not after.
-    let ghosts = if args.trace {
+    let ghosts = if args.settings.trace {
         let config = crate::train::saved_config(&args.run)?;
         ghost_demos(args.task, &config.demos.files)?
     } else {
@@ -248,8 +314,7 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     policy
         .validate()
         .map_err(|e| CliError::file(&policy_path, e))?;
-    let scene = hand_sim::Scene::new(args.task, hand_sim::HandParams::default())
-        .map_err(CliError::simulator)?;
+    let scene = scene_for(args.task, &args.settings)?;
     if policy.state_dim != scene.layout().state_dim()
         || policy.action_dim != scene.layout().action_dim()
     {
@@ -263,23 +328,87 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
         &MeanPolicy(&policy),
         method_of(&config),
         &args.run.display().to_string(),
-        &EvalSettings {
-            samples: args.samples,
-            placements: args.placements,
-            seed: args.seed,
-            trace: args.trace,
-        },
+        &args.settings,
     )
 }
 
 /// How an evaluation samples: per placement `samples` rollouts with seeds derived from `seed`.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct EvalSettings {
     pub samples: usize,
+    /// The scene's own placements to evaluate, unless `offsets` is given.
     pub placements: PlacementSet,
+    /// The generalization curve's placements instead of the scene's own.
+    pub offsets: Option<Offsets>,
     pub seed: u64,
     /// Keep every rollout's [`RolloutTrace`] in its sample report.
     pub trace: bool,
+    /// A diagnostic: these chambers are vented (see [`Vented`]) whatever the policy says.
+    pub vent: VentedChambers,
+}
+
+/// `--vent`: chamber indices, from a comma list of chamber names (`little,ring`).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct VentedChambers(pub Vec<usize>);
+
+impl std::str::FromStr for VentedChambers {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<VentedChambers, String> {
+        let names = hand_sim::CHAMBER_NAMES;
+        let mut chambers = Vec::new();
+        for word in text.split(',').map(str::trim) {
+            let c = names.iter().position(|n| *n == word).ok_or_else(|| {
+                format!(
+                    "unknown chamber `{word}`: expected a comma list of {}",
+                    names.join(", ")
+                )
+            })?;
+            if !chambers.contains(&c) {
+                chambers.push(c);
+            }
+        }
+        chambers.sort_unstable();
+        Ok(VentedChambers(chambers))
+    }
+}
+
+impl std::fmt::Display for VentedChambers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = self.0.iter().map(|&c| hand_sim::CHAMBER_NAMES[c]).collect();
+        f.write_str(&names.join(","))
+    }
+}
+
+/// A policy whose commands to some chambers are replaced by full deflation (the scripted
+/// sequences' valve command, -[`hand_sim::scripted::OPEN`]): the causal test of whether a
+/// chamber the policy inflates is what makes it fail (`eval --vent little`).
+pub struct Vented<'a> {
+    pub inner: &'a dyn lfd_core::Policy,
+    pub chambers: &'a [usize],
+}
+
+impl lfd_core::Policy for Vented<'_> {
+    fn act(&self, t: usize, state: &[f64], noise: &[f64], action: &mut [f64]) {
+        self.inner.act(t, state, noise, action);
+        for &c in self.chambers {
+            action[c] = -hand_sim::scripted::OPEN;
+        }
+    }
+}
+
+/// The scene an evaluation runs on: the task's own placements, or with `settings.offsets`
+/// the generalization curve's (the abacus, which has no placement axis, gets an error).
+pub fn scene_for(
+    task: hand_sim::Task,
+    settings: &EvalSettings,
+) -> Result<hand_sim::Scene, CliError> {
+    let params = hand_sim::HandParams::default();
+    match &settings.offsets {
+        None => hand_sim::Scene::new(task, params).map_err(CliError::simulator),
+        Some(offsets) => hand_sim::Scene::at_offsets(task, params, &offsets.metres())
+            .map_err(|e| CliError::Usage(format!("--offsets: {e}"))),
+    }
 }
 
 /// The condition indices of `scene` in `set`, or an error naming the task when there are none.
@@ -291,20 +420,26 @@ pub fn chosen_conditions(
         .conditions()
         .iter()
         .enumerate()
-        .filter(|(_, c)| match set {
-            PlacementSet::All => true,
-            PlacementSet::Test => c.split == Split::Test,
-            PlacementSet::Train => c.split == Split::Train,
-        })
+        .filter(|(_, c)| set.contains(c.split) || c.split == Split::Offset)
         .map(|(i, _)| i)
         .collect();
     if chosen.is_empty() {
         return Err(CliError::Usage(format!(
-            "task `{}` has no {set:?} placements (try --placements all)",
-            scene.task().name()
+            "--placements {set}: task `{}` has no such placements (its splits: {})",
+            scene.task().name(),
+            scene_splits(scene)
         )));
     }
     Ok(chosen)
+}
+
+/// The splits `scene`'s placements belong to, comma-separated in report order.
+fn scene_splits(scene: &hand_sim::Scene) -> String {
+    let mut splits: Vec<Split> = scene.conditions().iter().map(|c| c.split).collect();
+    splits.sort();
+    splits.dedup();
+    let names: Vec<&str> = splits.into_iter().map(Split::name).collect();
+    names.join(", ")
 }
 
 /// Runs `policy` from every chosen placement of `scene`, `settings.samples` times each; sample
@@ -323,6 +458,16 @@ pub fn evaluate(
     }
     let task = scene.task();
     let chosen = chosen_conditions(scene, settings.placements)?;
+    let vented = Vented {
+        inner: policy,
+        chambers: &settings.vent.0,
+    };
+    let (policy, run) = if settings.vent.0.is_empty() {
+        (policy, run.to_string())
+    } else {
+        let run = format!("{run} (chambers vented: {})", settings.vent);
+        (&vented as &dyn lfd_core::Policy, run)
+    };
     let jobs: Vec<(usize, usize)> = chosen
         .iter()
         .flat_map(|&c| (0..settings.samples).map(move |n| (c, n)))
@@ -368,7 +513,7 @@ pub fn evaluate(
     Ok(EvalReport {
         task,
         method,
-        run: run.to_string(),
+        run,
         placements,
     })
 }
@@ -389,6 +534,19 @@ pub fn write_report(
         .collect();
     if !traces.is_empty() {
         write_traces(report, &traces, &out.join("traces"), ghosts)?;
+    }
+    if report.placements.iter().any(|p| p.split == Split::Offset) {
+        if let Some(measure) = crate::generalization::curve_measure(report.task) {
+            let method = report.method.name();
+            let series = crate::generalization::series(&method, &[report], measure);
+            let title = format!("{}: {method} along the placement axis", report.task);
+            crate::generalization::write_curve(
+                &out.join("generalization.svg"),
+                report.task,
+                &title,
+                &[series],
+            )?;
+        }
     }
     let json =
         serde_json::to_vec_pretty(report).map_err(CliError::json("the evaluation report"))?;
@@ -445,13 +603,51 @@ pub fn markdown(report: &EvalReport) -> String {
         s.push_str(&format!(
             "| {} | {} | {} |\n",
             p.name,
-            if p.split == Split::Train {
-                "train"
-            } else {
-                "test"
-            },
+            p.split,
             cells.join(" | ")
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn placement_sets_parse_splits_and_comma_lists() {
+        let set: PlacementSet = "train,validation".parse().unwrap();
+        assert_eq!(set, PlacementSet::SELECTION);
+        assert!(set.contains(Split::Validation) && !set.contains(Split::Test));
+        assert_eq!("all".parse::<PlacementSet>().unwrap(), PlacementSet::ALL);
+        assert_eq!(PlacementSet::ALL.to_string(), "train,validation,test");
+        let test: PlacementSet = "test".parse().unwrap();
+        assert_eq!(test.splits(), [Split::Test]);
+        assert!(!PlacementSet::ALL.contains(Split::Offset));
+        let e = "train,tset".parse::<PlacementSet>().unwrap_err();
+        assert!(e.contains("`tset`") && e.contains("validation"), "{e}");
+    }
+
+    struct Inflate;
+    impl lfd_core::Policy for Inflate {
+        fn act(&self, _t: usize, _x: &[f64], _noise: &[f64], u: &mut [f64]) {
+            u.fill(1.0);
+        }
+    }
+
+    #[test]
+    fn vented_chambers_are_deflated_whatever_the_policy_says() {
+        let chambers: VentedChambers = "little,index,little".parse().unwrap();
+        assert_eq!(chambers.0, [0, 3]);
+        assert_eq!(chambers.to_string(), "index,little");
+        assert!("pinky".parse::<VentedChambers>().unwrap_err().contains("thumb_base"));
+        let vented = Vented {
+            inner: &Inflate,
+            chambers: &chambers.0,
+        };
+        let mut u = [0.0; 7];
+        lfd_core::Policy::act(&vented, 0, &[], &[], &mut u);
+        let open = hand_sim::scripted::OPEN;
+        assert_eq!(u, [-open, 1.0, 1.0, -open, 1.0, 1.0, 1.0]);
+    }
 }

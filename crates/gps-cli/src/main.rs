@@ -14,6 +14,7 @@ mod demo_selection;
 mod demos;
 mod error;
 mod eval;
+mod generalization;
 mod import_demo;
 mod libtorch_cpu;
 mod method;
@@ -24,6 +25,7 @@ mod reproduce;
 mod run_lock;
 mod run_plots;
 mod runlog;
+mod stats;
 mod stdout;
 mod trace_html;
 mod train;
@@ -100,9 +102,20 @@ enum Command {
         /// Samples per placement, each with its own seed.
         #[arg(long, default_value_t = 10)]
         samples: usize,
-        /// Which placements: test, train or all.
-        #[arg(long, default_value = "test")]
+        /// Which placements: train, validation, test, all, or a comma list of them
+        /// (settings are chosen on train,validation; test is for the report).
+        #[arg(long, default_value = "test", conflicts_with = "offsets")]
         placements: eval::PlacementSet,
+        /// The generalization curve instead: place the hand at each offset along the task's
+        /// placement axis (valve: the wrist along the lever; bottle: the bottle along the
+        /// palm), as START:STOP:STEP in cm (e.g. -4.5:4.5:0.5) or a comma list
+        /// (--offsets=-3.25,0.75); writes generalization.svg beside the report.
+        #[arg(long, allow_hyphen_values = true)]
+        offsets: Option<eval::Offsets>,
+        /// A diagnostic: vent these chambers (a comma list of index, middle, ring, little,
+        /// thumb_abduction, thumb_base, thumb_distal) whatever the policy commands.
+        #[arg(long, default_value = "")]
+        vent: String,
         /// Report folder (default: RUN/eval).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -184,31 +197,38 @@ fn run(cli: Cli) -> Result<(), CliError> {
             sequence,
             samples,
             placements,
+            offsets,
+            vent,
             out,
             json,
             seed,
             trace,
         } => {
+            let vent = if vent.is_empty() {
+                eval::VentedChambers::default()
+            } else {
+                vent.parse().map_err(|e| CliError::Usage(format!("--vent: {e}")))?
+            };
+            let settings = eval::EvalSettings {
+                samples,
+                placements,
+                offsets,
+                seed,
+                trace,
+                vent,
+            };
             let report = match (run, method) {
                 (Some(run), _) => eval::run(&eval::EvalArgs {
                     task,
                     run,
-                    samples,
-                    placements,
                     out,
-                    seed,
-                    trace,
+                    settings,
                 })?,
                 (None, Some(method)) => baselines::run_hand_designed(&baselines::HandDesignedArgs {
                     task,
                     method,
                     sequence,
-                    settings: eval::EvalSettings {
-                        samples,
-                        placements,
-                        seed,
-                        trace,
-                    },
+                    settings,
                     out,
                 })?,
                 (None, None) => {

@@ -95,6 +95,7 @@ pub fn run_iteration<E: Environment, L: PolicyLearner>(
         problem.targets,
         &settings.selection,
         penalty,
+        settings.trajectory.pressure_penalty,
         &samples,
         &names,
     )?;

@@ -39,6 +39,12 @@ pub struct TrajectorySettings {
     pub inner_iterations: usize,
     /// R = action_penalty · I in the LfD cost.
     pub action_penalty: f64,
+    /// w of ½ w Σ_c p_c², a cost on the chamber pressures beyond the paper's LfD cost (0 =
+    /// the paper's). The LfD cost sees only the object, so a chamber whose finger touches
+    /// nothing costs nothing to inflate, and the controllers' zero-mean exploration noise
+    /// inflates such chambers on average; the policy that copies them then inflates them too,
+    /// and at a placement it was not trained at such a finger can block the lever.
+    pub pressure_penalty: f64,
     /// Entropy bonus weight of the maximum-entropy LQG (0 = none).
     pub max_entropy_weight: f64,
 }

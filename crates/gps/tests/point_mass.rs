@@ -266,6 +266,7 @@ fn settings(seed: u64) -> GpsSettings {
             max_step_multiplier: 10.0,
             inner_iterations: 2,
             action_penalty: 1e-3,
+            pressure_penalty: 0.0,
             max_entropy_weight: 0.0,
         },
         dynamics_regularization: 1e-6,

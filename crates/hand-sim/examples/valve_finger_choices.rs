@@ -9,6 +9,8 @@
 //!
 //! Run with `cargo run --release -p hand-sim --example valve_finger_choices [-- --dt S
 //! --iterations N]` (a candidate physics setting; defaults: `HandParams::default()`).
+//! With `--thumb`, the sets are of the three thumb chambers instead (abduction, base,
+//! distal), inflated the same way: whether the thumb reaches the lever anywhere.
 
 use hand_sim::scene::horizon;
 use hand_sim::scripted::{OpenLoop, OPEN};
@@ -17,7 +19,9 @@ use hand_sim::{Scene, Task, CHAMBERS};
 use lfd_core::Environment;
 use serde_json::json;
 
-const FINGERS: [&str; 4] = ["index", "middle", "ring", "little"];
+/// The finger chambers (0..4) and the thumb's (4..7), in action order.
+const FINGERS: [usize; 4] = [0, 1, 2, 3];
+const THUMB: [usize; 3] = [4, 5, 6];
 /// Control steps the chambers are open (2 s at 5 Hz), as in the scripted sequences.
 const INFLATE_STEPS: usize = 10;
 const SEEDS: u64 = 3;
@@ -26,12 +30,17 @@ const TURNED_DEG: f64 = 20.0;
 
 #[path = "common/physics_args.rs"]
 mod physics_args;
-use physics_args::params_from_args;
+use physics_args::params_and_flags;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let scene = Scene::new(Task::Valve, params_from_args()?)?;
-    for mask in 1u32..16 {
-        let fingers: Vec<usize> = (0..4).filter(|f| mask & (1 << f) != 0).collect();
+    let (params, flags) = params_and_flags(&["--thumb"])?;
+    let scene = Scene::new(Task::Valve, params)?;
+    let group: &[usize] = if flags.is_empty() { &FINGERS } else { &THUMB };
+    for mask in 1u32..(1 << group.len()) {
+        let fingers: Vec<usize> = (0..group.len())
+            .filter(|i| mask & (1 << i) != 0)
+            .map(|i| group[i])
+            .collect();
         let actions = (0..horizon(Task::Valve))
             .map(|t| {
                 let mut a = vec![0.0; CHAMBERS];
@@ -56,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             everywhere &= mean.abs() >= TURNED_DEG;
             rotation.insert(info.name.clone(), json!((mean * 10.0).round() / 10.0));
         }
-        let names: Vec<&str> = fingers.iter().map(|&f| FINGERS[f]).collect();
+        let names: Vec<&str> = fingers.iter().map(|&f| hand_sim::CHAMBER_NAMES[f]).collect();
         println!(
             "{}",
             json!({"fingers": names, "rotation_deg": rotation, "turns_everywhere": everywhere})

@@ -15,6 +15,15 @@ pub enum SimError {
         name: String,
         valid: String,
     },
+    /// A generalization curve asked of a task without a placement axis (the abacus).
+    #[error(
+        "task {task} has no placement axis: its placements move the object between fingers, \
+         not along a line (generalization curves exist for valve and bottle)"
+    )]
+    NoPlacementAxis { task: String },
+    /// An offset of the generalization curve that cannot be placed.
+    #[error("invalid placement offset {offset_m} m: {reason}")]
+    InvalidOffset { offset_m: f64, reason: String },
     /// A scripted sequence name that the task does not have.
     #[error("unknown open-loop sequence `{name}` for task {task}: expected one of {valid}")]
     UnknownSequence {

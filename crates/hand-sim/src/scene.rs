@@ -66,7 +66,7 @@ const BOTTLE_MOUNT_Z_M: f64 = 0.16;
 /// stands and where the mount is (task frame, m), and what it is meant to show.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Placement {
-    pub name: &'static str,
+    pub name: String,
     pub split: Split,
     pub object_origin: [f64; 3],
     pub mount: [f64; 3],
@@ -74,14 +74,14 @@ pub struct Placement {
 }
 
 fn valve_placement(
-    name: &'static str,
+    name: &str,
     split: Split,
     valve_x: f64,
     offset_along_lever: f64,
     purpose: &'static str,
 ) -> Placement {
     Placement {
-        name,
+        name: name.to_string(),
         split,
         object_origin: [valve_x, 0.0, 0.0],
         mount: [
@@ -97,9 +97,9 @@ fn valve_placement(
 /// under `finger` (0 index, 1 middle, 2 ring), whose base is at mount x + (finger - 1.5) 0.03.
 /// The object, not the hand, moves between placements, so the object-centric demonstrations
 /// recorded at different placements differ (by where the beads are).
-fn abacus_placement(name: &'static str, finger: usize, purpose: &'static str) -> Placement {
+fn abacus_placement(name: &str, finger: usize, purpose: &'static str) -> Placement {
     Placement {
-        name,
+        name: name.to_string(),
         split: Split::Train,
         object_origin: [(finger as f64 - 1.5) * 0.03, 0.0, 0.0],
         mount: [0.0, ABACUS_FINGER_Y_M, ABACUS_MOUNT_Z_M],
@@ -108,14 +108,14 @@ fn abacus_placement(name: &'static str, finger: usize, purpose: &'static str) ->
 }
 
 fn bottle_placement(
-    name: &'static str,
+    name: &str,
     split: Split,
     x: f64,
     y: f64,
     purpose: &'static str,
 ) -> Placement {
     Placement {
-        name,
+        name: name.to_string(),
         split,
         object_origin: [x, y, 0.0],
         mount: [BOTTLE_MOUNT_X_M, BOTTLE_FINGER_Y_M, BOTTLE_MOUNT_Z_M],
@@ -130,8 +130,17 @@ fn bottle_placement(
 /// placement only the fingers within that span can turn it. The placements step the wrist
 /// along the lever by half the finger pitch (1.5 cm): at the training placements the finger
 /// that turns the lever presses 3 cm from the axis; the test placements lie between them.
+///
+/// The validation placements (valve and bottle, where generalization is measured) come
+/// after the training and test placements, so that every earlier condition keeps its index
+/// (and so its random draws). Their hand-object offsets along the task's placement axis
+/// differ from every test placement's: the valve's lie a quarter finger pitch (0.75 cm) off
+/// the 1.5 cm grid of the training and test offsets, at -3.75, -2.25, -0.75, 0.75, 2.25 and
+/// 3.75 cm; the bottle's at -2.5, -1.2, -0.4, 0.4 and 1.2 cm against the test placements'
+/// ±0.8 cm. Settings are chosen on training and validation placements; the test placements
+/// are for the report.
 pub fn placements(task: Task) -> Vec<Placement> {
-    use Split::{Test, Train};
+    use Split::{Test, Train, Validation};
     match task {
         Task::Valve => vec![
             valve_placement(
@@ -193,6 +202,54 @@ pub fn placements(task: Task) -> Vec<Placement> {
                 "fingers at x = -0.015..0.075: index (-0.015) clockwise, middle (0.015) \
                  anticlockwise; ring and little miss",
             ),
+            valve_placement(
+                "val_a",
+                Validation,
+                0.0,
+                -0.0375,
+                "fingers at x = -0.0825..0.0075: ring (-0.0225) clockwise, little (0.0075) \
+                 near the axis; index and middle miss",
+            ),
+            valve_placement(
+                "val_b",
+                Validation,
+                0.0,
+                -0.0225,
+                "fingers at x = -0.0675..0.0225: middle (-0.0375) at the lever's end, ring \
+                 (-0.0075) near the axis, little (0.0225) anticlockwise; index misses",
+            ),
+            valve_placement(
+                "val_c",
+                Validation,
+                0.0,
+                -0.0075,
+                "fingers at x = -0.0525..0.0375: middle (-0.0225) clockwise, ring (0.0075) \
+                 near the axis, little (0.0375) at the lever's end; index misses",
+            ),
+            valve_placement(
+                "val_d",
+                Validation,
+                0.0,
+                0.0075,
+                "fingers at x = -0.0375..0.0525: index (-0.0375) at the lever's end, middle \
+                 (-0.0075) near the axis, ring (0.0225) anticlockwise; little misses",
+            ),
+            valve_placement(
+                "val_e",
+                Validation,
+                0.0,
+                0.0225,
+                "fingers at x = -0.0225..0.0675: index (-0.0225) clockwise, middle (0.0075) \
+                 near the axis, ring (0.0375) at the lever's end; little misses",
+            ),
+            valve_placement(
+                "val_f",
+                Validation,
+                0.0,
+                0.0375,
+                "fingers at x = -0.0075..0.0825: index (-0.0075) near the axis, middle \
+                 (0.0225) anticlockwise; ring and little miss",
+            ),
         ],
         Task::Abacus => vec![
             abacus_placement(
@@ -244,8 +301,74 @@ pub fn placements(task: Task) -> Vec<Placement> {
             ),
             bottle_placement("test_a", Test, 0.008, 0.0, "bottle 0.8 cm towards +x"),
             bottle_placement("test_b", Test, -0.008, 0.0, "bottle 0.8 cm towards -x"),
+            bottle_placement("val_a", Validation, -0.025, 0.0, "bottle 2.5 cm towards -x"),
+            bottle_placement("val_b", Validation, -0.012, 0.0, "bottle 1.2 cm towards -x"),
+            bottle_placement("val_c", Validation, -0.004, 0.0, "bottle 0.4 cm towards -x"),
+            bottle_placement("val_d", Validation, 0.004, 0.0, "bottle 0.4 cm towards +x"),
+            bottle_placement("val_e", Validation, 0.012, 0.0, "bottle 1.2 cm towards +x"),
         ],
     }
+}
+
+/// The hand-object offset of `placement` along `task`'s placement axis (m), or `None` for the
+/// abacus, which has none: for the valve the wrist's position along the lever relative to the
+/// valve's axis (mount x - valve x), for the bottle the bottle's position along the palm
+/// (object x). The generalization curve (`offset_placements`) places the hand at such
+/// offsets, and draws the named placements at theirs.
+pub fn axis_offset_m(task: Task, placement: &Placement) -> Option<f64> {
+    match task {
+        Task::Valve => Some(placement.mount[0] - placement.object_origin[0]),
+        Task::Bottle => Some(placement.object_origin[0]),
+        Task::Abacus => None,
+    }
+}
+
+/// The largest |offset| (m) that `offset_placements` accepts: the valve's fingers then lie
+/// wholly beyond the lever's reach, and the bottle beyond the hand's width.
+pub const MAX_AXIS_OFFSET_M: f64 = 0.15;
+
+/// The name of the generalization curve's placement at `offset_m`: `offset_<cm>`, the offset
+/// in cm with at most two decimals (`offset_-3.25`, `offset_0.5`, `offset_2`).
+pub fn offset_placement_name(offset_m: f64) -> String {
+    let cm = (offset_m * 10_000.0).round() / 100.0;
+    let cm = if cm == 0.0 { 0.0 } else { cm };
+    format!("offset_{cm}")
+}
+
+/// Placements of split `Offset` at each of `offsets_m` along `task`'s placement axis (see
+/// [`axis_offset_m`]): the valve at its standard place with the wrist moved along the lever,
+/// or the bottle moved along the palm with the hand at its standard mount. The abacus has no
+/// placement axis and gets an error, as do non-finite, repeated or out-of-range offsets.
+pub fn offset_placements(task: Task, offsets_m: &[f64]) -> Result<Vec<Placement>, SimError> {
+    if task == Task::Abacus {
+        return Err(SimError::NoPlacementAxis {
+            task: task.name().into(),
+        });
+    }
+    let mut names: Vec<String> = Vec::with_capacity(offsets_m.len());
+    let mut out = Vec::with_capacity(offsets_m.len());
+    for &offset in offsets_m {
+        if !offset.is_finite() || offset.abs() > MAX_AXIS_OFFSET_M {
+            return Err(SimError::InvalidOffset {
+                offset_m: offset,
+                reason: format!("expected a finite offset within ±{MAX_AXIS_OFFSET_M} m"),
+            });
+        }
+        let name = offset_placement_name(offset);
+        if names.contains(&name) {
+            return Err(SimError::InvalidOffset {
+                offset_m: offset,
+                reason: format!("`{name}` is given twice (offsets are rounded to 0.01 cm)"),
+            });
+        }
+        let purpose = "a point of the generalization curve";
+        out.push(match task {
+            Task::Valve => valve_placement(&name, Split::Offset, 0.0, offset, purpose),
+            _ => bottle_placement(&name, Split::Offset, offset, 0.0, purpose),
+        });
+        names.push(name);
+    }
+    Ok(out)
 }
 
 /// Horizon T (control steps at 5 Hz) of a task: valve and abacus 5 s; bottle 12 s, the lift
@@ -286,13 +409,26 @@ fn minimum_jerk(tau: f64) -> f64 {
 impl Scene {
     /// The scene of `task` with hand parameters `params` (validated).
     pub fn new(task: Task, params: HandParams) -> Result<Scene, SimError> {
+        Scene::with_placements(task, params, placements(task))
+    }
+
+    /// The scene of `task` whose conditions are the generalization curve's placements at
+    /// `offsets_m` (see [`offset_placements`]) instead of the task's own.
+    pub fn at_offsets(task: Task, params: HandParams, offsets_m: &[f64]) -> Result<Scene, SimError> {
+        Scene::with_placements(task, params, offset_placements(task, offsets_m)?)
+    }
+
+    fn with_placements(
+        task: Task,
+        params: HandParams,
+        placements: Vec<Placement>,
+    ) -> Result<Scene, SimError> {
         params.validate()?;
         let names = objects::marker_names(task)
             .into_iter()
             .map(String::from)
             .collect();
         let layout = StateLayout::soft_hand(CHAMBERS, names, MOUNT_DIM)?;
-        let placements = placements(task);
         let conditions = placements
             .iter()
             .map(|p| ConditionInfo {
@@ -340,7 +476,7 @@ impl Scene {
             valid: self
                 .placements
                 .iter()
-                .map(|p| p.name)
+                .map(|p| p.name.as_str())
                 .collect::<Vec<_>>()
                 .join(", "),
         }
@@ -474,7 +610,7 @@ impl Scene {
             .collect();
         let mut recording = RolloutRecording {
             task: self.task.name().into(),
-            condition: placement.name.into(),
+            condition: placement.name.clone(),
             seed,
             bodies: bodies.iter().map(|(_, b)| b.clone()).collect(),
             frames: Vec::new(),
@@ -721,5 +857,79 @@ impl Environment for Scene {
                 recording,
             },
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn offsets_cm(task: Task, split: Split) -> Vec<f64> {
+        placements(task)
+            .iter()
+            .filter(|p| p.split == split)
+            .map(|p| (axis_offset_m(task, p).unwrap() * 1e4).round() / 100.0)
+            .collect()
+    }
+
+    #[test]
+    fn validation_placements_follow_the_others_at_offsets_no_test_placement_has() {
+        for task in [Task::Valve, Task::Bottle] {
+            let all = placements(task);
+            let first_validation = all.iter().position(|p| p.split == Split::Validation);
+            let first_validation = first_validation.expect("a validation split");
+            assert!(
+                all[first_validation..]
+                    .iter()
+                    .all(|p| p.split == Split::Validation),
+                "{task}: validation placements come last, so earlier indices are kept"
+            );
+            let test = offsets_cm(task, Split::Test);
+            for v in offsets_cm(task, Split::Validation) {
+                assert!(
+                    test.iter().all(|t| (t - v).abs() > 0.3),
+                    "{task}: validation offset {v} cm too near a test offset {test:?}"
+                );
+            }
+        }
+        assert_eq!(
+            offsets_cm(Task::Valve, Split::Validation),
+            [-3.75, -2.25, -0.75, 0.75, 2.25, 3.75]
+        );
+        assert_eq!(offsets_cm(Task::Valve, Split::Train), [-4.5, 4.5, 1.5]);
+        assert!(placements(Task::Abacus)
+            .iter()
+            .all(|p| p.split == Split::Train));
+    }
+
+    #[test]
+    fn offset_placements_are_named_by_their_offset_and_refuse_what_cannot_be_placed() {
+        let ps = offset_placements(Task::Valve, &[-0.0325, 0.0, 0.005, 0.02]).unwrap();
+        let names: Vec<&str> = ps.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["offset_-3.25", "offset_0", "offset_0.5", "offset_2"]);
+        assert!(ps.iter().all(|p| p.split == Split::Offset));
+        // The valve stays at its standard place; the wrist moves along the lever.
+        assert_eq!(ps[0].object_origin, [0.0, 0.0, 0.0]);
+        assert!((axis_offset_m(Task::Valve, &ps[0]).unwrap() + 0.0325).abs() < 1e-12);
+        // The bottle moves along the palm; the mount stays.
+        let b = offset_placements(Task::Bottle, &[0.01]).unwrap();
+        assert_eq!(b[0].object_origin[0], 0.01);
+        assert_eq!(b[0].mount, placements(Task::Bottle)[0].mount);
+        assert!(matches!(
+            offset_placements(Task::Abacus, &[0.0]),
+            Err(SimError::NoPlacementAxis { .. })
+        ));
+        for bad in [[f64::NAN, 0.0], [0.2, 0.0], [0.01, 0.01]] {
+            assert!(
+                matches!(
+                    offset_placements(Task::Valve, &bad),
+                    Err(SimError::InvalidOffset { .. })
+                ),
+                "{bad:?}"
+            );
+        }
+        let scene = Scene::at_offsets(Task::Valve, HandParams::default(), &[0.01]).unwrap();
+        assert_eq!(scene.conditions()[0].name, "offset_1");
+        assert_eq!(scene.conditions()[0].split, Split::Offset);
     }
 }

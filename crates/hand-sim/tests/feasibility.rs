@@ -57,6 +57,36 @@ fn valve_open_loop_works_at_its_placement_and_fails_where_its_fingers_miss_the_l
         let r = valve_rotation(&scene, placement, &[finger], 11);
         assert!(r.abs() > 20.0, "{placement} finger {finger}: {r}");
     }
+    // So does each validation placement: a failure there is the policy's, not the scene's.
+    for (placement, finger) in [
+        ("val_a", 2),
+        ("val_b", 1),
+        ("val_c", 1),
+        ("val_d", 0),
+        ("val_e", 0),
+        ("val_f", 1),
+    ] {
+        let r = valve_rotation(&scene, placement, &[finger], 11);
+        assert!(r.abs() > 20.0, "{placement} finger {finger}: {r}");
+    }
+}
+
+/// The thumb never reaches the lever: its three chambers, inflated open loop alone or
+/// together, leave the lever where it is from every valve placement. Its base
+/// (`HandParams::thumb_base_m`, mount + (-0.04, 0.095, 0.02) m) sits 7.2 cm from the lever's
+/// axis across the lever (y) and 11.5 cm above the lever's top, farther than the thumb's
+/// 8.2 cm of links reach, so only the four fingers can turn the valve here (in the paper the
+/// thumb turned it at one position "as the fingers are blocked").
+#[test]
+fn the_thumb_does_not_reach_the_valve_lever_from_any_placement() {
+    let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
+    for mask in 1..8usize {
+        let thumb: Vec<usize> = (0..3).filter(|i| mask & (1 << i) != 0).map(|i| 4 + i).collect();
+        for c in scene.conditions() {
+            let r = valve_rotation(&scene, &c.name, &thumb, 11);
+            assert!(r.abs() < 1.0, "thumb chambers {thumb:?} at {}: {r}", c.name);
+        }
+    }
 }
 
 #[test]

@@ -5,12 +5,40 @@ use serde::{Deserialize, Serialize};
 use crate::layout::StateLayout;
 use crate::sample::Sample;
 
-/// Whether a condition (placement) is used for training or held out for testing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// What a condition (placement) is for: training a local controller, choosing settings
+/// (validation), the final report (test), or one point of a generalization curve (offset).
+///
+/// Settings are chosen on `Train` and `Validation` placements only; `Test` placements are
+/// evaluated once, for the report. `Offset` placements are made on demand along a task's
+/// placement axis (`gps-cli eval --offsets`) and belong to no fixed split.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Split {
     Train,
+    Validation,
     Test,
+    Offset,
+}
+
+impl Split {
+    /// The fixed splits a scene's own placements belong to, in report order.
+    pub const FIXED: [Split; 3] = [Split::Train, Split::Validation, Split::Test];
+
+    /// The split's name as written in reports and accepted on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Validation => "validation",
+            Split::Test => "test",
+            Split::Offset => "offset",
+        }
+    }
+}
+
+impl std::fmt::Display for Split {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// A named condition of a task: one placement of the hand relative to the object.

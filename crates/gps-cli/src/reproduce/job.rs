@@ -17,6 +17,11 @@ use crate::eval::{evaluate_run, EvalArgs, EvalReport, EvalSettings};
 pub struct JobOutcome {
     pub job: Job,
     pub report: EvalReport,
+    /// The paper's reproduce, valve and bottle: the evaluation at the generalization curve's
+    /// offsets ([`crate::generalization::reproduce_offsets`]); none in a sweep (the curve
+    /// crosses the test placements' offsets) and for the abacus (no placement axis).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curve: Option<EvalReport>,
     /// Training time of this worker (0 for the hand-designed baselines; only the resumed part
     /// when an earlier worker had trained some iterations).
     pub train_seconds: f64,
@@ -37,12 +42,20 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
     let method = job.method()?;
     let settings = EvalSettings {
         samples: plan.samples,
-        placements: evaluation_placements(job.task),
+        placements: evaluation_placements(plan),
+        offsets: None,
+        vent: Default::default(),
         seed: plan.eval_seed,
         trace: false,
     };
+    let curve_settings = crate::generalization::reproduce_offsets(job.task)
+        .filter(|_| plan.points.is_empty())
+        .map(|offsets| EvalSettings {
+            offsets: Some(offsets),
+            ..settings.clone()
+        });
     let started = Instant::now();
-    let (report, train_seconds) = match method.kind {
+    let (report, curve, train_seconds) = match method.kind {
         MethodKind::Trained { variant } => {
             let run_dir = layout.run(job);
             // A run folder with a saved config was started by an earlier worker: continue it.
@@ -59,21 +72,24 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
                 stop_after: None,
             })?;
             let train_seconds = started.elapsed().as_secs_f64();
-            let report = evaluate_run(&EvalArgs {
-                task: job.task,
-                run: run_dir,
-                samples: settings.samples,
-                placements: settings.placements,
-                out: None,
-                seed: settings.seed,
-                trace: false,
-            })?;
-            (report, train_seconds)
+            let eval = |settings: &EvalSettings| {
+                evaluate_run(&EvalArgs {
+                    task: job.task,
+                    run: run_dir.clone(),
+                    out: None,
+                    settings: settings.clone(),
+                })
+            };
+            let report = eval(&settings)?;
+            let curve = curve_settings.as_ref().map(eval).transpose()?;
+            (report, curve, train_seconds)
         }
-        MethodKind::HandDesigned { sequence } => (
-            evaluate_hand_designed(job.task, method.method, sequence, &settings)?,
-            0.0,
-        ),
+        MethodKind::HandDesigned { sequence } => {
+            let eval = |s: &EvalSettings| evaluate_hand_designed(job.task, method.method, sequence, s);
+            let report = eval(&settings)?;
+            let curve = curve_settings.as_ref().map(eval).transpose()?;
+            (report, curve, 0.0)
+        }
     };
     if report.method != method.method {
         return Err(CliError::Usage(format!(
@@ -86,6 +102,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
     let outcome = JobOutcome {
         job: job.clone(),
         report,
+        curve,
         train_seconds,
         eval_seconds: started.elapsed().as_secs_f64() - train_seconds,
     };

@@ -17,7 +17,6 @@ pub mod pool;
 pub mod queue;
 pub mod report;
 pub mod slurm;
-pub mod stats;
 pub mod sweep;
 pub mod sweep_report;
 pub mod verdicts;
@@ -49,9 +48,11 @@ pub const DEFAULT_SEEDS: [u64; 3] = [1, 2, 3];
 
 /// The files `reproduce` writes at the top of its output folder (besides the folders of
 /// [`Layout::folders`] and `plan.json`).
-const OUTPUT_FILES: [&str; 6] = [
+const OUTPUT_FILES: [&str; 8] = [
     "measurements.csv",
     "valve_rotation.svg",
+    "generalization_valve.svg",
+    "generalization_bottle.svg",
     "results.json",
     "report.md",
     "sweep.md",
@@ -142,6 +143,10 @@ pub struct ReproduceSummary {
     pub intervals: Vec<CellInterval>,
     pub failed_jobs: Vec<FailedJob>,
     pub reports: Vec<SeededReport>,
+    /// The generalization curves of the valve and the bottle, every method's (none in a
+    /// sweep).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub generalization: Vec<crate::generalization::TaskCurves>,
     /// A sweep's results per grid point (none for the paper's reproduce).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<sweep_report::PointResult>,
@@ -577,9 +582,42 @@ fn summarise(
         },
         points: sweep_report::point_results(plan, &reports),
         intervals: report::cell_intervals(&reports),
+        generalization: curves(&finished),
         failed_jobs,
         reports,
     }
+}
+
+/// The generalization curves of every task and method whose jobs evaluated one, in report
+/// order: per method the intervals over its seeds' curve evaluations.
+fn curves(finished: &[&job::JobOutcome]) -> Vec<crate::generalization::TaskCurves> {
+    let mut out: Vec<crate::generalization::TaskCurves> = Vec::new();
+    for task in hand_sim::Task::ALL {
+        let Some(measure) = crate::generalization::curve_measure(task) else {
+            continue;
+        };
+        let mut methods: Vec<crate::method::Method> = Vec::new();
+        for o in finished.iter().filter(|o| o.job.task == task && o.curve.is_some()) {
+            if !methods.contains(&o.job.method) {
+                methods.push(o.job.method);
+            }
+        }
+        let series: Vec<_> = methods
+            .iter()
+            .map(|&m| {
+                let reports: Vec<&crate::eval::EvalReport> = finished
+                    .iter()
+                    .filter(|o| o.job.task == task && o.job.method == m)
+                    .filter_map(|o| o.curve.as_ref())
+                    .collect();
+                crate::generalization::series(&m.name(), &reports, measure)
+            })
+            .collect();
+        if !series.is_empty() {
+            out.push(crate::generalization::TaskCurves { task, series });
+        }
+    }
+    out
 }
 
 fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Result<(), CliError> {
@@ -601,6 +639,14 @@ fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Re
         .any(|r| r.report.task == hand_sim::Task::Valve)
     {
         report::write_valve_plot(&out.join("valve_rotation.svg"), &summary.reports)?;
+    }
+    for curves in &summary.generalization {
+        let file = crate::generalization::TaskCurves::file_name(curves.task);
+        let title = format!(
+            "{}: every method along the placement axis, all seeds",
+            curves.task
+        );
+        crate::generalization::write_curve(&out.join(file), curves.task, &title, &curves.series)?;
     }
     write_atomic(&out.join("results.json"), &to_json(summary)?)?;
     write_atomic(&out.join("report.md"), report::markdown(summary).as_bytes())

@@ -90,13 +90,19 @@ fn every_task() -> Vec<hand_sim::Task> {
     TASKS.to_vec()
 }
 
-/// Which placements each task is evaluated from: the valve at its test placements; the
-/// abacus at all (they are all training placements); the bottle at all, so that the report
-/// shows its training placements' success beside the test placements the claims use.
-pub fn evaluation_placements(task: hand_sim::Task) -> PlacementSet {
-    match task {
-        hand_sim::Task::Valve => PlacementSet::Test,
-        hand_sim::Task::Abacus | hand_sim::Task::Bottle => PlacementSet::All,
+/// Which placements the jobs of `plan` are evaluated from. The paper's reproduce, the final
+/// report: all of them (training, validation and test), so that the report shows every
+/// method at the training placements (the paper's likely protocol: its valve positions may be
+/// where its controllers were trained) and at the validation placements beside the held-out
+/// test placements the claims use. A sweep, which exists to choose settings: the training and
+/// validation placements only, so that no choice is made on the test placements. A
+/// placement's evaluation seeds depend on its index only, so its samples are the same
+/// whichever set it is evaluated in.
+pub fn evaluation_placements(plan: &Plan) -> PlacementSet {
+    if plan.points.is_empty() {
+        PlacementSet::ALL
+    } else {
+        PlacementSet::SELECTION
     }
 }
 

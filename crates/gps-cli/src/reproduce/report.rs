@@ -6,7 +6,7 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::stats::{seed_sample_bootstrap, Interval};
+use crate::stats::{seed_sample_bootstrap, Interval};
 use super::verdicts::ClaimOverSeeds;
 use super::{FailedJob, RanOn, ReproduceSummary};
 use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
@@ -44,10 +44,7 @@ pub struct CellInterval {
 }
 
 fn split_name(p: &PlacementReport) -> &'static str {
-    match p.split {
-        lfd_core::Split::Train => "train",
-        lfd_core::Split::Test => "test",
-    }
+    p.split.name()
 }
 
 /// Every raw measurement, one row per (task, method, training seed, placement, sample,
@@ -317,7 +314,7 @@ fn header(s: &mut String, summary: &ReproduceSummary) {
     let _ = writeln!(
         s,
         "- across seeds: mean over every seed's samples [95% interval: two-level percentile bootstrap, {} resamples, seeds drawn with replacement, then each drawn seed's samples]",
-        super::stats::RESAMPLES
+        crate::stats::RESAMPLES
     );
     if summary.quick {
         let _ = writeln!(
@@ -389,7 +386,7 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
         let _ = writeln!(s, "![valve rotation box plot](valve_rotation.svg)\n");
         let _ = writeln!(
             s,
-            "| placement | {} |\n|---|{}",
+            "| placement | split | {} |\n|---|---|{}",
             valve
                 .iter()
                 .map(|m| m.name())
@@ -397,15 +394,16 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
                 .join(" | "),
             "---|".repeat(valve.len())
         );
-        for (p, _) in placements(Task::Valve) {
+        for (p, split) in placements(Task::Valve) {
             let cells: Vec<String> = valve
                 .iter()
                 .map(|&m| interval_cell(iv, (Task::Valve, m, &p, Measure::RotationDeg), 1.0, 1))
                 .collect();
-            let _ = writeln!(s, "| {p} | {} |", cells.join(" | "));
+            let _ = writeln!(s, "| {p} | {split} | {} |", cells.join(" | "));
         }
         s.push('\n');
     }
+    generalization_section(s, &summary.generalization);
     let abacus = methods(Task::Abacus);
     if !abacus.is_empty() {
         let _ = writeln!(s, "### Abacus: bead displacement (cm)\n");
@@ -449,6 +447,50 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
                 .map(|(p, _)| interval_cell(iv, (Task::Bottle, m, p, Measure::Success), 100.0, 0))
                 .collect();
             let _ = writeln!(s, "| {m} | {} |", cells.join(" | "));
+        }
+        s.push('\n');
+    }
+}
+
+/// The generalization curves: each task's figure and its numbers, one row per offset.
+fn generalization_section(s: &mut String, curves: &[crate::generalization::TaskCurves]) {
+    for c in curves {
+        let Some(measure) = crate::generalization::curve_measure(c.task) else {
+            continue;
+        };
+        let file = crate::generalization::TaskCurves::file_name(c.task);
+        let _ = writeln!(
+            s,
+            "### Generalization curve: {} ({}), beyond the paper\n\n![{} generalization curve]({file})\n",
+            c.task, measure.label, c.task
+        );
+        let names: Vec<&str> = c.series.iter().map(|x| x.method.as_str()).collect();
+        let _ = writeln!(
+            s,
+            "| offset (cm) | {} |\n|---|{}",
+            names.join(" | "),
+            "---|".repeat(names.len())
+        );
+        let mut offsets: Vec<f64> = c
+            .series
+            .iter()
+            .flat_map(|x| x.points.iter().map(|p| p.offset_cm))
+            .collect();
+        offsets.sort_by(f64::total_cmp);
+        offsets.dedup();
+        for o in offsets {
+            let cells: Vec<String> = c
+                .series
+                .iter()
+                .map(|x| match x.points.iter().find(|p| p.offset_cm == o) {
+                    Some(p) => format!(
+                        "{:.1} [{:.1}, {:.1}]",
+                        p.interval.mean, p.interval.low, p.interval.high
+                    ),
+                    None => "–".into(),
+                })
+                .collect();
+            let _ = writeln!(s, "| {o} | {} |", cells.join(" | "));
         }
         s.push('\n');
     }

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 
 use super::plan::Plan;
 use super::report::SeededReport;
-use super::stats::{seed_sample_bootstrap, Interval};
+use crate::stats::{seed_sample_bootstrap, Interval};
 use super::ReproduceSummary;
 
 /// One grid point's results.
