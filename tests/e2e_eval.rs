@@ -133,9 +133,15 @@ fn eval_placements_take_a_comma_list_of_splits() {
     let chosen = eval_json(trained_run(), &["--placements", "train,validation"]);
     let all = eval_json(trained_run(), &["--placements", "all"]);
     let chosen = chosen["placements"].as_array().unwrap();
-    let splits: Vec<&str> = chosen.iter().map(|p| p["split"].as_str().unwrap()).collect();
+    let splits: Vec<&str> = chosen
+        .iter()
+        .map(|p| p["split"].as_str().unwrap())
+        .collect();
     assert_eq!(splits.len(), 9, "{splits:?}");
-    assert!(splits.iter().all(|s| *s == "train" || *s == "validation"), "{splits:?}");
+    assert!(
+        splits.iter().all(|s| *s == "train" || *s == "validation"),
+        "{splits:?}"
+    );
     for p in chosen {
         let same = all["placements"]
             .as_array()
@@ -162,7 +168,11 @@ fn expect_unparsed(run: Run, needles: &[&str]) {
     assert_eq!(run.status.code(), Some(2), "{}", run.stderr);
     assert!(!run.stderr.contains("panicked"), "{}", run.stderr);
     for needle in needles {
-        assert!(run.stderr.contains(needle), "no `{needle}` in:\n{}", run.stderr);
+        assert!(
+            run.stderr.contains(needle),
+            "no `{needle}` in:\n{}",
+            run.stderr
+        );
     }
 }
 
@@ -192,9 +202,21 @@ fn eval_offsets_draw_the_generalization_curve() {
         ]
     );
     let svg = std::fs::read_to_string(out.join("generalization.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("ours"), "{}", &svg[..200]);
-    gps_cli(["eval", "--task", "abacus", "--method", "hand_designed_1", "--offsets", "0,1"])
-        .expect_error("abacus", &["abacus", "no placement axis"]);
+    assert!(
+        svg.starts_with("<svg") && svg.contains("ours"),
+        "{}",
+        &svg[..200]
+    );
+    gps_cli([
+        "eval",
+        "--task",
+        "abacus",
+        "--method",
+        "hand_designed_1",
+        "--offsets",
+        "0,1",
+    ])
+    .expect_error("abacus", &["abacus", "no placement axis"]);
     expect_unparsed(
         gps_cli([
             "eval",
@@ -207,8 +229,16 @@ fn eval_offsets_draw_the_generalization_curve() {
         ]),
         &["--offsets", "START:STOP:STEP"],
     );
-    gps_cli(["eval", "--task", "valve", "--method", "hand_designed", "--vent", "pinky"])
-        .expect_error("unknown chamber", &["pinky", "little"]);
+    gps_cli([
+        "eval",
+        "--task",
+        "valve",
+        "--method",
+        "hand_designed",
+        "--vent",
+        "pinky",
+    ])
+    .expect_error("unknown chamber", &["pinky", "little"]);
 }
 
 /// `--trace` writes one file per sample whose steps are the rollout's, whose signed simulator

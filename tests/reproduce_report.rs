@@ -1,6 +1,6 @@
 //! `gps-cli reproduce --quick`: the complete report of every method on every task at two
 //! training seeds, in a few minutes. Checks that the valve figure is a real box plot (one filled
-//! box per method and test placement, a legend entry per method, the placement names), that
+//! box per method and placement, a legend entry per method, the placement names), that
 //! the Markdown has every table, that every JSON has the documented shape and agrees with the
 //! CSV, that the claims name the seeds at which they hold, that `--jobs 2` writes what
 //! `--jobs 1` writes, and that a killed reproduce resumes to the same report and retries a
@@ -32,15 +32,38 @@ const ABACUS_METHODS: [&str; 6] = [
 ];
 const BOTTLE_METHODS: [&str; 2] = ["ours", "hand_designed"];
 const VALVE_TEST: [&str; 4] = ["test_a", "test_b", "test_c", "test_d"];
+/// The valve is evaluated at every placement: training (the paper's likely protocol),
+/// test (the claims) and validation, in the scene's order.
+const VALVE_PLACEMENTS: [&str; 13] = [
+    "train_cw",
+    "train_ccw",
+    "train_elsewhere",
+    "test_a",
+    "test_b",
+    "test_c",
+    "test_d",
+    "val_a",
+    "val_b",
+    "val_c",
+    "val_d",
+    "val_e",
+    "val_f",
+];
 const ABACUS_PLACEMENTS: [&str; 3] = ["yellow_at_index", "yellow_at_middle", "yellow_at_ring"];
-/// The bottle is evaluated at its training placements too; its claims use the test ones.
-const BOTTLE_PLACEMENTS: [&str; 6] = [
+/// The bottle is evaluated at its training and validation placements too; its claims use
+/// the test ones.
+const BOTTLE_PLACEMENTS: [&str; 11] = [
     "train_centre",
     "train_left",
     "train_right",
     "train_offset",
     "test_a",
     "test_b",
+    "val_a",
+    "val_b",
+    "val_c",
+    "val_d",
+    "val_e",
 ];
 /// The palette of the report's series, in method order (gps-cli src/plots.rs).
 const PALETTE: [&str; 5] = ["#1F77B4", "#FF7F0E", "#2CA02C", "#9467BD", "#8C564B"];
@@ -90,7 +113,10 @@ fn check_report(
     let mut values = 0;
     for p in ps {
         assert_eq!(sorted_keys(p), ["mean", "name", "samples", "split", "std"]);
-        assert!(matches!(p["split"].as_str(), Some("train" | "test")));
+        assert!(matches!(
+            p["split"].as_str(),
+            Some("train" | "validation" | "test")
+        ));
         let samples = p["samples"].as_array().unwrap();
         assert_eq!(samples.len(), SAMPLES);
         let seeds: BTreeSet<u64> = samples
@@ -135,7 +161,12 @@ type Experiment<'a> = (&'a str, &'a [&'a str], &'a [&'a str], &'a [&'a str]);
 
 fn experiments() -> [Experiment<'static>; 3] {
     [
-        ("valve", &VALVE_METHODS, &["rotation_deg"], &VALVE_TEST),
+        (
+            "valve",
+            &VALVE_METHODS,
+            &["rotation_deg"],
+            &VALVE_PLACEMENTS,
+        ),
         (
             "abacus",
             &ABACUS_METHODS,
@@ -274,7 +305,7 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
         let filled = svg.matches(&format!("fill=\"{colour}\"")).count();
         assert_eq!(
             filled,
-            VALVE_TEST.len() + 1,
+            VALVE_PLACEMENTS.len() + 1,
             "{method}: boxes + legend swatch"
         );
         assert!(
@@ -282,7 +313,7 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
             "legend names {method}"
         );
     }
-    for p in VALVE_TEST {
+    for p in VALVE_PLACEMENTS {
         assert!(svg.contains(&format!("\n{p}\n")), "axis names {p}");
     }
 
@@ -321,7 +352,11 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
         "![valve rotation box plot](valve_rotation.svg)",
         "## Seed 1",
         "## Seed 2",
-        "| placement | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
+        "| placement | split | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
+        "| val_a | validation |",
+        "![valve generalization curve](generalization_valve.svg)",
+        "![bottle generalization curve](generalization_bottle.svg)",
+        "| offset (cm) | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
         "| target | 8.4 | 0.0 | 0.0 | |",
         "train_left (train)",
         "test_b (test)",

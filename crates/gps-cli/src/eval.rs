@@ -640,7 +640,10 @@ mod tests {
         let chambers: VentedChambers = "little,index,little".parse().unwrap();
         assert_eq!(chambers.0, [0, 3]);
         assert_eq!(chambers.to_string(), "index,little");
-        assert!("pinky".parse::<VentedChambers>().unwrap_err().contains("thumb_base"));
+        assert!("pinky"
+            .parse::<VentedChambers>()
+            .unwrap_err()
+            .contains("thumb_base"));
         let vented = Vented {
             inner: &Inflate,
             chambers: &chambers.0,

@@ -393,9 +393,21 @@ mod tests {
         let l: Offsets = "-3.25,0.75".parse().unwrap();
         assert_eq!(l.0, [-3.25, 0.75]);
         assert_eq!(l.metres(), [-0.0325, 0.0075]);
-        for bad in ["", "a", "1:0:0.5", "0:1:0", "0:1:-1", "1:2", "0:1000:0.1", "1,x"] {
+        for bad in [
+            "",
+            "a",
+            "1:0:0.5",
+            "0:1:0",
+            "0:1:-1",
+            "1:2",
+            "0:1000:0.1",
+            "1,x",
+        ] {
             let e = bad.parse::<Offsets>().unwrap_err();
-            assert!(e.contains("expected") || e.contains("more than"), "{bad}: {e}");
+            assert!(
+                e.contains("expected") || e.contains("more than"),
+                "{bad}: {e}"
+            );
         }
     }
 
@@ -453,7 +465,10 @@ mod tests {
             (at("train_cw"), at("train_ccw"), at("train_elsewhere")),
             (-4.5, 4.5, 1.5)
         );
-        assert_eq!((at("test_a"), at("val_a"), at("val_f")), (-3.0, -3.75, 3.75));
+        assert_eq!(
+            (at("test_a"), at("val_a"), at("val_f")),
+            (-3.0, -3.75, 3.75)
+        );
         assert!(curve_measure(Task::Abacus).is_none());
         assert!(super::marks(Task::Abacus).is_empty());
     }

@@ -207,7 +207,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
             let vent = if vent.is_empty() {
                 eval::VentedChambers::default()
             } else {
-                vent.parse().map_err(|e| CliError::Usage(format!("--vent: {e}")))?
+                vent.parse()
+                    .map_err(|e| CliError::Usage(format!("--vent: {e}")))?
             };
             let settings = eval::EvalSettings {
                 samples,

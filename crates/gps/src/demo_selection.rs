@@ -117,8 +117,8 @@ where
                 .flat_map(|t| correspondence.normalised_at(t, c).to_vec())
                 .collect();
             let context = || format!("LfD cost of condition {}", names[c]);
-            let mut cost = lfd_cost(layout, targets, &weights, action_penalty)
-                .map_err(numerics(context()))?;
+            let mut cost =
+                lfd_cost(layout, targets, &weights, action_penalty).map_err(numerics(context()))?;
             if pressure_penalty > 0.0 {
                 let pressures = layout.block(lfd_core::BlockKind::Pressures).unwrap_or(0..0);
                 cost.add_state_penalty(pressures, pressure_penalty)

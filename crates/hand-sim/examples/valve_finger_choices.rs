@@ -65,7 +65,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             everywhere &= mean.abs() >= TURNED_DEG;
             rotation.insert(info.name.clone(), json!((mean * 10.0).round() / 10.0));
         }
-        let names: Vec<&str> = fingers.iter().map(|&f| hand_sim::CHAMBER_NAMES[f]).collect();
+        let names: Vec<&str> = fingers
+            .iter()
+            .map(|&f| hand_sim::CHAMBER_NAMES[f])
+            .collect();
         println!(
             "{}",
             json!({"fingers": names, "rotation_deg": rotation, "turns_everywhere": everywhere})

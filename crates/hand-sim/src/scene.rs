@@ -107,13 +107,7 @@ fn abacus_placement(name: &str, finger: usize, purpose: &'static str) -> Placeme
     }
 }
 
-fn bottle_placement(
-    name: &str,
-    split: Split,
-    x: f64,
-    y: f64,
-    purpose: &'static str,
-) -> Placement {
+fn bottle_placement(name: &str, split: Split, x: f64, y: f64, purpose: &'static str) -> Placement {
     Placement {
         name: name.to_string(),
         split,
@@ -414,7 +408,11 @@ impl Scene {
 
     /// The scene of `task` whose conditions are the generalization curve's placements at
     /// `offsets_m` (see [`offset_placements`]) instead of the task's own.
-    pub fn at_offsets(task: Task, params: HandParams, offsets_m: &[f64]) -> Result<Scene, SimError> {
+    pub fn at_offsets(
+        task: Task,
+        params: HandParams,
+        offsets_m: &[f64],
+    ) -> Result<Scene, SimError> {
         Scene::with_placements(task, params, offset_placements(task, offsets_m)?)
     }
 
@@ -906,7 +904,10 @@ mod tests {
     fn offset_placements_are_named_by_their_offset_and_refuse_what_cannot_be_placed() {
         let ps = offset_placements(Task::Valve, &[-0.0325, 0.0, 0.005, 0.02]).unwrap();
         let names: Vec<&str> = ps.iter().map(|p| p.name.as_str()).collect();
-        assert_eq!(names, ["offset_-3.25", "offset_0", "offset_0.5", "offset_2"]);
+        assert_eq!(
+            names,
+            ["offset_-3.25", "offset_0", "offset_0.5", "offset_2"]
+        );
         assert!(ps.iter().all(|p| p.split == Split::Offset));
         // The valve stays at its standard place; the wrist moves along the lever.
         assert_eq!(ps[0].object_origin, [0.0, 0.0, 0.0]);

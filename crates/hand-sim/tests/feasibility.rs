@@ -81,7 +81,10 @@ fn valve_open_loop_works_at_its_placement_and_fails_where_its_fingers_miss_the_l
 fn the_thumb_does_not_reach_the_valve_lever_from_any_placement() {
     let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
     for mask in 1..8usize {
-        let thumb: Vec<usize> = (0..3).filter(|i| mask & (1 << i) != 0).map(|i| 4 + i).collect();
+        let thumb: Vec<usize> = (0..3)
+            .filter(|i| mask & (1 << i) != 0)
+            .map(|i| 4 + i)
+            .collect();
         for c in scene.conditions() {
             let r = valve_rotation(&scene, &c.name, &thumb, 11);
             assert!(r.abs() < 1.0, "thumb chambers {thumb:?} at {}: {r}", c.name);

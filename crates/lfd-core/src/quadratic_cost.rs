@@ -141,6 +141,9 @@ mod tests {
         assert_eq!(cost, before, "weight 0 changes nothing");
         assert!(cost.add_state_penalty(0..1, -1.0).is_err());
         assert!(cost.add_state_penalty(0..1, f64::NAN).is_err());
-        assert!(cost.add_state_penalty(2..4, 1.0).is_err(), "the action is not state");
+        assert!(
+            cost.add_state_penalty(2..4, 1.0).is_err(),
+            "the action is not state"
+        );
     }
 }

@@ -85,7 +85,8 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             (report, curve, train_seconds)
         }
         MethodKind::HandDesigned { sequence } => {
-            let eval = |s: &EvalSettings| evaluate_hand_designed(job.task, method.method, sequence, s);
+            let eval =
+                |s: &EvalSettings| evaluate_hand_designed(job.task, method.method, sequence, s);
             let report = eval(&settings)?;
             let curve = curve_settings.as_ref().map(eval).transpose()?;
             (report, curve, 0.0)

@@ -597,7 +597,10 @@ fn curves(finished: &[&job::JobOutcome]) -> Vec<crate::generalization::TaskCurve
             continue;
         };
         let mut methods: Vec<crate::method::Method> = Vec::new();
-        for o in finished.iter().filter(|o| o.job.task == task && o.curve.is_some()) {
+        for o in finished
+            .iter()
+            .filter(|o| o.job.task == task && o.curve.is_some())
+        {
             if !methods.contains(&o.job.method) {
                 methods.push(o.job.method);
             }

@@ -6,7 +6,6 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::stats::{seed_sample_bootstrap, Interval};
 use super::verdicts::ClaimOverSeeds;
 use super::{FailedJob, RanOn, ReproduceSummary};
 use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
@@ -14,6 +13,7 @@ use crate::error::CliError;
 use crate::eval::{EvalReport, PlacementReport};
 use crate::method::Method;
 use crate::plots::{series_color, write_grouped_box_plot, BoxSeries};
+use crate::stats::{seed_sample_bootstrap, Interval};
 
 /// The abacus target: the yellow bead pushed 8.4 cm, the others left in place (cm).
 pub const ABACUS_TARGET_CM: [f64; 3] = [8.4, 0.0, 0.0];
@@ -158,7 +158,7 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Cli
         .collect();
     write_grouped_box_plot(
         path,
-        "Valve: rotation from centre per test placement, all seeds",
+        "Valve: rotation from centre per placement, all seeds",
         "rotation (degrees)",
         &placements,
         &series,

@@ -8,8 +8,8 @@ use std::fmt::Write as _;
 
 use super::plan::Plan;
 use super::report::SeededReport;
-use crate::stats::{seed_sample_bootstrap, Interval};
 use super::ReproduceSummary;
+use crate::stats::{seed_sample_bootstrap, Interval};
 
 /// One grid point's results.
 #[derive(Debug, Clone, Serialize)]
