@@ -278,31 +278,135 @@ fn existing_output_folder_without_force() {
     assert!(snapshot(&out) == before, "the earlier run was changed");
 }
 
+/// Flips the lowest bit of the byte at `at` (a fraction of the length).
+fn flip_byte(bytes: &[u8], at: f64) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    let i = ((b.len() as f64 * at) as usize).min(b.len() - 1);
+    b[i] ^= 1;
+    b
+}
+
 #[test]
 fn corrupted_newest_checkpoint_on_resume() {
     type Corruption = fn(&[u8]) -> Vec<u8>;
-    let corruptions: [(&str, Corruption); 3] = [
-        ("truncated", |b| b[..b.len() / 3].to_vec()),
-        ("empty object", |_| b"{}".to_vec()),
-        ("not JSON", |_| b"\x00\x01garbage".to_vec()),
+    let json = "iteration-0000.json";
+    let tensors = "iteration-0000.safetensors";
+    // (what, which file, how, what the message must say besides the file's name)
+    let corruptions: [(&str, &str, Corruption, &[&str]); 11] = [
+        (
+            "truncated JSON",
+            json,
+            |b| b[..b.len() / 3].to_vec(),
+            &["corrupted checkpoint", "not valid JSON"],
+        ),
+        (
+            "empty object",
+            json,
+            |_| b"{}".to_vec(),
+            &["corrupted checkpoint", "format_version"],
+        ),
+        (
+            "not JSON",
+            json,
+            |_| b"\x00\x01garbage".to_vec(),
+            &["corrupted checkpoint", "not valid JSON"],
+        ),
+        (
+            "a number of the JSON changed",
+            json,
+            |b| {
+                let text = String::from_utf8(b.to_vec()).unwrap();
+                let changed = text.replacen("\"kl_multiplier\": ", "\"kl_multiplier\": 1", 1);
+                assert_ne!(text, changed, "the checkpoint has a kl_multiplier");
+                changed.into_bytes()
+            },
+            &[
+                "corrupted checkpoint",
+                "json_sha256",
+                "changed after it was written",
+            ],
+        ),
+        (
+            "no checksums",
+            json,
+            |b| {
+                let mut doc: serde_json::Value = serde_json::from_slice(b).unwrap();
+                doc.as_object_mut().unwrap().remove("integrity").unwrap();
+                serde_json::to_vec(&doc).unwrap()
+            },
+            &["corrupted checkpoint", "integrity"],
+        ),
+        (
+            "the format of an older version",
+            json,
+            |_| br#"{"format_version": 2, "completed_iterations": 1, "conditions": []}"#.to_vec(),
+            &[
+                "format_version",
+                "expected 3, got 2",
+                "older version",
+                "--force",
+            ],
+        ),
+        (
+            "truncated tensors",
+            tensors,
+            |b| b[..b.len() / 2].to_vec(),
+            &["truncated", "bytes, expected", json],
+        ),
+        (
+            "empty tensors",
+            tensors,
+            |_| Vec::new(),
+            &["truncated", "0 bytes"],
+        ),
+        (
+            "a flipped byte in the tensors' data",
+            tensors,
+            |b| flip_byte(b, 0.7),
+            &["SHA-256", "tensors_sha256", json],
+        ),
+        (
+            "a flipped byte in the tensors' header",
+            tensors,
+            |b| flip_byte(b, 0.001),
+            &["SHA-256", "tensors_sha256"],
+        ),
+        (
+            "tensors with a byte more",
+            tensors,
+            |b| [b, &b"\0"[..]].concat(),
+            &["too long", "bytes, expected"],
+        ),
     ];
-    for (what, corrupt) in corruptions {
+    for (what, file, corrupt, needles) in corruptions {
         let (dir, out) = copy_of_base_run();
-        let newest = out.join("checkpoints/iteration-0000.json");
-        let bytes = std::fs::read(&newest).unwrap();
-        std::fs::write(&newest, corrupt(&bytes)).unwrap();
+        let path = out.join("checkpoints").join(file);
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, corrupt(&bytes)).unwrap();
         let before = snapshot(&out);
         let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
         train_valve(
             &out,
             &["--config", &config, "--iterations", "2", "--resume"],
         )
-        .expect_error(what, &["iteration-0000.json", "checkpoint"]);
+        .expect_error(what, &[&[file][..], needles].concat());
         assert!(
             snapshot(&out) == before,
             "{what}: the run folder was changed"
         );
     }
+    // A missing tensors file.
+    let (dir, out) = copy_of_base_run();
+    std::fs::remove_file(out.join("checkpoints").join(tensors)).unwrap();
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    train_valve(
+        &out,
+        &["--config", &config, "--iterations", "2", "--resume"],
+    )
+    .expect_error(
+        "missing tensors",
+        &[tensors, "cannot read the tensors of", json],
+    );
     // The uncorrupted copy resumes (so the failures above are the corruption's).
     let (dir, out) = copy_of_base_run();
     let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
@@ -312,4 +416,9 @@ fn corrupted_newest_checkpoint_on_resume() {
     )
     .expect_success("resuming the intact run");
     assert!(out.join("checkpoints/iteration-0001.json").exists());
+    assert!(
+        !out.join("checkpoints").join(json).exists()
+            && !out.join("checkpoints").join(tensors).exists(),
+        "the older checkpoint was removed"
+    );
 }

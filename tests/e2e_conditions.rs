@@ -154,6 +154,7 @@ fn a_resumed_subset_run_keeps_its_list_and_another_list_is_refused() {
         "policy.json",
         "config.toml",
         "checkpoints/iteration-0001.json",
+        "checkpoints/iteration-0001.safetensors",
     ] {
         assert!(
             std::fs::read(out.join(file)).unwrap() == std::fs::read(reference.join(file)).unwrap(),

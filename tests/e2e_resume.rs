@@ -1,6 +1,7 @@
 //! `gps-cli train --resume`: a run that is stopped (`--stop-after`) or killed and then resumed
 //! ends with exactly the policy, checkpoints and log of an uninterrupted run (the log apart
-//! from its wall-clock fields).
+//! from its wall-clock fields). By default a run keeps only its newest checkpoint; with
+//! `--keep-checkpoints`, every iteration's.
 
 mod common;
 
@@ -11,19 +12,40 @@ use std::time::{Duration, Instant};
 
 const ITERATIONS: &str = "4";
 
-/// The uninterrupted 4-iteration reference run (made once, shared by the tests).
+/// The uninterrupted 4-iteration reference run, with every iteration's checkpoint (made
+/// once, shared by the tests).
 fn reference_run() -> &'static Path {
     static RUN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     &RUN.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
         let out = dir.path().join("run");
-        train_valve(&out, &["--config", &config, "--iterations", ITERATIONS])
-            .expect_success("uninterrupted run");
+        train_valve(
+            &out,
+            &[
+                "--config",
+                &config,
+                "--iterations",
+                ITERATIONS,
+                "--keep-checkpoints",
+            ],
+        )
+        .expect_success("uninterrupted run");
         (dir, out)
     })
     .1
 }
+
+/// The names of the checkpoint files of `iterations` (the JSON and its tensors file).
+fn checkpoint_files(iterations: &[usize]) -> Vec<String> {
+    iterations
+        .iter()
+        .flat_map(|k| ["json", "safetensors"].map(|ext| format!("iteration-{k:04}.{ext}")))
+        .collect()
+}
+
+/// The checkpoints a run keeps by default: only the newest, the final one.
+const NEWEST: &[usize] = &[3];
 
 /// A message with its wall-clock fields removed (`wall_seconds` of /metrics).
 fn without_wall_clock(m: &LogMessage) -> LogMessage {
@@ -35,10 +57,9 @@ fn without_wall_clock(m: &LogMessage) -> LogMessage {
     m
 }
 
-/// Asserts that `run` ended exactly like the reference run; checkpoints are compared from
-/// iteration `first_checkpoint` on (an extended run's earlier ones record the old
-/// `iterations`).
-fn assert_same_as_reference(run: &Path, first_checkpoint: usize) {
+/// Asserts that `run` ended exactly like the reference run and holds the checkpoints of
+/// `kept` iterations only, each byte for byte the reference run's.
+fn assert_same_as_reference(run: &Path, kept: &[usize]) {
     let reference = reference_run();
     let policy = std::fs::read(run.join("policy.json")).unwrap();
     let want = std::fs::read(reference.join("policy.json")).unwrap();
@@ -49,11 +70,14 @@ fn assert_same_as_reference(run: &Path, first_checkpoint: usize) {
     let checkpoints = snapshot(&run.join("checkpoints"));
     let want = snapshot(&reference.join("checkpoints"));
     assert_eq!(
-        checkpoints.keys().collect::<Vec<_>>(),
-        want.keys().collect::<Vec<_>>(),
+        checkpoints
+            .keys()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>(),
+        checkpoint_files(kept),
         "checkpoint files"
     );
-    for (name, bytes) in checkpoints.iter().skip(first_checkpoint) {
+    for (name, bytes) in &checkpoints {
         assert!(
             bytes == &want[name],
             "checkpoint {} differs",
@@ -93,15 +117,22 @@ fn single_threaded_run_equals_the_parallel_run() {
         &[("RAYON_NUM_THREADS", "1")],
     )
     .expect_success("single-threaded run");
-    assert_same_as_reference(&out, 0);
+    assert_same_as_reference(&out, NEWEST);
 }
 
+/// With `--keep-checkpoints` on both invocations, every iteration's checkpoint stays.
 #[test]
 fn stopped_then_resumed_run_equals_uninterrupted_run() {
     let dir = tempfile::tempdir().unwrap();
     let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
     let out = dir.path().join("run");
-    let args = ["--config", &config, "--iterations", ITERATIONS];
+    let args = [
+        "--config",
+        &config,
+        "--iterations",
+        ITERATIONS,
+        "--keep-checkpoints",
+    ];
     train_valve(&out, &[&args[..], &["--stop-after", "2"]].concat()).expect_success("first half");
     let checkpoints = snapshot(&out.join("checkpoints"));
     assert_eq!(
@@ -109,11 +140,51 @@ fn stopped_then_resumed_run_equals_uninterrupted_run() {
             .keys()
             .map(|p| p.display().to_string())
             .collect::<Vec<_>>(),
-        ["iteration-0000.json", "iteration-0001.json"],
+        checkpoint_files(&[0, 1]),
         "--stop-after 2 stops after two iterations"
     );
     train_valve(&out, &[&args[..], &["--resume"]].concat()).expect_success("resumed run");
-    assert_same_as_reference(&out, 0);
+    assert_same_as_reference(&out, &[0, 1, 2, 3]);
+}
+
+/// The folders a kill between two writes of an iteration leaves (the tensors file, then the
+/// JSON, then the removal of the checkpoint before), each resumed without
+/// `--keep-checkpoints`: the run ends as the uninterrupted one, with only its final
+/// checkpoint.
+#[test]
+fn run_killed_between_the_writes_of_a_checkpoint_resumes_like_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    let stopped = dir.path().join("stopped");
+    let args = ["--config", &config, "--iterations", ITERATIONS];
+    train_valve(
+        &stopped,
+        &[&args[..], &["--stop-after", "2", "--keep-checkpoints"]].concat(),
+    )
+    .expect_success("first half");
+    type Kill = fn(&Path);
+    let kills: [(&str, Kill); 3] = [
+        (
+            "after the JSON, before removing the older checkpoint",
+            |_| {},
+        ),
+        ("after the tensors file, before its JSON", |c| {
+            std::fs::remove_file(c.join("iteration-0001.json")).unwrap();
+        }),
+        ("while writing the tensors file", |c| {
+            std::fs::remove_file(c.join("iteration-0001.json")).unwrap();
+            std::fs::remove_file(c.join("iteration-0001.safetensors")).unwrap();
+            std::fs::write(c.join(".iteration-0001.safetensors.tmp"), b"half").unwrap();
+        }),
+    ];
+    for (i, (when, kill)) in kills.into_iter().enumerate() {
+        let out = dir.path().join(format!("run-{i}"));
+        copy_tree(&stopped, &out);
+        kill(&out.join("checkpoints"));
+        train_valve(&out, &[&args[..], &["--resume"]].concat())
+            .expect_success(&format!("resumed run killed {when}"));
+        assert_same_as_reference(&out, NEWEST);
+    }
 }
 
 #[test]
@@ -135,51 +206,56 @@ fn run_extended_by_resuming_with_more_iterations_equals_uninterrupted_run() {
         &["--config", &config, "--iterations", ITERATIONS, "--resume"],
     )
     .expect_success("extended run");
-    assert_same_as_reference(&out, 2);
+    assert_same_as_reference(&out, NEWEST);
 }
 
+/// `kill -9` (SIGKILL) once a checkpoint's JSON has appeared, at the first iteration and at
+/// the third, then `--resume`.
 #[test]
 fn killed_then_resumed_run_equals_uninterrupted_run() {
     let dir = tempfile::tempdir().unwrap();
     let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
-    let out = dir.path().join("run");
-    let mut child = std::process::Command::new(BIN)
-        .args(["train", "--task", "valve", "--quiet", "--config", &config])
-        .args(["--iterations", ITERATIONS, "--out"])
-        .arg(&out)
-        .current_dir(project_root())
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let first = out.join("checkpoints/iteration-0000.json");
-    let started = Instant::now();
-    while !first.exists() {
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("training ended ({status}) before its first checkpoint");
+    for kill_after in [0, 2] {
+        let out = dir.path().join(format!("run-{kill_after}"));
+        let mut child = std::process::Command::new(BIN)
+            .args(["train", "--task", "valve", "--quiet", "--config", &config])
+            .args(["--iterations", ITERATIONS, "--out"])
+            .arg(&out)
+            .current_dir(project_root())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let checkpoint = out.join(format!("checkpoints/iteration-{kill_after:04}.json"));
+        let started = Instant::now();
+        while !checkpoint.exists() {
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!("training ended ({status}) before {}", checkpoint.display());
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(300),
+                "no {} after 300 s",
+                checkpoint.display()
+            );
+            std::thread::sleep(Duration::from_millis(10));
         }
+        child.kill().unwrap();
+        child.wait().unwrap();
         assert!(
-            started.elapsed() < Duration::from_secs(300),
-            "no first checkpoint after 300 s"
+            !out.join("checkpoints/iteration-0003.json").exists(),
+            "the run was killed before it finished"
         );
-        std::thread::sleep(Duration::from_millis(10));
+        assert!(
+            !out.join("summary.json").exists(),
+            "a killed run has no summary"
+        );
+        train_valve(
+            &out,
+            &["--config", &config, "--iterations", ITERATIONS, "--resume"],
+        )
+        .expect_success(&format!("run killed after iteration {kill_after}, resumed"));
+        assert_same_as_reference(&out, NEWEST);
     }
-    child.kill().unwrap();
-    child.wait().unwrap();
-    assert!(
-        !out.join("checkpoints/iteration-0003.json").exists(),
-        "the run was killed before it finished"
-    );
-    assert!(
-        !out.join("summary.json").exists(),
-        "a killed run has no summary"
-    );
-    train_valve(
-        &out,
-        &["--config", &config, "--iterations", ITERATIONS, "--resume"],
-    )
-    .expect_success("resumed run");
-    assert_same_as_reference(&out, 0);
 }
 
 #[test]

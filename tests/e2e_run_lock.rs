@@ -76,10 +76,12 @@ fn a_second_training_into_a_folder_in_use_fails_and_the_first_goes_on() {
     assert_eq!(summary["completed_iterations"], 4, "{summary}");
     let saved = std::fs::read_to_string(out.join("config.toml")).unwrap();
     assert!(saved.contains("iterations = 4"), "{saved}");
+    // By default only the newest checkpoint stays.
     for k in 0..4 {
-        assert!(out
-            .join(format!("checkpoints/iteration-{k:04}.json"))
-            .exists());
+        for ext in ["json", "safetensors"] {
+            let path = out.join(format!("checkpoints/iteration-{k:04}.{ext}"));
+            assert_eq!(path.exists(), k == 3, "{}", path.display());
+        }
     }
 
     // The folder is free once the first run has ended; --force then clears its evaluation.

@@ -14,7 +14,8 @@ fn preset_run() -> &'static Path {
     &RUN.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("run");
-        train_valve(&out, &[]).expect_success("training the valve preset");
+        // Every iteration's checkpoint, for the priors' histories.
+        train_valve(&out, &["--keep-checkpoints"]).expect_success("training the valve preset");
         (dir, out)
     })
     .1

@@ -177,25 +177,6 @@ pub fn upgrade_saved(config: &mut toml::Table) {
     }
 }
 
-/// [`upgrade_saved`] for the config inside a checkpoint (JSON).
-pub fn upgrade_saved_json(config: &mut serde_json::Value) {
-    if let Some(demos) = config.get_mut("demos").and_then(|d| d.as_object_mut()) {
-        let selection = demos
-            .get("selection")
-            .and_then(|s| s.as_str())
-            .map(String::from);
-        if selection.as_deref() != Some("oracle") {
-            demos.remove("oracle_assignment");
-        }
-        if selection.as_deref() != Some("single") {
-            demos.remove("single_demo");
-        }
-    }
-    if let Some(dynamics) = config.get_mut("dynamics").and_then(|d| d.as_object_mut()) {
-        dynamics.remove("prior");
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -275,12 +256,9 @@ mod tests {
              [dynamics]\nprior = \"gmm\"\nstrength = 1.0\n",
         )
         .unwrap();
-        let mut json = serde_json::to_value(&table).unwrap();
         upgrade_saved(&mut table);
         let demos: DemoConfig = table["demos"].clone().try_into().unwrap();
         assert_eq!(demos.selection, Selection::MixtureKl);
         assert!(!table["dynamics"].as_table().unwrap().contains_key("prior"));
-        upgrade_saved_json(&mut json);
-        assert_eq!(json, serde_json::to_value(&table).unwrap());
     }
 }

@@ -80,6 +80,10 @@ enum Command {
         /// Stop after this many iterations of this invocation; the run can be resumed.
         #[arg(long)]
         stop_after: Option<usize>,
+        /// Keep every iteration's checkpoint (by default only the newest one stays, about
+        /// 8 MB for the valve).
+        #[arg(long)]
+        keep_checkpoints: bool,
     },
     /// Evaluate a trained policy (--run) or a hand-designed baseline (--method) from the
     /// task's placements and write a report.
@@ -144,6 +148,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             json,
             print_config,
             stop_after,
+            keep_checkpoints,
         } => {
             let args = train::TrainArgs {
                 task,
@@ -155,6 +160,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
                 force,
                 quiet,
                 stop_after,
+                keep_checkpoints,
             };
             if print_config {
                 stdout::write(&train::effective_config(&args)?.to_toml())?;

@@ -57,6 +57,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
                 force: !resume,
                 quiet: true,
                 stop_after: None,
+                keep_checkpoints: false,
             })?;
             let train_seconds = started.elapsed().as_secs_f64();
             let report = evaluate_run(&EvalArgs {

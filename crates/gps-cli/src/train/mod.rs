@@ -35,6 +35,9 @@ pub struct TrainArgs {
     pub quiet: bool,
     /// Stop after this many iterations of this invocation (the run stays resumable).
     pub stop_after: Option<usize>,
+    /// Keep every iteration's checkpoint; by default only the newest one stays (the one
+    /// `--resume` continues from; after the last iteration, the final one).
+    pub keep_checkpoints: bool,
 }
 
 /// Per-iteration timings and the run's totals (`summary.json`, and `--json` output).
@@ -310,6 +313,10 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     if let Some(lock) = &lock {
         lock.record_holder(&args.out)?;
     }
+    // A resumed run killed after writing a checkpoint but before removing the one before it.
+    if !args.keep_checkpoints && state.completed_iterations > 0 {
+        state::remove_older_checkpoints(&args.out, state.completed_iterations - 1)?;
+    }
     state.config.iterations = config.iterations;
     let mut network = PolicyNetwork::from_snapshot(
         &state.policy,
@@ -347,6 +354,9 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         let records = logging::iteration_records(&scene, &state, &outcome, k, &demo_names);
         runlog::write_segment(&args.out, k, &records)?;
         state.save(&args.out)?;
+        if !args.keep_checkpoints {
+            state::remove_older_checkpoints(&args.out, k)?;
+        }
         log.extend(&records)?;
         log.write(&args.out.join("run.mcap"))?;
         let policy_text =

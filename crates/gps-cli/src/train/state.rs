@@ -1,9 +1,45 @@
 //! Everything a training run carries from one outer iteration to the next: the checkpoint
 //! written after every iteration, from which `--resume` continues bit for bit.
+//!
+//! # Format (version 3)
+//!
+//! A checkpoint is two files in `RUN/checkpoints/`:
+//!
+//! - `iteration-NNNN.safetensors`: every non-empty array of numbers of the state outside
+//!   `config` as a 1-D little-endian tensor, `F64` for floats (the policy's f32 weights
+//!   widened, exactly), `U64` or `I64` for integers, in the
+//!   [safetensors](https://huggingface.co/docs/safetensors) layout, which Python's
+//!   `safetensors` package (and so PyTorch and NumPy) reads as it is. A tensor is named by its
+//!   array's path in the state, dot-separated: `conditions.0.dynamics_prior.gmm.means`.
+//! - `iteration-NNNN.json`: the rest of [`TrainState`] (the config in full, the scalars and
+//!   dimensions), with each array moved into the tensors file replaced by
+//!   `{"$tensor": NAME}`, and `integrity`: `tensors_file` (the tensors file's name),
+//!   `tensors_bytes` and `tensors_sha256` (its length and SHA-256), and `json_sha256`, the
+//!   SHA-256 of this JSON document without `integrity` as compact `serde_json` text.
+//!
+//! Why: the dynamics and policy priors (their trajectory histories and mixtures) are most of
+//! the state, about 19 MB of JSON text per valve iteration; as binary f64 each number takes 8
+//! bytes and reads back exactly, and the checksums turn a truncated or altered file into an
+//! error naming it instead of a different run. The arrays go in a format other programs read
+//! rather than a private one, and the JSON stays readable.
+//!
+//! The tensors file is written first and the JSON last, each atomically ([`write_atomic`]),
+//! so a checkpoint exists once its JSON does: a tensors file without its JSON (a run killed
+//! between the two) is never read, and is overwritten when the iteration runs again. Which
+//! checkpoints a run keeps is the caller's choice: [`remove_older_checkpoints`] leaves only
+//! the newest (the default of `train`; `--keep-checkpoints` keeps every iteration's).
+//!
+//! Checkpoints of format 2 (one JSON file with every array as text, written before this
+//! format) are refused with an error saying so; such a run can be evaluated but not resumed.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 use gps::ConditionState;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use serde_json::{Map, Number, Value};
+use sha2::{Digest, Sha256};
 
 use crate::atomic::write_atomic;
 use crate::config::TrainConfig;
@@ -11,7 +47,13 @@ use crate::error::CliError;
 use crate::policy::PolicySnapshot;
 
 /// The checkpoint format version.
-pub const CHECKPOINT_FORMAT_VERSION: u32 = 2;
+pub const CHECKPOINT_FORMAT_VERSION: u32 = 3;
+
+/// The key of the object that stands for an array moved into the tensors file.
+const TENSOR_KEY: &str = "$tensor";
+
+/// The key of the checksums in the checkpoint's JSON.
+const INTEGRITY_KEY: &str = "integrity";
 
 /// The whole training state after `completed_iterations` outer iterations.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,80 +67,459 @@ pub struct TrainState {
     pub policy_normalised: bool,
 }
 
-/// The checkpoint file after iteration `k` (0-based) has completed.
+/// The checksums of a checkpoint (its JSON's `integrity`).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Integrity {
+    tensors_file: String,
+    tensors_bytes: u64,
+    tensors_sha256: String,
+    json_sha256: String,
+}
+
+/// The checkpoint's JSON file after iteration `k` (0-based) has completed.
 pub fn checkpoint_path(run_dir: &Path, k: usize) -> PathBuf {
+    run_dir.join("checkpoints").join(file_name(k, "json"))
+}
+
+/// The checkpoint's tensors file after iteration `k` (0-based) has completed.
+pub fn tensors_path(run_dir: &Path, k: usize) -> PathBuf {
     run_dir
         .join("checkpoints")
-        .join(format!("iteration-{k:04}.json"))
+        .join(file_name(k, "safetensors"))
+}
+
+fn file_name(k: usize, extension: &str) -> String {
+    format!("iteration-{k:04}.{extension}")
+}
+
+/// The iteration and extension of a checkpoint file's name (`iteration-NNNN.EXT`).
+fn parse_file_name(name: &str) -> Option<(usize, &str)> {
+    let (stem, extension) = name.strip_prefix("iteration-")?.split_once('.')?;
+    Some((stem.parse().ok()?, extension))
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// An array moved out of the JSON: its element type, length and little-endian bytes.
+struct Tensor {
+    dtype: Dtype,
+    len: usize,
+    bytes: Vec<u8>,
+}
+
+/// The tensor of `items` if they are all floats, all non-negative integers or all integers.
+fn numeric_tensor(items: &[Value]) -> Option<Tensor> {
+    let numbers: Vec<&Number> = items
+        .iter()
+        .map(|v| match v {
+            Value::Number(n) => Some(n),
+            _ => None,
+        })
+        .collect::<Option<_>>()?;
+    if numbers.is_empty() {
+        return None;
+    }
+    let (dtype, bytes): (Dtype, Vec<u8>) = if numbers.iter().all(|n| n.is_f64()) {
+        let values = numbers.iter().filter_map(|n| n.as_f64());
+        (Dtype::F64, values.flat_map(f64::to_le_bytes).collect())
+    } else if numbers.iter().all(|n| n.is_u64()) {
+        let values = numbers.iter().filter_map(|n| n.as_u64());
+        (Dtype::U64, values.flat_map(u64::to_le_bytes).collect())
+    } else if numbers.iter().all(|n| n.is_i64()) {
+        let values = numbers.iter().filter_map(|n| n.as_i64());
+        (Dtype::I64, values.flat_map(i64::to_le_bytes).collect())
+    } else {
+        return None;
+    };
+    Some(Tensor {
+        dtype,
+        len: numbers.len(),
+        bytes,
+    })
+}
+
+/// Moves every non-empty array of numbers under `value` into `tensors`, named by its path,
+/// and puts `{"$tensor": NAME}` in its place.
+fn extract(
+    value: &mut Value,
+    path: &mut Vec<String>,
+    tensors: &mut BTreeMap<String, Tensor>,
+) -> Result<(), String> {
+    match value {
+        Value::Array(items) => {
+            if let Some(tensor) = numeric_tensor(items) {
+                let name = path.join(".");
+                if tensors.insert(name.clone(), tensor).is_some() {
+                    return Err(format!("two arrays of the state are named `{name}`"));
+                }
+                let mut reference = Map::new();
+                reference.insert(TENSOR_KEY.into(), Value::String(name));
+                *value = Value::Object(reference);
+            } else {
+                for (i, item) in items.iter_mut().enumerate() {
+                    path.push(i.to_string());
+                    extract(item, path, tensors)?;
+                    path.pop();
+                }
+            }
+        }
+        Value::Object(map) => {
+            for (key, item) in map.iter_mut() {
+                path.push(key.clone());
+                extract(item, path, tensors)?;
+                path.pop();
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// The array of a tensor read back.
+fn tensor_values(name: &str, view: &TensorView<'_>) -> Result<Vec<Value>, String> {
+    let shape = view.shape();
+    let data = view.data();
+    let words = data.chunks_exact(8).map(|c| {
+        let mut word = [0u8; 8];
+        word.copy_from_slice(c);
+        word
+    });
+    let values: Vec<Value> = match view.dtype() {
+        Dtype::F64 => words
+            .map(|w| {
+                let x = f64::from_le_bytes(w);
+                Number::from_f64(x)
+                    .map(Value::Number)
+                    .ok_or_else(|| format!("tensor `{name}`: non-finite value {x}"))
+            })
+            .collect::<Result<_, _>>()?,
+        Dtype::U64 => words.map(|w| Value::from(u64::from_le_bytes(w))).collect(),
+        Dtype::I64 => words.map(|w| Value::from(i64::from_le_bytes(w))).collect(),
+        other => {
+            return Err(format!(
+                "tensor `{name}`: dtype {other:?}, expected F64, U64 or I64"
+            ))
+        }
+    };
+    if shape.len() != 1 || shape[0] != values.len() || data.len() % 8 != 0 {
+        return Err(format!(
+            "tensor `{name}`: shape {shape:?} over {} bytes, expected one dimension of 8-byte values",
+            data.len()
+        ));
+    }
+    Ok(values)
+}
+
+/// Puts the tensors back where `{"$tensor": NAME}` stands; counts the tensors used.
+fn restore(value: &mut Value, tensors: &SafeTensors<'_>, used: &mut usize) -> Result<(), String> {
+    match value {
+        Value::Object(map) if map.len() == 1 && map.contains_key(TENSOR_KEY) => {
+            let Some(Value::String(name)) = map.get(TENSOR_KEY) else {
+                return Err(format!("a `{TENSOR_KEY}` that is not a tensor name"));
+            };
+            let view = tensors
+                .tensor(name)
+                .map_err(|_| format!("no tensor `{name}`, which the JSON names"))?;
+            *value = Value::Array(tensor_values(name, &view)?);
+            *used += 1;
+        }
+        Value::Object(map) => {
+            for item in map.values_mut() {
+                restore(item, tensors, used)?;
+            }
+        }
+        Value::Array(items) => {
+            for item in items {
+                restore(item, tensors, used)?;
+            }
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 impl TrainState {
-    /// Writes the checkpoint of the last completed iteration (atomically).
+    /// Writes the checkpoint of the last completed iteration: the tensors file, then the JSON
+    /// (each atomically; module doc).
     pub fn save(&self, run_dir: &Path) -> Result<(), CliError> {
-        let k = self.completed_iterations - 1;
+        let k = self.completed_iterations.saturating_sub(1);
         let path = checkpoint_path(run_dir, k);
+        let tensors_path = tensors_path(run_dir, k);
         std::fs::create_dir_all(run_dir.join("checkpoints"))
             .map_err(|e| CliError::file(&path, e))?;
-        let bytes = serde_json::to_vec(self).map_err(|e| CliError::file(&path, e))?;
-        write_atomic(&path, &bytes)
-    }
-
-    /// Reads the newest checkpoint of a run folder; an unreadable or corrupted newest
-    /// checkpoint is an error naming it (not silently skipped).
-    pub fn load_latest(run_dir: &Path) -> Result<Option<TrainState>, CliError> {
-        let dir = run_dir.join("checkpoints");
-        let entries = match std::fs::read_dir(&dir) {
-            Ok(e) => e,
-            Err(_) => return Ok(None),
-        };
-        let mut latest: Option<(usize, PathBuf)> = None;
-        for entry in entries.flatten() {
-            let name = entry.file_name().to_string_lossy().into_owned();
-            let Some(k) = name
-                .strip_prefix("iteration-")
-                .and_then(|s| s.strip_suffix(".json"))
-                .and_then(|s| s.parse::<usize>().ok())
-            else {
-                continue;
-            };
-            if latest.as_ref().is_none_or(|(best, _)| k > *best) {
-                latest = Some((k, entry.path()));
+        let mut doc = serde_json::to_value(self).map_err(|e| CliError::file(&path, e))?;
+        let mut tensors = BTreeMap::new();
+        if let Value::Object(map) = &mut doc {
+            for (key, item) in map.iter_mut().filter(|(key, _)| *key != "config") {
+                extract(item, &mut vec![key.clone()], &mut tensors)
+                    .map_err(|e| CliError::file(&path, e))?;
             }
         }
-        let Some((k, path)) = latest else {
+        let views = tensors
+            .iter()
+            .map(|(name, t)| TensorView::new(t.dtype, vec![t.len], &t.bytes).map(|v| (name, v)))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| CliError::file(&tensors_path, format!("{e:?}")))?;
+        let bytes = safetensors::serialize(views, &None)
+            .map_err(|e| CliError::file(&tensors_path, format!("{e:?}")))?;
+        write_atomic(&tensors_path, &bytes)?;
+        let compact = serde_json::to_vec(&doc).map_err(|e| CliError::file(&path, e))?;
+        let integrity = Integrity {
+            tensors_file: file_name(k, "safetensors"),
+            tensors_bytes: bytes.len() as u64,
+            tensors_sha256: sha256_hex(&bytes),
+            json_sha256: sha256_hex(&compact),
+        };
+        if let Value::Object(map) = &mut doc {
+            let integrity =
+                serde_json::to_value(&integrity).map_err(|e| CliError::file(&path, e))?;
+            map.insert(INTEGRITY_KEY.into(), integrity);
+        }
+        let text = serde_json::to_vec_pretty(&doc).map_err(|e| CliError::file(&path, e))?;
+        write_atomic(&path, &text)
+    }
+
+    /// Reads the newest checkpoint of a run folder (the newest JSON file; module doc); an
+    /// unreadable, corrupted or older-format newest checkpoint is an error naming the file
+    /// and what is wrong (not silently skipped).
+    pub fn load_latest(run_dir: &Path) -> Result<Option<TrainState>, CliError> {
+        let dir = run_dir.join("checkpoints");
+        let Some(k) = checkpoint_iterations(&dir, "json").into_iter().max() else {
             return Ok(None);
         };
+        let path = checkpoint_path(run_dir, k);
+        let corrupted =
+            |what: String| CliError::file(&path, format!("corrupted checkpoint: {what}"));
         let bytes = std::fs::read(&path).map_err(|e| CliError::file(&path, e))?;
-        let corrupted = |e| CliError::file(&path, format!("corrupted checkpoint: {e}"));
-        let mut json: serde_json::Value = serde_json::from_slice(&bytes).map_err(corrupted)?;
-        if let Some(config) = json.get_mut("config") {
-            crate::demo_selection::upgrade_saved_json(config);
+        let mut doc: Value = serde_json::from_slice(&bytes)
+            .map_err(|e| corrupted(format!("not valid JSON ({e})")))?;
+        let Value::Object(map) = &mut doc else {
+            return Err(corrupted("expected a JSON object".into()));
+        };
+        // The version first, so that an older run's checkpoint is named as such.
+        let version = map.get("format_version");
+        match version.and_then(Value::as_u64) {
+            Some(v) if v == u64::from(CHECKPOINT_FORMAT_VERSION) => {}
+            Some(v) => {
+                let by = if v < u64::from(CHECKPOINT_FORMAT_VERSION) {
+                    "an older"
+                } else {
+                    "a newer"
+                };
+                return Err(CliError::file(
+                    &path,
+                    format!(
+                        "field `format_version`: expected {CHECKPOINT_FORMAT_VERSION}, got {v}: \
+                         the checkpoint was written by {by} version of gps-cli, whose runs this \
+                         version cannot resume (train again with --force; `eval` still reads the \
+                         run's policy.json)"
+                    ),
+                ));
+            }
+            None => {
+                return Err(corrupted(format!(
+                "field `format_version`: expected the number {CHECKPOINT_FORMAT_VERSION}, got {}",
+                version.map_or("nothing".to_string(), Value::to_string)
+            )))
+            }
         }
-        let mut state: TrainState = serde_json::from_value(json).map_err(corrupted)?;
+        let integrity = map
+            .remove(INTEGRITY_KEY)
+            .ok_or_else(|| corrupted(format!("no field `{INTEGRITY_KEY}` (the checksums)")))?;
+        let integrity: Integrity = serde_json::from_value(integrity)
+            .map_err(|e| corrupted(format!("field `{INTEGRITY_KEY}`: {e}")))?;
+        let compact = serde_json::to_vec(&doc).map_err(|e| corrupted(e.to_string()))?;
+        let actual = sha256_hex(&compact);
+        if actual != integrity.json_sha256 {
+            return Err(corrupted(format!(
+                "field `{INTEGRITY_KEY}.json_sha256`: expected {}, but the JSON hashes to \
+                 {actual} (the file was changed after it was written)",
+                integrity.json_sha256
+            )));
+        }
+        let expected_name = file_name(k, "safetensors");
+        if integrity.tensors_file != expected_name {
+            return Err(corrupted(format!(
+                "field `{INTEGRITY_KEY}.tensors_file`: expected \"{expected_name}\", got {:?}",
+                integrity.tensors_file
+            )));
+        }
+        let tensors_path = dir.join(&expected_name);
+        let json_name = file_name(k, "json");
+        let bad_tensors = |what: String| {
+            CliError::file(
+                &tensors_path,
+                format!("corrupted checkpoint tensors: {what}"),
+            )
+        };
+        let tensor_bytes = std::fs::read(&tensors_path).map_err(|e| {
+            CliError::file(
+                &tensors_path,
+                format!("cannot read the tensors of {json_name}: {e}"),
+            )
+        })?;
+        let len = tensor_bytes.len() as u64;
+        if len != integrity.tensors_bytes {
+            let how = if len < integrity.tensors_bytes {
+                "truncated"
+            } else {
+                "too long"
+            };
+            return Err(bad_tensors(format!(
+                "{how}: {len} bytes, expected {} (field `{INTEGRITY_KEY}.tensors_bytes` of {json_name})",
+                integrity.tensors_bytes
+            )));
+        }
+        let actual = sha256_hex(&tensor_bytes);
+        if actual != integrity.tensors_sha256 {
+            return Err(bad_tensors(format!(
+                "SHA-256 {actual}, expected {} (field `{INTEGRITY_KEY}.tensors_sha256` of \
+                 {json_name}): the file was changed after it was written",
+                integrity.tensors_sha256
+            )));
+        }
+        let tensors = SafeTensors::deserialize(&tensor_bytes)
+            .map_err(|e| bad_tensors(format!("not a safetensors file ({e:?})")))?;
+        let mut used = 0;
+        restore(&mut doc, &tensors, &mut used).map_err(&bad_tensors)?;
+        if used != tensors.len() {
+            return Err(bad_tensors(format!(
+                "{} tensors, of which {json_name} names {used}",
+                tensors.len()
+            )));
+        }
+        let mut state: TrainState = serde_path_to_error::deserialize(doc)
+            .map_err(|e| corrupted(format!("field `{}`: {}", e.path(), e.inner())))?;
         state.config.fill_default_conditions();
-        if state.format_version != CHECKPOINT_FORMAT_VERSION {
-            return Err(CliError::file(
-                &path,
-                format!(
-                    "field `format_version`: expected {CHECKPOINT_FORMAT_VERSION}, got {}",
-                    state.format_version
-                ),
-            ));
-        }
         if state.completed_iterations != k + 1 {
-            return Err(CliError::file(
-                &path,
-                format!(
-                    "corrupted checkpoint: field `completed_iterations` is {}, the file name says {}",
-                    state.completed_iterations,
-                    k + 1
-                ),
-            ));
+            return Err(corrupted(format!(
+                "field `completed_iterations` is {}, the file name says {}",
+                state.completed_iterations,
+                k + 1
+            )));
         }
         state
             .policy
             .validate()
-            .map_err(|e| CliError::file(&path, format!("corrupted checkpoint: policy {e}")))?;
+            .map_err(|e| corrupted(format!("policy {e}")))?;
         Ok(Some(state))
+    }
+}
+
+/// The iterations of the checkpoint files `iteration-NNNN.EXTENSION` in `dir`.
+fn checkpoint_iterations(dir: &Path, extension: &str) -> Vec<usize> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|entry| {
+            let name = entry.file_name();
+            let (k, ext) = parse_file_name(name.to_str()?)?;
+            (ext == extension).then_some(k)
+        })
+        .collect()
+}
+
+/// Removes the checkpoints of the iterations before `newest` (each one's JSON first, so that
+/// no JSON is left without its tensors), so that a run folder holds one checkpoint.
+pub fn remove_older_checkpoints(run_dir: &Path, newest: usize) -> Result<(), CliError> {
+    let dir = run_dir.join("checkpoints");
+    for extension in ["json", "safetensors"] {
+        let mut older = checkpoint_iterations(&dir, extension);
+        older.retain(|&k| k < newest);
+        older.sort_unstable();
+        for k in older {
+            let path = dir.join(file_name(k, extension));
+            std::fs::remove_file(&path)
+                .map_err(|e| CliError::file(&path, format!("cannot remove: {e}")))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Moves the arrays of `doc` into a safetensors buffer and back.
+    fn round_trip(doc: &Value) -> (Value, Vec<String>) {
+        let mut skeleton = doc.clone();
+        let mut tensors = BTreeMap::new();
+        extract(&mut skeleton, &mut vec!["state".into()], &mut tensors).unwrap();
+        let names = tensors.keys().cloned().collect();
+        let views: Vec<_> = tensors
+            .iter()
+            .map(|(n, t)| (n, TensorView::new(t.dtype, vec![t.len], &t.bytes).unwrap()))
+            .collect();
+        let bytes = safetensors::serialize(views, &None).unwrap();
+        let read = SafeTensors::deserialize(&bytes).unwrap();
+        let mut used = 0;
+        restore(&mut skeleton, &read, &mut used).unwrap();
+        assert_eq!(used, read.len());
+        (skeleton, names)
+    }
+
+    #[test]
+    fn arrays_of_numbers_go_into_tensors_and_come_back_exactly() {
+        let doc = serde_json::json!({
+            "floats": [0.1, -2.5e-300, 1.0, f64::MAX, 5e-324],
+            "counts": [0, 3, u64::MAX],
+            "offsets": [-1, 2, i64::MIN],
+            "mixed": [1, 2.5],
+            "empty": [],
+            "words": ["a", "b"],
+            "nested": [{"w": [1.5f32, 2.0]}, [[3.0], [4.0]]],
+            "scalar": 7.25,
+        });
+        let (back, names) = round_trip(&doc);
+        assert_eq!(back, doc);
+        assert_eq!(
+            names,
+            [
+                "state.counts",
+                "state.floats",
+                "state.nested.0.w",
+                "state.nested.1.0",
+                "state.nested.1.1",
+                "state.offsets",
+            ]
+        );
+        // Bit for bit, not only equal as numbers.
+        let bits = |v: &Value| -> Vec<u64> {
+            v["floats"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap().to_bits())
+                .collect()
+        };
+        assert_eq!(bits(&back), bits(&doc));
+    }
+
+    #[test]
+    fn a_tensor_the_json_names_must_exist() {
+        let mut skeleton = serde_json::json!({"a": {"$tensor": "missing"}});
+        let bytes = safetensors::serialize(Vec::<(&str, TensorView<'_>)>::new(), &None).unwrap();
+        let read = SafeTensors::deserialize(&bytes).unwrap();
+        let error = restore(&mut skeleton, &read, &mut 0).unwrap_err();
+        assert!(error.contains("no tensor `missing`"), "{error}");
+    }
+
+    #[test]
+    fn checkpoint_file_names() {
+        assert_eq!(parse_file_name("iteration-0012.json"), Some((12, "json")));
+        assert_eq!(
+            parse_file_name("iteration-0012.safetensors"),
+            Some((12, "safetensors"))
+        );
+        assert_eq!(parse_file_name(".iteration-0012.json.tmp"), None);
+        assert_eq!(parse_file_name("iteration-x.json"), None);
     }
 }
