@@ -1,5 +1,5 @@
 //! `gps-cli plot RUN`: the figures of one training run, read from its log segments
-//! (`RUN/log/iteration-*.json`, the records `run.mcap` is built from) into `RUN/plots/`:
+//! (`RUN/log/iteration-*.json.zst`, the records `run.mcap` is built from) into `RUN/plots/`:
 //!
 //! - `learning_curves.svg`: per condition and iteration the samples' mean LfD cost, the
 //!   trajectory update's KL against its budget ε, the dual η, the policy loss, and every task
@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use crate::atomic::write_atomic;
 use crate::error::CliError;
 use crate::plots::series_color;
-use crate::runlog::{segment_path, LogRecord};
+use crate::runlog::{read_segment, LogRecord};
 
 /// One condition's row of a `/metrics` message.
 #[derive(Debug, Clone, Deserialize)]
@@ -73,13 +73,9 @@ pub fn read_history(run: &Path) -> Result<RunHistory, CliError> {
     let mut metrics = Vec::new();
     let mut correspondence: Vec<(String, Vec<Correspondence>)> = Vec::new();
     for k in 0.. {
-        let path = segment_path(run, k);
-        if !path.exists() {
+        let Some((path, records)) = read_segment(run, k)? else {
             break;
-        }
-        let bytes = std::fs::read(&path).map_err(|e| CliError::file(&path, e))?;
-        let records: Vec<LogRecord> =
-            serde_json::from_slice(&bytes).map_err(|e| CliError::file(&path, e))?;
+        };
         for r in &records {
             if r.topic == "/metrics" {
                 metrics.push(parse::<IterationMetrics>(&path, r)?);
@@ -95,7 +91,7 @@ pub fn read_history(run: &Path) -> Result<RunHistory, CliError> {
     if metrics.is_empty() {
         return Err(CliError::file(
             run,
-            "not a training run with a log: no log/iteration-0000.json",
+            "not a training run with a log: no log/iteration-0000.json.zst",
         ));
     }
     Ok(RunHistory {

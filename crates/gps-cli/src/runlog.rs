@@ -2,8 +2,12 @@
 //! Foxglove.
 //!
 //! Each iteration's messages are kept as a segment file in the run folder
-//! (`log/iteration-NNNN.json`); `run.mcap` is rebuilt from all segments after every iteration
-//! (atomically). A resumed run therefore writes exactly the log an uninterrupted one writes.
+//! (`log/iteration-NNNN.json.zst`: the records as one JSON array, zstd-compressed, which any
+//! zstd tool or Python's `zstandard` opens; compressed because as text the segments of a valve
+//! run took 24 MB, four times its `run.mcap`); `run.mcap` is rebuilt from all segments after
+//! every iteration (atomically). A resumed run therefore writes exactly the log an
+//! uninterrupted one writes. Segments of earlier versions (`log/iteration-NNNN.json`,
+//! uncompressed) are still read.
 //! Message times are simulated or iteration-based, never wall-clock, so logs are deterministic.
 
 use serde::{Deserialize, Serialize};
@@ -86,8 +90,19 @@ pub fn log_line(log_time_ns: u64, message: String) -> LogRecord {
     }
 }
 
+/// The zstd level of the segments (zstd's default: about a quarter of the JSON's size, in
+/// a few milliseconds per iteration).
+const SEGMENT_ZSTD_LEVEL: i32 = 3;
+
 /// The segment file of one iteration.
 pub fn segment_path(run_dir: &Path, iteration: usize) -> PathBuf {
+    run_dir
+        .join("log")
+        .join(format!("iteration-{iteration:04}.json.zst"))
+}
+
+/// Where versions before the compressed segments kept one iteration's (plain JSON).
+fn uncompressed_segment_path(run_dir: &Path, iteration: usize) -> PathBuf {
     run_dir
         .join("log")
         .join(format!("iteration-{iteration:04}.json"))
@@ -101,18 +116,48 @@ pub fn write_segment(
 ) -> Result<(), CliError> {
     let path = segment_path(run_dir, iteration);
     std::fs::create_dir_all(run_dir.join("log")).map_err(|e| CliError::file(&path, e))?;
-    let bytes = serde_json::to_vec(records).map_err(|e| CliError::file(&path, e))?;
+    let json = serde_json::to_vec(records).map_err(|e| CliError::file(&path, e))?;
+    let bytes = zstd::encode_all(&json[..], SEGMENT_ZSTD_LEVEL)
+        .map_err(|e| CliError::file(&path, format!("cannot compress: {e}")))?;
     write_atomic(&path, &bytes)
+}
+
+/// Reads one iteration's segment, from its compressed file or else from the plain JSON an
+/// earlier version wrote; `None` if there is neither. Returns the file read with the records.
+pub fn read_segment(
+    run_dir: &Path,
+    iteration: usize,
+) -> Result<Option<(PathBuf, Vec<LogRecord>)>, CliError> {
+    let path = segment_path(run_dir, iteration);
+    let json = match std::fs::read(&path) {
+        Ok(bytes) => zstd::decode_all(&bytes[..])
+            .map_err(|e| CliError::file(&path, format!("corrupted log segment: {e}")))?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let plain = uncompressed_segment_path(run_dir, iteration);
+            match std::fs::read(&plain) {
+                Ok(bytes) => return parse_segment(&plain, &bytes).map(|r| Some((plain, r))),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+                Err(e) => return Err(CliError::file(&plain, e)),
+            }
+        }
+        Err(e) => return Err(CliError::file(&path, e)),
+    };
+    parse_segment(&path, &json).map(|r| Some((path, r)))
+}
+
+fn parse_segment(path: &Path, json: &[u8]) -> Result<Vec<LogRecord>, CliError> {
+    serde_json::from_slice(json)
+        .map_err(|e| CliError::file(path, format!("corrupted log segment: {e}")))
 }
 
 /// Reads the segments of iterations 0..iterations in order.
 pub fn read_segments(run_dir: &Path, iterations: usize) -> Result<Vec<LogRecord>, CliError> {
     let mut all = Vec::new();
     for k in 0..iterations {
-        let path = segment_path(run_dir, k);
-        let bytes = std::fs::read(&path).map_err(|e| CliError::file(&path, e))?;
-        let records: Vec<LogRecord> =
-            serde_json::from_slice(&bytes).map_err(|e| CliError::file(&path, e))?;
+        let Some((_, records)) = read_segment(run_dir, k)? else {
+            let path = segment_path(run_dir, k);
+            return Err(CliError::file(&path, "missing log segment"));
+        };
         all.extend(records);
     }
     Ok(all)
@@ -246,5 +291,42 @@ mod tests {
         let body: serde_json::Value = serde_json::from_slice(&messages[1].data).unwrap();
         assert_eq!(body["message"], "again");
         assert_eq!(messages[1].sequence, 1);
+    }
+
+    #[test]
+    fn segments_are_compressed_and_read_back_and_plain_ones_of_earlier_versions_are_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let records = vec![log_line(5, "hello".into()), log_line(7, "again".into())];
+        let json = |r: &[LogRecord]| serde_json::to_value(r).unwrap();
+        write_segment(dir.path(), 0, &records).unwrap();
+        let written = std::fs::read(dir.path().join("log/iteration-0000.json.zst")).unwrap();
+        assert_eq!(&written[..4], &[0x28, 0xb5, 0x2f, 0xfd], "a zstd frame");
+        let (path, read) = read_segment(dir.path(), 0).unwrap().unwrap();
+        assert!(path.ends_with("log/iteration-0000.json.zst"));
+        assert_eq!(json(&read), json(&records));
+        // An earlier version's plain segment.
+        std::fs::write(
+            dir.path().join("log/iteration-0001.json"),
+            serde_json::to_vec(&records[..1]).unwrap(),
+        )
+        .unwrap();
+        let (path, read) = read_segment(dir.path(), 1).unwrap().unwrap();
+        assert!(path.ends_with("log/iteration-0001.json"));
+        assert_eq!(json(&read), json(&records[..1]));
+        assert!(read_segment(dir.path(), 2).unwrap().is_none());
+        assert_eq!(read_segments(dir.path(), 2).unwrap().len(), 3);
+        let missing = read_segments(dir.path(), 3).unwrap_err().to_string();
+        assert!(missing.contains("iteration-0002.json.zst"), "{missing}");
+        // A truncated segment is an error naming it.
+        std::fs::write(
+            dir.path().join("log/iteration-0000.json.zst"),
+            &written[..written.len() / 2],
+        )
+        .unwrap();
+        let error = read_segment(dir.path(), 0).unwrap_err().to_string();
+        assert!(
+            error.contains("iteration-0000.json.zst") && error.contains("corrupted log segment"),
+            "{error}"
+        );
     }
 }
