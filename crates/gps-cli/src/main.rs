@@ -81,7 +81,7 @@ enum Command {
         #[arg(long)]
         stop_after: Option<usize>,
         /// Keep every iteration's checkpoint (by default only the newest one stays, about
-        /// 8 MB for the valve).
+        /// 9 MB for the valve).
         #[arg(long)]
         keep_checkpoints: bool,
     },
