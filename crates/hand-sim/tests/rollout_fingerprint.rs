@@ -77,6 +77,13 @@ fn valve_rollouts_are_bit_identical_to_the_pinned_ones() {
             0x0f4f5308f572b3ce,
             0x22ab8b0d466e8f21,
             0x7ade7b87c0c84ea4,
+            // The validation placements (added after the others, issue 29).
+            0xe039c6295eace287,
+            0x289b7849ff748071,
+            0xcaed51dd679e1e91,
+            0x09c79ba00c6c8dbb,
+            0x68d0c2c534016236,
+            0xfd9e8998464f54d0,
             0x1ec32e5f4eac1580,
         ],
     );
@@ -106,6 +113,12 @@ fn bottle_rollouts_are_bit_identical_to_the_pinned_ones() {
             0x67a117db6210bd7c,
             0x2bf0fa09f758612c,
             0xc04ab82af53b95ad,
+            // The validation placements (added after the others, issue 29).
+            0xb65f064a2b7ac215,
+            0x454e0b027301c41c,
+            0x1fac97f54403a675,
+            0xa58374cd5eb1add9,
+            0xd5a83cc0fbd51419,
             0x71156881578a5e20,
         ],
     );
