@@ -265,7 +265,7 @@ pub fn curve_svg(
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 22))
             .margin(15)
-            .margin_top(40)
+            .margin_top(30)
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d(x_lo..x_hi, y_range.clone())
@@ -337,27 +337,12 @@ pub fn curve_svg(
                 .draw_series(means.into_iter().map(|p| Circle::new(p, 3, color.filled())))
                 .map_err(|e| err(e.to_string()))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
-        let legend = [Split::Train, Split::Validation, Split::Test]
-            .into_iter()
-            .map(mark_style)
-            .map(|(_, text)| text);
-        for (i, (split, text)) in [Split::Train, Split::Validation, Split::Test]
-            .into_iter()
-            .zip(legend)
-            .enumerate()
-        {
-            let (color, _) = mark_style(split);
+        crate::plots::draw_series_legend(&mut chart).map_err(err)?;
+        for (i, split) in Split::FIXED.into_iter().enumerate() {
+            let (color, text) = mark_style(split);
             root.draw(&Text::new(
                 format!("| {text}"),
-                (80 + 190 * i as i32, 42),
+                (80 + 190 * i as i32, 6),
                 ("sans-serif", 13).into_font().color(&color),
             ))
             .map_err(|e| err(e.to_string()))?;

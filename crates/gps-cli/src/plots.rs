@@ -1,6 +1,7 @@
 //! Report figures: Tukey box-plot statistics and the valve's box plot of rotation per test
 //! placement and method, drawn with plotters' SVG backend.
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
@@ -83,6 +84,23 @@ pub fn series_color(k: usize) -> RGBColor {
         RGBColor(0x17, 0xBE, 0xCF),
     ];
     PALETTE[k % PALETTE.len()]
+}
+
+/// The chart of every report figure: f64 on both axes, drawn as SVG.
+pub type SvgChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the series' names and swatches in a box at the chart's upper right, as every report
+/// figure does.
+pub fn draw_series_legend<'a, 'b: 'a>(chart: &mut SvgChart<'a, 'b>) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|e| e.to_string())
 }
 
 /// The SVG text of a grouped box plot: for each group (x axis, labelled `groups`) one box per
@@ -206,14 +224,7 @@ pub fn grouped_box_plot_svg(
             root.draw(&Text::new(name.clone(), (px, py + 8), label_style.clone()))
                 .map_err(|e| err(e.to_string()))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()
-            .map_err(|e| err(e.to_string()))?;
+        draw_series_legend(&mut chart).map_err(err)?;
         root.present().map_err(|e| err(e.to_string()))?;
     }
     Ok(svg)
