@@ -229,16 +229,18 @@ fn eval_offsets_draw_the_generalization_curve() {
         ]),
         &["--offsets", "START:STOP:STEP"],
     );
-    gps_cli([
-        "eval",
-        "--task",
-        "valve",
-        "--method",
-        "hand_designed",
-        "--vent",
-        "pinky",
-    ])
-    .expect_error("unknown chamber", &["pinky", "little"]);
+    expect_unparsed(
+        gps_cli([
+            "eval",
+            "--task",
+            "valve",
+            "--method",
+            "hand_designed",
+            "--vent",
+            "pinky",
+        ]),
+        &["--vent", "pinky", "little"],
+    );
 }
 
 /// `--trace` writes one file per sample whose steps are the rollout's, whose signed simulator

@@ -411,7 +411,9 @@ pub fn scene_for(
     }
 }
 
-/// The condition indices of `scene` in `set`, or an error naming the task when there are none.
+/// The condition indices of `scene` in `set` (every placement of a generalization curve's
+/// scene, whose placements are all of split `offset`), or an error naming the task when there
+/// are none.
 pub fn chosen_conditions(
     scene: &hand_sim::Scene,
     set: PlacementSet,

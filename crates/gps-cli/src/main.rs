@@ -118,8 +118,8 @@ enum Command {
         offsets: Option<eval::Offsets>,
         /// A diagnostic: vent these chambers (a comma list of index, middle, ring, little,
         /// thumb_abduction, thumb_base, thumb_distal) whatever the policy commands.
-        #[arg(long, default_value = "")]
-        vent: String,
+        #[arg(long)]
+        vent: Option<eval::VentedChambers>,
         /// Report folder (default: RUN/eval).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -210,12 +210,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             seed,
             trace,
         } => {
-            let vent = if vent.is_empty() {
-                eval::VentedChambers::default()
-            } else {
-                vent.parse()
-                    .map_err(|e| CliError::Usage(format!("--vent: {e}")))?
-            };
+            let vent = vent.unwrap_or_default();
             let settings = eval::EvalSettings {
                 samples,
                 placements,
