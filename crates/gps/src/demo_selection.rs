@@ -74,16 +74,14 @@ fn correspondence_mode(selection: &DemoSelection, conditions: usize) -> Correspo
 }
 
 /// The correspondence weights of every condition's samples `samples[c]` (condition names
-/// `names[c]`, for errors), and each condition's LfD cost with R = `action_penalty` · I,
-/// plus ½ `pressure_penalty` Σ_c p_c² on the chamber pressures (0 in the paper's cost; see
-/// [`crate::TrajectorySettings::pressure_penalty`]).
-#[allow(clippy::too_many_arguments)]
+/// `names[c]`, for errors), and each condition's LfD cost with R = `action_penalty` · I of
+/// `terms`, plus ½ `pressure_penalty` Σ_c p_c² on the chamber pressures (0 in the paper's
+/// cost; see [`crate::TrajectorySettings::pressure_penalty`]).
 pub fn condition_costs<E, L>(
     layout: &StateLayout,
     targets: &DemoTargets,
     selection: &DemoSelection,
-    action_penalty: f64,
-    pressure_penalty: f64,
+    terms: &crate::TrajectorySettings,
     samples: &[&[Sample]],
     names: &[&str],
 ) -> Result<Vec<ConditionCost>, GpsError<E, L>>
@@ -117,13 +115,11 @@ where
                 .flat_map(|t| correspondence.normalised_at(t, c).to_vec())
                 .collect();
             let context = || format!("LfD cost of condition {}", names[c]);
-            let mut cost =
-                lfd_cost(layout, targets, &weights, action_penalty).map_err(numerics(context()))?;
-            if pressure_penalty > 0.0 {
-                let pressures = layout.block(lfd_core::BlockKind::Pressures).unwrap_or(0..0);
-                cost.add_state_penalty(pressures, pressure_penalty)
-                    .map_err(numerics(context()))?;
-            }
+            let mut cost = lfd_cost(layout, targets, &weights, terms.action_penalty)
+                .map_err(numerics(context()))?;
+            let pressures = layout.block(lfd_core::BlockKind::Pressures).unwrap_or(0..0);
+            cost.add_state_penalty(pressures, terms.pressure_penalty)
+                .map_err(numerics(context()))?;
             let total: f64 = samples[c]
                 .iter()
                 .map(|s| sample_cost(&cost, s))

@@ -89,13 +89,11 @@ pub fn run_iteration<E: Environment, L: PolicyLearner>(
     )?;
     let names: Vec<&str> = conditions.iter().map(|c| c.name.as_str()).collect();
     let layout = problem.environment.layout();
-    let penalty = settings.trajectory.action_penalty;
     let costs = condition_costs(
         layout,
         problem.targets,
         &settings.selection,
-        penalty,
-        settings.trajectory.pressure_penalty,
+        &settings.trajectory,
         &samples,
         &names,
     )?;
