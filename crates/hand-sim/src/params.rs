@@ -86,8 +86,11 @@ pub struct HandParams {
     /// Physics step (s). 0.004: 50 steps per control step; stable with 5 g links thanks to
     /// the implicit joint springs, and twice as fast as 0.002 s.
     pub physics_dt_s: f64,
-    /// Solver iterations per physics step. 2: measured twice as fast as 4 with no visible
-    /// difference on the hand (docs/design.md 5.1).
+    /// Solver iterations per physics step. 1: rapier's iterations are substeps, each
+    /// rebuilding every finger chain's mass matrix and its LU, so one is about 1.6x the
+    /// simulator speed of 2; the hand's physical properties hold unchanged and the trained
+    /// policies' outcomes keep their distribution over seeds (docs/design.md 5.1,
+    /// docs/experiments.md "Physics: one solver iteration per step, adopted").
     pub solver_iterations: usize,
 }
 
@@ -119,7 +122,7 @@ impl Default for HandParams {
             mocap_noise_m: 0.0005,
             placement_jitter_m: 0.002,
             physics_dt_s: 0.004,
-            solver_iterations: 2,
+            solver_iterations: 1,
         }
     }
 }

@@ -1,7 +1,8 @@
 //! Bit-identity guard: fingerprints of full rollouts (every state and action of every step,
-//! and the true final measures) of each scene, pinned to the values the simulator produced
-//! before it was sped up (issue 17). A speed-up that changes any simulated number in any
-//! bit changes a fingerprint; a deliberate physics change must update them and say why.
+//! and the true final measures) of each scene, pinned to the values the simulator produces
+//! with its default physics (re-pinned when the default became one solver iteration per
+//! step, issue 28). A speed-up that changes any simulated number in any bit changes a
+//! fingerprint; a deliberate physics change must update them and say why.
 //!
 //! The fingerprints hold for one CPU family (x86-64 with the project's build); rapier's
 //! `enhanced-determinism` makes them independent of the run and of the thread count.
@@ -70,21 +71,21 @@ fn valve_rollouts_are_bit_identical_to_the_pinned_ones() {
     check(
         Task::Valve,
         &[
-            0xd04f5a07661550d2,
+            0x4a36d9807365ca54,
             0x672f3332dd127609,
-            0x88749dc00b802cce,
-            0x69fc491637bcef4b,
-            0x0f4f5308f572b3ce,
-            0x22ab8b0d466e8f21,
+            0x03540e87cadba4e7,
+            0xd17d5af1a625c024,
+            0x9b3d4fd706caff8c,
+            0xa59d31d73a89e3c7,
             0x7ade7b87c0c84ea4,
             // The validation placements (added after the others, issue 29).
-            0xe039c6295eace287,
-            0x289b7849ff748071,
-            0xcaed51dd679e1e91,
-            0x09c79ba00c6c8dbb,
-            0x68d0c2c534016236,
+            0x171fc5f36898dccc,
+            0x0bc628caf61f44d5,
+            0x90ece47c2869d1ac,
+            0xf0799164828bc006,
+            0x9e2325759e5b3631,
             0xfd9e8998464f54d0,
-            0x1ec32e5f4eac1580,
+            0xe13d99edaac78d0f,
         ],
     );
 }
@@ -94,10 +95,10 @@ fn abacus_rollouts_are_bit_identical_to_the_pinned_ones() {
     check(
         Task::Abacus,
         &[
-            0x5bf0d3d143f93035,
-            0xe7af9742641dae93,
-            0x69ba625ad5b65af5,
-            0x0cecd9571e937240,
+            0xadf3c9d901e1732b,
+            0x72d69ed580e4a36c,
+            0x07b3a82dce198736,
+            0x174f0a58dcf3e8f6,
         ],
     );
 }
@@ -107,19 +108,19 @@ fn bottle_rollouts_are_bit_identical_to_the_pinned_ones() {
     check(
         Task::Bottle,
         &[
-            0x7d543bdc3b152682,
-            0xaf278da45302bd3c,
-            0x8fecf46674b941b7,
-            0x67a117db6210bd7c,
-            0x2bf0fa09f758612c,
-            0xc04ab82af53b95ad,
+            0x0dae72810e43b682,
+            0x12f1b6b3dfb01ac6,
+            0x7b678118d8d29111,
+            0x5bb6482aee1c98f3,
+            0xffd096f8a191d200,
+            0xcc68e32299a1882e,
             // The validation placements (added after the others, issue 29).
-            0xb65f064a2b7ac215,
-            0x454e0b027301c41c,
-            0x1fac97f54403a675,
-            0xa58374cd5eb1add9,
-            0xd5a83cc0fbd51419,
-            0x71156881578a5e20,
+            0x1bfc8c76521251cd,
+            0xaa70c78466dee5ce,
+            0xd4e743c071621785,
+            0xad0369e1f493e151,
+            0x811e7c0d92a8f7f0,
+            0xc25af602f3142a0d,
         ],
     );
 }

@@ -153,6 +153,7 @@ fn initial_state(
     Ok(TrainState {
         format_version: CHECKPOINT_FORMAT_VERSION,
         config: config.clone(),
+        physics: scene.params().clone(),
         completed_iterations: 0,
         conditions,
         policy: network.snapshot().clone(),
@@ -198,6 +199,27 @@ fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result
         ));
     }
     Ok(())
+}
+
+/// Refuses to resume a checkpoint sampled with other physics than this build's: the run
+/// would continue on a different simulator and no longer equal an uninterrupted one.
+fn check_same_physics(
+    out: &Path,
+    state: &TrainState,
+    physics: &hand_sim::HandParams,
+) -> Result<(), CliError> {
+    let differences = state::physics_differences(&state.physics, physics);
+    if differences.is_empty() {
+        return Ok(());
+    }
+    Err(CliError::file(
+        state::checkpoint_path(out, state.completed_iterations.saturating_sub(1)),
+        format!(
+            "cannot resume: the checkpoint was sampled with other physics than this build's \
+             (field `physics`: {}); train again with --force",
+            differences.join(", ")
+        ),
+    ))
 }
 
 /// Takes the output folder for this process ([`crate::run_lock`]) before anything in it is
@@ -302,6 +324,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     };
     if args.resume {
         check_resumable(&args.out, &config, state.completed_iterations)?;
+        check_same_physics(&args.out, &state, scene.params())?;
     }
     if !same_apart_from_iterations(&state.config, &config) {
         return Err(CliError::file(

@@ -46,8 +46,9 @@ use crate::config::TrainConfig;
 use crate::error::CliError;
 use crate::policy::PolicySnapshot;
 
-/// The checkpoint format version.
-pub const CHECKPOINT_FORMAT_VERSION: u32 = 3;
+/// The checkpoint format version: 4 records the simulator's physics (3 did not, and was
+/// written with two solver iterations per step).
+pub const CHECKPOINT_FORMAT_VERSION: u32 = 4;
 
 /// The key of the object that stands for an array moved into the tensors file.
 const TENSOR_KEY: &str = "$tensor";
@@ -60,6 +61,9 @@ const INTEGRITY_KEY: &str = "integrity";
 pub struct TrainState {
     pub format_version: u32,
     pub config: TrainConfig,
+    /// The simulator's parameters the run samples with: a resumed run must step the same
+    /// physics to continue bit for bit ([`TrainState::physics_differences`]).
+    pub physics: hand_sim::HandParams,
     pub completed_iterations: usize,
     pub conditions: Vec<ConditionState>,
     pub policy: PolicySnapshot,
@@ -75,6 +79,30 @@ struct Integrity {
     tensors_bytes: u64,
     tensors_sha256: String,
     json_sha256: String,
+}
+
+/// The names of the physics parameters in which `saved` (a checkpoint's) differs from
+/// `current` (this build's), each as `name: saved value -> current value`; empty when they
+/// agree.
+pub fn physics_differences(
+    saved: &hand_sim::HandParams,
+    current: &hand_sim::HandParams,
+) -> Vec<String> {
+    let as_map = |p: &hand_sim::HandParams| match serde_json::to_value(p) {
+        Ok(Value::Object(map)) => map,
+        _ => Map::new(),
+    };
+    let (saved, current) = (as_map(saved), as_map(current));
+    current
+        .iter()
+        .filter(|(key, value)| saved.get(*key) != Some(*value))
+        .map(|(key, value)| {
+            let was = saved
+                .get(key)
+                .map_or("nothing".to_string(), Value::to_string);
+            format!("{key}: {was} -> {value}")
+        })
+        .collect()
 }
 
 /// The checkpoint's JSON file after iteration `k` (0-based) has completed.
@@ -510,6 +538,21 @@ mod tests {
         let read = SafeTensors::deserialize(&bytes).unwrap();
         let error = restore(&mut skeleton, &read, &mut 0).unwrap_err();
         assert!(error.contains("no tensor `missing`"), "{error}");
+    }
+
+    #[test]
+    fn physics_differences_name_each_changed_parameter() {
+        let current = hand_sim::HandParams::default();
+        assert!(physics_differences(&current, &current).is_empty());
+        let mut saved = current.clone();
+        saved.solver_iterations = current.solver_iterations + 1;
+        saved.physics_dt_s = 0.002;
+        let differences = physics_differences(&saved, &current);
+        assert_eq!(differences.len(), 2, "{differences:?}");
+        assert!(differences
+            .iter()
+            .any(|d| d.starts_with("solver_iterations: ")));
+        assert!(differences.contains(&"physics_dt_s: 0.002 -> 0.004".to_string()));
     }
 
     #[test]
