@@ -13,7 +13,7 @@ use crate::method::Method;
 
 /// The training-config overrides of the trained baselines, shipped with the binary:
 /// (task, method, TOML overlay applied on top of the task's preset).
-const VARIANTS: [(Task, Method, &str); 6] = [
+const VARIANTS: [(Task, Method, &str); 7] = [
     (
         Task::Valve,
         Method::SingleDemo(1),
@@ -28,6 +28,11 @@ const VARIANTS: [(Task, Method, &str); 6] = [
         Task::Valve,
         Method::Oracle,
         include_str!("../presets/variants/valve_oracle.toml"),
+    ),
+    (
+        Task::Valve,
+        Method::OursDense,
+        include_str!("../presets/variants/valve_ours_dense.toml"),
     ),
     (
         Task::Abacus,

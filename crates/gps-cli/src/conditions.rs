@@ -40,10 +40,20 @@ pub fn insert_default(table: &mut toml::Table) {
     table.insert(KEY.into(), toml::Value::Array(names));
 }
 
-/// Checks that `names` is a non-empty list of distinct training placements of `task`; the
-/// message names the key and lists the valid names.
+/// The names of every placement of `task` a controller may be trained at: the default
+/// training placements, then the extra ones (`Split::ExtraTrain`), in the scene's order.
+pub fn trainable_placements(task: hand_sim::Task) -> Vec<String> {
+    hand_sim::scene::placements(task)
+        .into_iter()
+        .filter(|p| p.split.is_training())
+        .map(|p| p.name)
+        .collect()
+}
+
+/// Checks that `names` is a non-empty list of distinct training placements of `task` (the
+/// paper's or the extra ones); the message names the key and lists the valid names.
 pub fn validate(task: hand_sim::Task, names: &[String]) -> Result<(), String> {
-    let valid = training_placements(task);
+    let valid = trainable_placements(task);
     let expected = format!(
         "expected distinct training placements of task `{}`: {}",
         task.name(),
@@ -56,7 +66,7 @@ pub fn validate(task: hand_sim::Task, names: &[String]) -> Result<(), String> {
     for (i, name) in names.iter().enumerate() {
         let problem = match placements.iter().find(|p| p.name == *name) {
             None => "is not a placement",
-            Some(p) if p.split != Split::Train => {
+            Some(p) if !p.split.is_training() => {
                 return Err(format!(
                     "key `{KEY}`: `{name}` is a {} placement; {expected}",
                     p.split
@@ -78,7 +88,7 @@ pub fn scene_indices(scene: &hand_sim::Scene, names: &[String]) -> Result<Vec<us
             scene
                 .conditions()
                 .iter()
-                .position(|c| c.name == *name && c.split == Split::Train)
+                .position(|c| c.name == *name && c.split.is_training())
                 .ok_or_else(|| CliError::Config {
                     file: "the run's configuration".into(),
                     message: format!(

@@ -16,24 +16,29 @@ use crate::policy::{MeanPolicy, PolicySnapshot};
 use gps::seeds::{derive, Stream};
 
 /// Which of a scene's own placements to evaluate: a set of its fixed splits, written
-/// `train`, `validation`, `test`, `all` or a comma list of them (`train,validation`).
+/// `train`, `extra_train`, `validation`, `test`, `all` or a comma list of them
+/// (`train,validation`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlacementSet {
     train: bool,
+    extra_train: bool,
     validation: bool,
     test: bool,
 }
 
 impl PlacementSet {
-    /// Every fixed split: training, validation and test placements.
+    /// Every fixed split: training, extra training, validation and test placements.
     pub const ALL: PlacementSet = PlacementSet {
         train: true,
+        extra_train: true,
         validation: true,
         test: true,
     };
-    /// The placements settings are chosen on: training and validation.
+    /// The placements settings are chosen on: training (the paper's and the extra ones) and
+    /// validation.
     pub const SELECTION: PlacementSet = PlacementSet {
         train: true,
+        extra_train: true,
         validation: true,
         test: false,
     };
@@ -43,6 +48,7 @@ impl PlacementSet {
     pub fn contains(self, split: Split) -> bool {
         match split {
             Split::Train => self.train,
+            Split::ExtraTrain => self.extra_train,
             Split::Validation => self.validation,
             Split::Test => self.test,
             Split::Offset => false,
@@ -64,6 +70,7 @@ impl std::str::FromStr for PlacementSet {
     fn from_str(text: &str) -> Result<PlacementSet, String> {
         let mut set = PlacementSet {
             train: false,
+            extra_train: false,
             validation: false,
             test: false,
         };
@@ -71,12 +78,13 @@ impl std::str::FromStr for PlacementSet {
             match word {
                 "all" => set = PlacementSet::ALL,
                 "train" => set.train = true,
+                "extra_train" => set.extra_train = true,
                 "validation" => set.validation = true,
                 "test" => set.test = true,
                 _ => {
                     return Err(format!(
-                        "unknown placement split `{word}`: expected train, validation, test, \
-                         all or a comma list of them (e.g. train,validation)"
+                        "unknown placement split `{word}`: expected train, extra_train, \
+                         validation, test, all or a comma list of them (e.g. train,validation)"
                     ))
                 }
             }
@@ -251,9 +259,14 @@ pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<St
     (mean, std)
 }
 
-/// The method of a training run, from its config's demonstration selection.
+/// The method of a training run, from its config's demonstration selection and whether it
+/// trains at any extra training placement (`ours_dense`).
 pub fn method_of(config: &crate::config::TrainConfig) -> Method {
+    let extra = hand_sim::scene::placements(config.task)
+        .into_iter()
+        .any(|p| p.split == Split::ExtraTrain && config.conditions.contains(&p.name));
     match config.demos.selection {
+        Selection::MixtureKl if extra => Method::OursDense,
         Selection::MixtureKl => Method::Ours,
         Selection::Oracle { .. } => Method::Oracle,
         Selection::Single { demo } => Method::SingleDemo(demo + 1),

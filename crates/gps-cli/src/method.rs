@@ -9,6 +9,9 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 pub enum Method {
     /// Trained with the paper's demonstration selection by mixture-KL correspondence.
     Ours,
+    /// Beyond the paper: ours with local controllers at the task's extra training placements
+    /// too (`Split::ExtraTrain`): `ours_dense`.
+    OursDense,
     /// Trained with the hand-made controller-to-demonstration assignment.
     Oracle,
     /// Trained with one controller following demonstration N (1-based, as the paper numbers
@@ -29,6 +32,7 @@ impl Method {
     pub fn name(self) -> String {
         match self {
             Method::Ours => "ours".into(),
+            Method::OursDense => "ours_dense".into(),
             Method::Oracle => "oracle".into(),
             Method::SingleDemo(n) => format!("single_demo_{n}"),
             Method::HandDesigned => "hand_designed".into(),
@@ -42,6 +46,7 @@ impl Method {
         let number = |rest: &str| rest.parse::<usize>().ok().filter(|&n| n >= 1);
         let method = match name {
             "ours" => Some(Method::Ours),
+            "ours_dense" => Some(Method::OursDense),
             "oracle" => Some(Method::Oracle),
             "hand_designed" => Some(Method::HandDesigned),
             _ => {
@@ -62,7 +67,7 @@ impl Method {
         };
         method.ok_or_else(|| {
             format!(
-                "unknown method `{name}`, expected ours, oracle, single_demo_N, hand_designed, \
+                "unknown method `{name}`, expected ours, ours_dense, oracle, single_demo_N, hand_designed, \
                  hand_designed_N or hand_designed_<sequence>"
             )
         })
@@ -104,6 +109,7 @@ mod tests {
     fn names_round_trip_and_unknown_names_are_refused() {
         for method in [
             Method::Ours,
+            Method::OursDense,
             Method::Oracle,
             Method::SingleDemo(2),
             Method::HandDesigned,

@@ -133,8 +133,13 @@ fn bottle_placement(name: &str, split: Split, x: f64, y: f64, purpose: &'static 
 /// 3.75 cm; the bottle's at -2.5, -1.2, -0.4, 0.4 and 1.2 cm against the test placements'
 /// ±0.8 cm. Settings are chosen on training and validation placements; the test placements
 /// are for the report.
+///
+/// The valve's extra training placements (`extra_a`-`extra_d`, after the validation ones)
+/// fill the 1.5 cm grid's gaps beyond the paper's three, at -3.375, -1.875, -0.375 and 2.625
+/// cm: half way between a validation and a test offset, so neither split gains a training
+/// placement. Only a method that lists them in `conditions` (`ours_dense`) trains there.
 pub fn placements(task: Task) -> Vec<Placement> {
-    use Split::{Test, Train, Validation};
+    use Split::{ExtraTrain, Test, Train, Validation};
     match task {
         Task::Valve => vec![
             valve_placement(
@@ -243,6 +248,38 @@ pub fn placements(task: Task) -> Vec<Placement> {
                 0.0375,
                 "fingers at x = -0.0075..0.0825: index (-0.0075) near the axis, middle \
                  (0.0225) anticlockwise; ring and little miss",
+            ),
+            valve_placement(
+                "extra_a",
+                ExtraTrain,
+                0.0,
+                -0.03375,
+                "fingers at x = -0.07875..0.01125: ring (-0.01875) clockwise, little \
+                 (0.01125) anticlockwise; index and middle miss",
+            ),
+            valve_placement(
+                "extra_b",
+                ExtraTrain,
+                0.0,
+                -0.01875,
+                "fingers at x = -0.06375..0.02625: middle (-0.03375) clockwise at the lever's \
+                 end, ring (-0.00375) on the axis, little (0.02625) anticlockwise; index misses",
+            ),
+            valve_placement(
+                "extra_c",
+                ExtraTrain,
+                0.0,
+                -0.00375,
+                "fingers at x = -0.04875..0.04125: middle (-0.01875) clockwise, ring \
+                 (0.01125) anticlockwise; index and little miss",
+            ),
+            valve_placement(
+                "extra_d",
+                ExtraTrain,
+                0.0,
+                0.02625,
+                "fingers at x = -0.01875..0.07125: index (-0.01875) clockwise, middle \
+                 (0.01125) anticlockwise; ring and little miss",
             ),
         ],
         Task::Abacus => vec![

@@ -8,13 +8,17 @@ use crate::sample::Sample;
 /// What a condition (placement) is for: training a local controller, choosing settings
 /// (validation), the final report (test), or one point of a generalization curve (offset).
 ///
-/// Settings are chosen on `Train` and `Validation` placements only; `Test` placements are
-/// evaluated once, for the report. `Offset` placements are made on demand along a task's
-/// placement axis (`gps-cli eval --offsets`) and belong to no fixed split.
+/// Settings are chosen on `Train`, `ExtraTrain` and `Validation` placements only; `Test`
+/// placements are evaluated once, for the report. `ExtraTrain` placements are training
+/// placements beyond the paper's: a method that trains more controllers (`ours_dense`) trains
+/// at them, and every other method meets them held out, like validation placements. `Offset`
+/// placements are made on demand along a task's placement axis (`gps-cli eval --offsets`) and
+/// belong to no fixed split.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Split {
     Train,
+    ExtraTrain,
     Validation,
     Test,
     Offset,
@@ -22,16 +26,29 @@ pub enum Split {
 
 impl Split {
     /// The fixed splits a scene's own placements belong to, in report order.
-    pub const FIXED: [Split; 3] = [Split::Train, Split::Validation, Split::Test];
+    pub const FIXED: [Split; 4] = [
+        Split::Train,
+        Split::ExtraTrain,
+        Split::Validation,
+        Split::Test,
+    ];
 
     /// The split's name as written in reports and accepted on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Split::Train => "train",
+            Split::ExtraTrain => "extra_train",
             Split::Validation => "validation",
             Split::Test => "test",
             Split::Offset => "offset",
         }
+    }
+}
+
+impl Split {
+    /// Whether a local controller may be trained at placements of this split.
+    pub fn is_training(self) -> bool {
+        matches!(self, Split::Train | Split::ExtraTrain)
     }
 }
 
