@@ -221,6 +221,7 @@ mod tests {
                 "single_demo_1",
                 "single_demo_2",
                 "oracle",
+                "ours_dense",
                 "hand_designed"
             ]
         );

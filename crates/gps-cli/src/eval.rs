@@ -631,11 +631,16 @@ mod tests {
 
     #[test]
     fn placement_sets_parse_splits_and_comma_lists() {
-        let set: PlacementSet = "train,validation".parse().unwrap();
+        let set: PlacementSet = "train,extra_train,validation".parse().unwrap();
         assert_eq!(set, PlacementSet::SELECTION);
         assert!(set.contains(Split::Validation) && !set.contains(Split::Test));
+        let paper: PlacementSet = "validation, train".parse().unwrap();
+        assert!(paper.contains(Split::Train) && !paper.contains(Split::ExtraTrain));
         assert_eq!("all".parse::<PlacementSet>().unwrap(), PlacementSet::ALL);
-        assert_eq!(PlacementSet::ALL.to_string(), "train,validation,test");
+        assert_eq!(
+            PlacementSet::ALL.to_string(),
+            "train,extra_train,validation,test"
+        );
         let test: PlacementSet = "test".parse().unwrap();
         assert_eq!(test.splits(), [Split::Test]);
         assert!(!PlacementSet::ALL.contains(Split::Offset));

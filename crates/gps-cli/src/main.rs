@@ -106,8 +106,8 @@ enum Command {
         /// Samples per placement, each with its own seed.
         #[arg(long, default_value_t = 10)]
         samples: usize,
-        /// Which placements: train, validation, test, all, or a comma list of them
-        /// (settings are chosen on train,validation; test is for the report).
+        /// Which placements: train, extra_train, validation, test, all, or a comma list of
+        /// them (settings are chosen on train,extra_train,validation; test is for the report).
         #[arg(long, default_value = "test", conflicts_with = "offsets")]
         placements: eval::PlacementSet,
         /// The generalization curve instead: place the hand at each offset along the task's

@@ -916,8 +916,9 @@ mod tests {
             assert!(
                 all[first_validation..]
                     .iter()
-                    .all(|p| p.split == Split::Validation),
-                "{task}: validation placements come last, so earlier indices are kept"
+                    .all(|p| matches!(p.split, Split::Validation | Split::ExtraTrain)),
+                "{task}: validation (then extra training) placements come last, so earlier \
+                 indices are kept"
             );
             let test = offsets_cm(task, Split::Test);
             for v in offsets_cm(task, Split::Validation) {
@@ -931,6 +932,18 @@ mod tests {
             offsets_cm(Task::Valve, Split::Validation),
             [-3.75, -2.25, -0.75, 0.75, 2.25, 3.75]
         );
+        // The extra training placements sit half way between a validation and a test offset,
+        // so that neither held-out split gains a training placement nearer than 0.375 cm.
+        let extra = offsets_cm(Task::Valve, Split::ExtraTrain);
+        assert_eq!(extra, [-3.38, -1.88, -0.38, 2.63]);
+        for held_out in [Split::Validation, Split::Test] {
+            for h in offsets_cm(Task::Valve, held_out) {
+                assert!(
+                    extra.iter().all(|e| (e - h).abs() > 0.36),
+                    "{h} near {extra:?}"
+                );
+            }
+        }
         assert_eq!(offsets_cm(Task::Valve, Split::Train), [-4.5, 4.5, 1.5]);
         assert!(placements(Task::Abacus)
             .iter()

@@ -85,6 +85,12 @@ fn valve_rollouts_are_bit_identical_to_the_pinned_ones() {
             0xf0799164828bc006,
             0x9e2325759e5b3631,
             0xfd9e8998464f54d0,
+            // The extra training placements (after the validation ones, issue 29).
+            0x316b6de2c98dc5c8,
+            0xdbd165bf41bd2090,
+            0x57bbe46793fae48d,
+            0xaf68df02f66dbcfa,
+            // The noisy feedback policy at condition 0.
             0xe13d99edaac78d0f,
         ],
     );
