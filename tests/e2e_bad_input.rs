@@ -278,6 +278,15 @@ fn existing_output_folder_without_force() {
     assert!(snapshot(&out) == before, "the earlier run was changed");
 }
 
+/// The SHA-256 of `bytes` as lower-case hex, as checkpoints record it.
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
 /// Flips the lowest bit of the byte at `at` (a fraction of the length).
 fn flip_byte(bytes: &[u8], at: f64) -> Vec<u8> {
     let mut b = bytes.to_vec();
@@ -342,7 +351,7 @@ fn corrupted_newest_checkpoint_on_resume() {
             |_| br#"{"format_version": 2, "completed_iterations": 1, "conditions": []}"#.to_vec(),
             &[
                 "format_version",
-                "expected 3, got 2",
+                "expected 4, got 2",
                 "older version",
                 "--force",
             ],
@@ -395,6 +404,42 @@ fn corrupted_newest_checkpoint_on_resume() {
             "{what}: the run folder was changed"
         );
     }
+    // A checkpoint sampled with other physics (its checksum made to match): refused, naming
+    // the parameter, since the continued run would step another simulator.
+    let (dir, out) = copy_of_base_run();
+    let path = out.join("checkpoints").join(json);
+    let mut doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let map = doc.as_object_mut().unwrap();
+    let mut integrity = map.remove("integrity").unwrap();
+    let iterations = &mut map["physics"]["solver_iterations"];
+    let current = iterations.as_u64().unwrap();
+    *iterations = serde_json::json!(current + 1);
+    let compact = serde_json::to_vec(&doc).unwrap();
+    integrity["json_sha256"] = serde_json::json!(sha256_hex(&compact));
+    doc.as_object_mut()
+        .unwrap()
+        .insert("integrity".into(), integrity);
+    std::fs::write(&path, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
+    let before = snapshot(&out);
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    train_valve(
+        &out,
+        &["--config", &config, "--iterations", "2", "--resume"],
+    )
+    .expect_error(
+        "other physics",
+        &[
+            json,
+            "other physics",
+            &format!("solver_iterations: {} -> {current}", current + 1),
+            "--force",
+        ],
+    );
+    assert!(
+        snapshot(&out) == before,
+        "other physics: the run folder was changed"
+    );
     // A missing tensors file.
     let (dir, out) = copy_of_base_run();
     std::fs::remove_file(out.join("checkpoints").join(tensors)).unwrap();
