@@ -15,11 +15,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const VALVE_METHODS: [&str; 5] = [
+const VALVE_METHODS: [&str; 6] = [
     "ours",
     "single_demo_1",
     "single_demo_2",
     "oracle",
+    "ours_dense",
     "hand_designed",
 ];
 const ABACUS_METHODS: [&str; 6] = [
@@ -33,8 +34,8 @@ const ABACUS_METHODS: [&str; 6] = [
 const BOTTLE_METHODS: [&str; 2] = ["ours", "hand_designed"];
 const VALVE_TEST: [&str; 4] = ["test_a", "test_b", "test_c", "test_d"];
 /// The valve is evaluated at every placement: training (the paper's likely protocol),
-/// test (the claims) and validation, in the scene's order.
-const VALVE_PLACEMENTS: [&str; 13] = [
+/// test (the claims), validation and extra training (ours_dense's), in the scene's order.
+const VALVE_PLACEMENTS: [&str; 17] = [
     "train_cw",
     "train_ccw",
     "train_elsewhere",
@@ -48,6 +49,10 @@ const VALVE_PLACEMENTS: [&str; 13] = [
     "val_d",
     "val_e",
     "val_f",
+    "extra_a",
+    "extra_b",
+    "extra_c",
+    "extra_d",
 ];
 const ABACUS_PLACEMENTS: [&str; 3] = ["yellow_at_index", "yellow_at_middle", "yellow_at_ring"];
 /// The bottle is evaluated at its training and validation placements too; its claims use
@@ -66,11 +71,13 @@ const BOTTLE_PLACEMENTS: [&str; 11] = [
     "val_e",
 ];
 /// The palette of the report's series, in method order (gps-cli src/plots.rs).
-const PALETTE: [&str; 5] = ["#1F77B4", "#FF7F0E", "#2CA02C", "#9467BD", "#8C564B"];
+const PALETTE: [&str; 6] = [
+    "#1F77B4", "#FF7F0E", "#2CA02C", "#9467BD", "#8C564B", "#D62728",
+];
 const SAMPLES: usize = 2;
 const SEEDS: [u64; 2] = [1, 2];
-/// Jobs per seed: 5 valve, 6 abacus and 2 bottle methods.
-const JOBS_PER_SEED: usize = 13;
+/// Jobs per seed: 6 valve, 6 abacus and 2 bottle methods.
+const JOBS_PER_SEED: usize = 14;
 
 fn read_json(path: &Path) -> Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -115,7 +122,7 @@ fn check_report(
         assert_eq!(sorted_keys(p), ["mean", "name", "samples", "split", "std"]);
         assert!(matches!(
             p["split"].as_str(),
-            Some("train" | "validation" | "test")
+            Some("train" | "extra_train" | "validation" | "test")
         ));
         let samples = p["samples"].as_array().unwrap();
         assert_eq!(samples.len(), SAMPLES);
@@ -325,8 +332,15 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
         "no learning curves section"
     );
     let trained = ["ours", "single_demo_1", "single_demo_2", "oracle"];
+    let valve_trained = [
+        "ours",
+        "single_demo_1",
+        "single_demo_2",
+        "oracle",
+        "ours_dense",
+    ];
     for (task, methods) in [
-        ("valve", &trained[..]),
+        ("valve", &valve_trained[..]),
         ("abacus", &trained[..]),
         ("bottle", &["ours"][..]),
     ] {
@@ -352,11 +366,12 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
         "![valve rotation box plot](valve_rotation.svg)",
         "## Seed 1",
         "## Seed 2",
-        "| placement | split | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
+        "| placement | split | ours | single_demo_1 | single_demo_2 | oracle | ours_dense | hand_designed |",
+        "| extra_a | extra_train |",
         "| val_a | validation |",
         "![valve generalization curve](generalization_valve.svg)",
         "![bottle generalization curve](generalization_bottle.svg)",
-        "| offset (cm) | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
+        "| offset (cm) | ours | single_demo_1 | single_demo_2 | oracle | ours_dense | hand_designed |",
         "| target | 8.4 | 0.0 | 0.0 | |",
         "train_left (train)",
         "test_b (test)",
@@ -566,7 +581,7 @@ fn a_killed_reproduce_resumes_to_the_same_report_and_retries_only_failed_jobs() 
     std::fs::remove_dir_all(out.join(format!("runs/{job}"))).unwrap();
     std::fs::write(out.join(format!("runs/{job}")), "not a folder").unwrap();
     let message = reproduce(&out, &["--seeds", "1", "--jobs", "2"])
-        .expect_error("a failing job", &["1 of 13 jobs failed", job]);
+        .expect_error("a failing job", &["1 of 14 jobs failed", job]);
     assert!(message.contains("report.md"), "{message}");
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("## Failed jobs") && md.contains(job), "{md}");

@@ -227,7 +227,7 @@ pub fn marks(task: Task) -> Vec<Mark> {
 fn mark_style(split: Split) -> (RGBColor, &'static str) {
     match split {
         Split::Train => (RGBColor(0x20, 0x20, 0x20), "training placement"),
-        Split::ExtraTrain => (RGBColor(0x8C, 0x56, 0x4B), "extra training"),
+        Split::ExtraTrain => (RGBColor(0xBC, 0xBD, 0x22), "extra training"),
         Split::Validation => (RGBColor(0x2C, 0xA0, 0x2C), "validation placement"),
         Split::Test => (RGBColor(0xD6, 0x27, 0x28), "test placement"),
         Split::Offset => (RGBColor(0x90, 0x90, 0x90), "offset"),
