@@ -60,7 +60,13 @@ fn without_wall_clock(m: &LogMessage) -> LogMessage {
 /// Asserts that `run` ended exactly like the reference run and holds the checkpoints of
 /// `kept` iterations only, each byte for byte the reference run's.
 fn assert_same_as_reference(run: &Path, kept: &[usize]) {
-    let reference = reference_run();
+    assert_same_as(run, reference_run(), kept, 4);
+}
+
+/// Asserts that `run` ended exactly like `reference` (an uninterrupted run of `iterations`
+/// iterations) and holds the checkpoints of `kept` iterations only, each byte for byte
+/// `reference`'s.
+fn assert_same_as(run: &Path, reference: &Path, kept: &[usize], iterations: usize) {
     let policy = std::fs::read(run.join("policy.json")).unwrap();
     let want = std::fs::read(reference.join("policy.json")).unwrap();
     assert!(
@@ -92,7 +98,7 @@ fn assert_same_as_reference(run: &Path, kept: &[usize]) {
     let want = read_log(&reference.join("run.mcap"));
     assert_eq!(log.len(), want.len(), "number of log messages");
     assert!(
-        log.iter().filter(|m| m.topic == "/metrics").count() == 4,
+        log.iter().filter(|m| m.topic == "/metrics").count() == iterations,
         "one /metrics message per iteration"
     );
     for (i, (a, b)) in log.iter().zip(&want).enumerate() {
@@ -217,38 +223,7 @@ fn killed_then_resumed_run_equals_uninterrupted_run() {
     let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
     for kill_after in [0, 2] {
         let out = dir.path().join(format!("run-{kill_after}"));
-        let mut child = std::process::Command::new(BIN)
-            .args(["train", "--task", "valve", "--quiet", "--config", &config])
-            .args(["--iterations", ITERATIONS, "--out"])
-            .arg(&out)
-            .current_dir(project_root())
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        let checkpoint = out.join(format!("checkpoints/iteration-{kill_after:04}.json"));
-        let started = Instant::now();
-        while !checkpoint.exists() {
-            if let Some(status) = child.try_wait().unwrap() {
-                panic!("training ended ({status}) before {}", checkpoint.display());
-            }
-            assert!(
-                started.elapsed() < Duration::from_secs(300),
-                "no {} after 300 s",
-                checkpoint.display()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        child.kill().unwrap();
-        child.wait().unwrap();
-        assert!(
-            !out.join("checkpoints/iteration-0003.json").exists(),
-            "the run was killed before it finished"
-        );
-        assert!(
-            !out.join("summary.json").exists(),
-            "a killed run has no summary"
-        );
+        kill_after_checkpoint(&out, &config, ITERATIONS, kill_after);
         train_valve(
             &out,
             &["--config", &config, "--iterations", ITERATIONS, "--resume"],
@@ -256,6 +231,68 @@ fn killed_then_resumed_run_equals_uninterrupted_run() {
         .expect_success(&format!("run killed after iteration {kill_after}, resumed"));
         assert_same_as_reference(&out, NEWEST);
     }
+}
+
+/// Starts `train --task valve --config CONFIG --iterations ITERATIONS --out OUT` and kills it
+/// with SIGKILL once the checkpoint JSON of iteration `kill_after` has appeared, before the
+/// run's last iteration.
+fn kill_after_checkpoint(out: &Path, config: &str, iterations: &str, kill_after: usize) {
+    let mut child = std::process::Command::new(BIN)
+        .args(["train", "--task", "valve", "--quiet", "--config", config])
+        .args(["--iterations", iterations, "--out"])
+        .arg(out)
+        .current_dir(project_root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let checkpoint = out.join(format!("checkpoints/iteration-{kill_after:04}.json"));
+    let started = Instant::now();
+    while !checkpoint.exists() {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("training ended ({status}) before {}", checkpoint.display());
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "no {} after 300 s",
+            checkpoint.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let last: usize = iterations.parse().unwrap();
+    assert!(
+        !out.join(format!("checkpoints/iteration-{:04}.json", last - 1))
+            .exists(),
+        "the run was killed before it finished"
+    );
+    assert!(
+        !out.join("summary.json").exists(),
+        "a killed run has no summary"
+    );
+}
+
+/// MDGPS sampling the policy (`[algorithm] kind = "mdgps"`, `sample_on_policy = true`): a run
+/// on one thread, and a run killed with SIGKILL after its first iteration and resumed, end
+/// exactly as the uninterrupted parallel run.
+#[test]
+fn an_mdgps_run_single_threaded_or_killed_and_resumed_equals_the_uninterrupted_run() {
+    const MDGPS: &str = "\n[algorithm]\nkind = \"mdgps\"\nsample_on_policy = true\n";
+    const ITERATIONS: &str = "3";
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_file(dir.path(), "mdgps.toml", &format!("{SHORT_CONFIG}{MDGPS}"));
+    let args = ["--config", &config, "--iterations", ITERATIONS];
+    let reference = dir.path().join("reference");
+    train_valve(&reference, &args).expect_success("uninterrupted MDGPS run");
+    let serial = dir.path().join("serial");
+    train_valve_with_env(&serial, &args, &[("RAYON_NUM_THREADS", "1")])
+        .expect_success("single-threaded MDGPS run");
+    assert_same_as(&serial, &reference, &[2], 3);
+    let killed = dir.path().join("killed");
+    kill_after_checkpoint(&killed, &config, ITERATIONS, 0);
+    train_valve(&killed, &[&args[..], &["--resume"]].concat()).expect_success("resumed MDGPS");
+    assert_same_as(&killed, &reference, &[2], 3);
 }
 
 #[test]

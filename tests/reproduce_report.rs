@@ -15,22 +15,24 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const VALVE_METHODS: [&str; 5] = [
+const VALVE_METHODS: [&str; 6] = [
     "ours",
+    "ours_mdgps",
     "single_demo_1",
     "single_demo_2",
     "oracle",
     "hand_designed",
 ];
-const ABACUS_METHODS: [&str; 6] = [
+const ABACUS_METHODS: [&str; 7] = [
     "ours",
+    "ours_mdgps",
     "single_demo_1",
     "single_demo_2",
     "oracle",
     "hand_designed_1",
     "hand_designed_2",
 ];
-const BOTTLE_METHODS: [&str; 2] = ["ours", "hand_designed"];
+const BOTTLE_METHODS: [&str; 3] = ["ours", "ours_mdgps", "hand_designed"];
 const VALVE_TEST: [&str; 4] = ["test_a", "test_b", "test_c", "test_d"];
 /// The valve is evaluated at every placement: training (the paper's likely protocol),
 /// test (the claims) and validation, in the scene's order.
@@ -66,11 +68,13 @@ const BOTTLE_PLACEMENTS: [&str; 11] = [
     "val_e",
 ];
 /// The palette of the report's series, in method order (gps-cli src/plots.rs).
-const PALETTE: [&str; 5] = ["#1F77B4", "#FF7F0E", "#2CA02C", "#9467BD", "#8C564B"];
+const PALETTE: [&str; 6] = [
+    "#1F77B4", "#FF7F0E", "#2CA02C", "#9467BD", "#8C564B", "#D62728",
+];
 const SAMPLES: usize = 2;
 const SEEDS: [u64; 2] = [1, 2];
-/// Jobs per seed: 5 valve, 6 abacus and 2 bottle methods.
-const JOBS_PER_SEED: usize = 13;
+/// Jobs per seed: 6 valve, 7 abacus and 3 bottle methods.
+const JOBS_PER_SEED: usize = 16;
 
 fn read_json(path: &Path) -> Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -324,11 +328,17 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
         md.contains("## Learning curves"),
         "no learning curves section"
     );
-    let trained = ["ours", "single_demo_1", "single_demo_2", "oracle"];
+    let trained = [
+        "ours",
+        "ours_mdgps",
+        "single_demo_1",
+        "single_demo_2",
+        "oracle",
+    ];
     for (task, methods) in [
         ("valve", &trained[..]),
         ("abacus", &trained[..]),
-        ("bottle", &["ours"][..]),
+        ("bottle", &["ours", "ours_mdgps"][..]),
     ] {
         for method in methods {
             for seed in SEEDS {
@@ -352,11 +362,12 @@ fn quick_reproduce_at_two_seeds_writes_the_complete_report_whatever_the_jobs() {
         "![valve rotation box plot](valve_rotation.svg)",
         "## Seed 1",
         "## Seed 2",
-        "| placement | split | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
+        "| placement | split | ours | ours_mdgps | single_demo_1 | single_demo_2 | oracle | hand_designed |",
         "| val_a | validation |",
         "![valve generalization curve](generalization_valve.svg)",
         "![bottle generalization curve](generalization_bottle.svg)",
-        "| offset (cm) | ours | single_demo_1 | single_demo_2 | oracle | hand_designed |",
+        "| offset (cm) | ours | ours_mdgps | single_demo_1 | single_demo_2 | oracle | hand_designed |",
+        "beyond the paper: `ours_mdgps`",
         "| target | 8.4 | 0.0 | 0.0 | |",
         "train_left (train)",
         "test_b (test)",
@@ -566,7 +577,7 @@ fn a_killed_reproduce_resumes_to_the_same_report_and_retries_only_failed_jobs() 
     std::fs::remove_dir_all(out.join(format!("runs/{job}"))).unwrap();
     std::fs::write(out.join(format!("runs/{job}")), "not a folder").unwrap();
     let message = reproduce(&out, &["--seeds", "1", "--jobs", "2"])
-        .expect_error("a failing job", &["1 of 13 jobs failed", job]);
+        .expect_error("a failing job", &["1 of 16 jobs failed", job]);
     assert!(message.contains("report.md"), "{message}");
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("## Failed jobs") && md.contains(job), "{md}");

@@ -1,7 +1,9 @@
 //! The methods compared in the paper's experiments, per task: ours (demonstration selection),
 //! the trained baselines (single demonstration 1 and 2, oracle assignment; each a TOML
 //! override of the task's preset) and the hand-designed open-loop baselines (hand-sim's
-//! scripted pressure sequences), and the evaluation of a hand-designed baseline.
+//! scripted pressure sequences), and the evaluation of a hand-designed baseline. Beyond the
+//! paper, every task also has `ours_mdgps`: ours trained by MDGPS instead of BADMM (an
+//! override too), which no claim is about.
 
 use std::path::PathBuf;
 
@@ -11,9 +13,14 @@ use crate::error::CliError;
 use crate::eval::{evaluate, write_report, EvalReport, EvalSettings};
 use crate::method::Method;
 
-/// The training-config overrides of the trained baselines, shipped with the binary:
-/// (task, method, TOML overlay applied on top of the task's preset).
-const VARIANTS: [(Task, Method, &str); 6] = [
+/// The training-config overrides of the trained baselines and of `ours_mdgps`, shipped with
+/// the binary: (task, method, TOML overlay applied on top of the task's preset).
+const VARIANTS: [(Task, Method, &str); 9] = [
+    (
+        Task::Valve,
+        Method::OursMdgps,
+        include_str!("../presets/variants/valve_ours_mdgps.toml"),
+    ),
     (
         Task::Valve,
         Method::SingleDemo(1),
@@ -31,6 +38,11 @@ const VARIANTS: [(Task, Method, &str); 6] = [
     ),
     (
         Task::Abacus,
+        Method::OursMdgps,
+        include_str!("../presets/variants/abacus_ours_mdgps.toml"),
+    ),
+    (
+        Task::Abacus,
         Method::SingleDemo(1),
         include_str!("../presets/variants/abacus_single_demo_1.toml"),
     ),
@@ -43,6 +55,11 @@ const VARIANTS: [(Task, Method, &str); 6] = [
         Task::Abacus,
         Method::Oracle,
         include_str!("../presets/variants/abacus_oracle.toml"),
+    ),
+    (
+        Task::Bottle,
+        Method::OursMdgps,
+        include_str!("../presets/variants/bottle_ours_mdgps.toml"),
     ),
 ];
 
@@ -74,7 +91,8 @@ pub struct MethodSpec {
 
 /// The methods of a task's experiment in the paper's order: ours, single demonstration 1
 /// and 2, oracle, hand-designed (valve and abacus); ours and hand-designed (bottle, which has
-/// one demonstration, so its single-demonstration and oracle variants equal ours).
+/// one demonstration, so its single-demonstration and oracle variants equal ours); with
+/// `ours_mdgps` after ours in every task.
 pub fn methods(task: Task) -> Vec<MethodSpec> {
     let mut list = vec![MethodSpec {
         method: Method::Ours,
@@ -213,6 +231,7 @@ mod tests {
             names(Task::Valve),
             [
                 "ours",
+                "ours_mdgps",
                 "single_demo_1",
                 "single_demo_2",
                 "oracle",
@@ -223,6 +242,7 @@ mod tests {
             names(Task::Abacus),
             [
                 "ours",
+                "ours_mdgps",
                 "single_demo_1",
                 "single_demo_2",
                 "oracle",
@@ -230,12 +250,12 @@ mod tests {
                 "hand_designed_2"
             ]
         );
-        assert_eq!(names(Task::Bottle), ["ours", "hand_designed"]);
+        assert_eq!(names(Task::Bottle), ["ours", "ours_mdgps", "hand_designed"]);
     }
 
     #[test]
     fn variants_are_valid_overrides_with_distinct_demos() {
-        for task in [Task::Valve, Task::Abacus] {
+        for task in Task::ALL {
             let mut singles = Vec::new();
             for (t, method, toml_text) in VARIANTS.iter().filter(|(t, _, _)| *t == task) {
                 let dir = tempfile::tempdir().unwrap();
@@ -268,6 +288,9 @@ mod tests {
                         "{task} {method}"
                     );
                 }
+            }
+            if task == Task::Bottle {
+                continue;
             }
             assert_eq!(singles.len(), 2, "{task}");
             assert_ne!(

@@ -31,7 +31,13 @@ pub struct TrainConfig {
     pub dynamics: DynamicsConfig,
     pub policy: PolicyConfig,
     pub badmm: BadmmConfig,
+    /// `[algorithm]`: BADMM (the paper's; absent, and then not written) or MDGPS (see
+    /// [`crate::algorithm`]).
+    #[serde(default, skip_serializing_if = "AlgorithmConfig::is_default")]
+    pub algorithm: AlgorithmConfig,
 }
+
+pub use crate::algorithm::AlgorithmConfig;
 
 /// `[demos]`: the demonstrations and how controllers are matched to them (see
 /// [`crate::demo_selection`] for the table's keys and their checks).
@@ -282,6 +288,7 @@ impl TrainConfig {
     pub fn gps_settings(&self) -> gps::GpsSettings {
         gps::GpsSettings {
             seed: self.seed,
+            algorithm: self.algorithm.gps_algorithm(),
             selection: match &self.demos.selection {
                 Selection::MixtureKl => gps::DemoSelection::MixtureKl,
                 Selection::Oracle { assignment } => gps::DemoSelection::Oracle {

@@ -251,9 +251,13 @@ pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<St
     (mean, std)
 }
 
-/// The method of a training run, from its config's demonstration selection.
+/// The method of a training run, from its config's demonstration selection and, for the
+/// paper's selection, its algorithm (MDGPS: `ours_mdgps`; the baselines keep their names
+/// under either algorithm).
 pub fn method_of(config: &crate::config::TrainConfig) -> Method {
+    let mdgps = !config.algorithm.is_default();
     match config.demos.selection {
+        Selection::MixtureKl if mdgps => Method::OursMdgps,
         Selection::MixtureKl => Method::Ours,
         Selection::Oracle { .. } => Method::Oracle,
         Selection::Single { demo } => Method::SingleDemo(demo + 1),

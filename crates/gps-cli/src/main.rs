@@ -4,6 +4,7 @@
 //! The binary is thin: arguments are parsed once into typed settings here, and each
 //! subcommand's module does the work on top of lfd-core, hand-sim and mocap.
 
+mod algorithm;
 mod atomic;
 mod baselines;
 mod claims;

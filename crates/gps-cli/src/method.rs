@@ -9,6 +9,10 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 pub enum Method {
     /// Trained with the paper's demonstration selection by mixture-KL correspondence.
     Ours,
+    /// Ours with mirror-descent GPS in place of BADMM (`[algorithm] kind = "mdgps"`):
+    /// `ours_mdgps`, beyond the paper ([`Method::beyond_paper`]); no claim of the paper is
+    /// checked on it.
+    OursMdgps,
     /// Trained with the hand-made controller-to-demonstration assignment.
     Oracle,
     /// Trained with one controller following demonstration N (1-based, as the paper numbers
@@ -29,6 +33,7 @@ impl Method {
     pub fn name(self) -> String {
         match self {
             Method::Ours => "ours".into(),
+            Method::OursMdgps => "ours_mdgps".into(),
             Method::Oracle => "oracle".into(),
             Method::SingleDemo(n) => format!("single_demo_{n}"),
             Method::HandDesigned => "hand_designed".into(),
@@ -37,11 +42,18 @@ impl Method {
         }
     }
 
+    /// Whether the method goes beyond the paper's experiments (its reports mark it so, and
+    /// no claim is attached to it).
+    pub fn beyond_paper(self) -> bool {
+        matches!(self, Method::OursMdgps)
+    }
+
     /// The method of a name; an unknown name is an error listing the forms.
     pub fn from_name(name: &str) -> Result<Method, String> {
         let number = |rest: &str| rest.parse::<usize>().ok().filter(|&n| n >= 1);
         let method = match name {
             "ours" => Some(Method::Ours),
+            "ours_mdgps" => Some(Method::OursMdgps),
             "oracle" => Some(Method::Oracle),
             "hand_designed" => Some(Method::HandDesigned),
             _ => {
@@ -62,8 +74,8 @@ impl Method {
         };
         method.ok_or_else(|| {
             format!(
-                "unknown method `{name}`, expected ours, oracle, single_demo_N, hand_designed, \
-                 hand_designed_N or hand_designed_<sequence>"
+                "unknown method `{name}`, expected ours, ours_mdgps, oracle, single_demo_N, \
+                 hand_designed, hand_designed_N or hand_designed_<sequence>"
             )
         })
     }
@@ -104,6 +116,7 @@ mod tests {
     fn names_round_trip_and_unknown_names_are_refused() {
         for method in [
             Method::Ours,
+            Method::OursMdgps,
             Method::Oracle,
             Method::SingleDemo(2),
             Method::HandDesigned,

@@ -21,6 +21,10 @@ pub struct PreviousIteration {
     pub policy_weight: Vec<f64>,
     /// KL of the controller update made at that iteration.
     pub update_kl: f64,
+    /// The mean total LfD cost of that iteration's samples (MDGPS's Monte-Carlo step rule);
+    /// 0 in checkpoints written before it was kept.
+    #[serde(default)]
+    pub mean_cost: f64,
 }
 
 /// The per-condition part of the training state.

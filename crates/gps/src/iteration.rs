@@ -1,35 +1,45 @@
 //! One outer iteration of guided policy search with demonstration selection, the paper's
 //! Algorithm 1 (docs/design.md 7), in the paper's order:
 //!
-//! 1. sample every local controller ([`crate::sampling`]);
+//! 1. sample every local controller ([`crate::sampling`]), or under MDGPS with
+//!    `sample_on_policy` the policy;
 //! 2. fit the dynamics ([`crate::dynamics`]);
 //! 3. correspondence weights and LfD costs ([`crate::demo_selection`]);
-//! 4. n BADMM inner iterations ([`badmm_inner_loop`]): policy update, policy linearisation,
-//!    dual update, and the trajectory update; the step-size update runs once, at the first
-//!    inner iteration, between the dual and the trajectory update, because it compares the
-//!    objective under the policy's new linearisation with the previous iteration's estimate.
+//! 4. the algorithm's steps, which share the policy step, the linearisation and the
+//!    trajectory step and differ in their anchors and order:
+//!    - BADMM ([`badmm_inner_loop`]): n inner iterations of policy update, policy
+//!      linearisation, dual update, and the trajectory update; the step-size update runs
+//!      once, at the first inner iteration, between the dual and the trajectory update,
+//!      because it compares the objective under the policy's new linearisation with the
+//!      previous iteration's estimate;
+//!    - MDGPS ([`mdgps_steps`]): the policy linearisation, the step-size update, the C-step
+//!      (the trajectory update anchored at the linearisation) and the S-step (one policy
+//!      update onto the new controllers).
 //!
 //! Steps 2 and 3 are independent (each draws from its own seeds), so their order does not
 //! change a number.
 
 use std::time::Instant;
 
+use lfd_core::badmm::sample_policy_kl;
 use lfd_core::{Environment, LinearGaussianController, Sample};
 
 use crate::condition::{ConditionState, PreviousIteration};
 use crate::demo_selection::{condition_costs, ConditionCost};
 use crate::dual_step::dual_update;
 use crate::dynamics::{fit_dynamics, ConditionModel};
-use crate::error::GpsError;
+use crate::error::{numerics, GpsError};
 use crate::learner::PolicyLearner;
 use crate::outcome::{ConditionOutcome, IterationOutcome, Timings};
 use crate::policy_step::{
-    linearise_policy, policy_covariance, policy_regression, policy_update, PolicyAround,
+    linearise_policy, policy_covariance, policy_means, policy_regression, policy_update,
+    supervised_regression, PolicyAround,
 };
 use crate::problem::{IterationError, Problem};
 use crate::sampling::{collect_rollouts, ConditionRollouts};
-use crate::step_size::update_step_sizes;
-use crate::trajectory_step::{update_controllers, ControllerUpdate};
+use crate::settings::{Algorithm, MdgpsSettings};
+use crate::step_size::{update_step_sizes, update_step_sizes_mdgps};
+use crate::trajectory_step::{update_controllers, ControllerUpdate, TrustRegion};
 
 /// The part of an iteration running, for progress displays.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,13 +61,31 @@ impl std::fmt::Display for Phase {
     }
 }
 
-/// What the BADMM inner loop leaves: the last trajectory update and policy linearisation of
-/// every condition, the policy KL of the last dual step, and the last policy loss.
-struct InnerLoopResult {
+/// What the algorithm's steps leave: the last trajectory update and policy linearisation of
+/// every condition, the policy-controller KL of every condition (mean per step), and the
+/// last policy loss.
+struct StepsResult {
     updates: Vec<ControllerUpdate>,
     policy: Vec<PolicyAround>,
     policy_kl: Vec<f64>,
     policy_loss: f64,
+}
+
+/// What this iteration's steps read besides the conditions and the learner.
+struct IterationData<'a, R> {
+    iteration: usize,
+    rollouts: &'a [ConditionRollouts<R>],
+    models: &'a [ConditionModel],
+    costs: &'a [ConditionCost],
+    /// The controllers that were to sample this iteration (BADMM's trust-region anchors).
+    anchors: &'a [LinearGaussianController],
+}
+
+impl<R> IterationData<'_, R> {
+    /// The training samples of every condition.
+    fn samples(&self) -> Vec<&[Sample]> {
+        self.rollouts.iter().map(|r| r.samples.as_slice()).collect()
+    }
 }
 
 /// Runs outer iteration `iteration` (0-based): advances every condition's state and the
@@ -101,48 +129,47 @@ pub fn run_iteration<E: Environment, L: PolicyLearner>(
 
     let anchors: Vec<LinearGaussianController> =
         conditions.iter().map(|c| c.controller.clone()).collect();
-    let inner = badmm_inner_loop(
-        problem,
-        conditions,
-        learner,
+    let data = IterationData {
         iteration,
-        &rollouts,
-        &models,
-        &costs,
-        &anchors,
-        &mut seconds,
-        &mut progress,
-    )?;
-    advance(conditions, anchors, &models, &costs, &inner);
-    Ok(outcome(conditions, rollouts, costs, inner, seconds))
+        rollouts: &rollouts,
+        models: &models,
+        costs: &costs,
+        anchors: &anchors,
+    };
+    let (time, progress) = (&mut seconds, &mut progress);
+    let steps = match &settings.algorithm {
+        Algorithm::Badmm => badmm_inner_loop(problem, conditions, learner, &data, time, progress),
+        Algorithm::Mdgps(mdgps) => {
+            mdgps_steps(problem, conditions, learner, &data, mdgps, time, progress)
+        }
+    }?;
+    advance(conditions, anchors, &models, &costs, &steps);
+    Ok(outcome(conditions, rollouts, costs, steps, seconds))
 }
 
-/// Step 4: n inner iterations of policy update, policy linearisation, dual update, step-size
-/// update (first inner iteration only) and trajectory update. The policy is not updated, nor
-/// the duals stepped, before the first trajectory update (iteration 0, inner iteration 0).
-#[allow(clippy::too_many_arguments)]
+/// Step 4 under BADMM: n inner iterations of policy update, policy linearisation, dual
+/// update, step-size update (first inner iteration only) and trajectory update. The policy is
+/// not updated, nor the duals stepped, before the first trajectory update (iteration 0, inner
+/// iteration 0).
 fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
     problem: &Problem<E>,
     conditions: &mut [ConditionState],
     learner: &mut L,
-    iteration: usize,
-    rollouts: &[ConditionRollouts<E::Report>],
-    models: &[ConditionModel],
-    costs: &[ConditionCost],
-    anchors: &[LinearGaussianController],
+    data: &IterationData<E::Report>,
     seconds: &mut Timings,
     progress: &mut impl FnMut(Phase),
-) -> Result<InnerLoopResult, IterationError<E, L>> {
-    let settings = problem.settings;
-    let samples: Vec<&[Sample]> = rollouts.iter().map(|r| r.samples.as_slice()).collect();
-    let policy_samples: Vec<&[Sample]> = rollouts
+) -> Result<StepsResult, IterationError<E, L>> {
+    let (settings, iteration, models) = (problem.settings, data.iteration, data.models);
+    let samples = data.samples();
+    let policy_samples: Vec<&[Sample]> = data
+        .rollouts
         .iter()
         .map(|r| r.policy_samples.as_slice())
         .collect();
     let horizon = problem.environment.horizon();
     let inner = settings.trajectory.inner_iterations;
-    let mut controllers = anchors.to_vec();
-    let mut result = InnerLoopResult {
+    let mut controllers = data.anchors.to_vec();
+    let mut result = StepsResult {
         updates: Vec::new(),
         policy: Vec::new(),
         policy_kl: vec![0.0; conditions.len()],
@@ -187,22 +214,20 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
             }
         }
         if i == 0 {
-            update_step_sizes(
-                conditions,
-                models,
-                costs,
-                &result.policy,
-                &settings.trajectory,
-            )?;
+            let policy = &result.policy;
+            update_step_sizes(conditions, models, data.costs, policy, &settings.trajectory)?;
         }
         progress(Phase::TrajectoryOptimisation);
         let clock = Instant::now();
+        let region = TrustRegion::Badmm {
+            anchors: data.anchors,
+            policy: &result.policy,
+        };
         result.updates = update_controllers(
             conditions,
-            anchors,
+            &region,
             models,
-            costs,
-            &result.policy,
+            data.costs,
             &settings.trajectory,
         )?;
         controllers = result
@@ -215,6 +240,124 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
     Ok(result)
 }
 
+/// The policy-shuffle index of MDGPS's S-step (the second index of [`Stream::PolicyShuffle`]
+/// seeds, BADMM's inner iteration).
+///
+/// [`Stream::PolicyShuffle`]: crate::seeds::Stream::PolicyShuffle
+const S_STEP: usize = 0;
+/// The policy-shuffle index of MDGPS's first-iteration S-step onto the initial controllers.
+const CATCH_UP: usize = 1;
+
+/// Step 4 under MDGPS (docs/design.md 4.8; the reference's `AlgorithmMDGPS.iteration` after
+/// its dynamics fit): at the first iteration an S-step onto the controllers that sampled (the
+/// policy catches up with the initial controllers); the policy's linearisation around the
+/// samples; the step-size update (from the second iteration on); the C-step, the
+/// KL-constrained LQG anchored at the linearisation; the S-step onto the new controllers.
+fn mdgps_steps<E: Environment, L: PolicyLearner>(
+    problem: &Problem<E>,
+    conditions: &mut [ConditionState],
+    learner: &mut L,
+    data: &IterationData<E::Report>,
+    mdgps: &MdgpsSettings,
+    seconds: &mut Timings,
+    progress: &mut impl FnMut(Phase),
+) -> Result<StepsResult, IterationError<E, L>> {
+    let (settings, iteration, models) = (problem.settings, data.iteration, data.models);
+    let samples = data.samples();
+    if iteration == 0 {
+        progress(Phase::Policy);
+        s_step(
+            problem,
+            conditions,
+            learner,
+            data,
+            data.anchors,
+            CATCH_UP,
+            seconds,
+        )?;
+    }
+    let clock = Instant::now();
+    let covariance = policy_covariance(learner.policy(), problem.environment.horizon());
+    let seeds = (settings.seed, iteration, 0);
+    let policy = linearise_policy(conditions, learner, models, &samples, &covariance, seeds)?;
+    seconds.policy_linearisation += clock.elapsed().as_secs_f64();
+    let trajectory = &settings.trajectory;
+    update_step_sizes_mdgps(
+        conditions,
+        models,
+        data.costs,
+        &policy,
+        trajectory,
+        mdgps.step_rule,
+    )?;
+    progress(Phase::TrajectoryOptimisation);
+    let clock = Instant::now();
+    let region = TrustRegion::PolicyLinearisation { policy: &policy };
+    let updates = update_controllers(conditions, &region, models, data.costs, trajectory)?;
+    seconds.trajectory_optimisation += clock.elapsed().as_secs_f64();
+    let controllers: Vec<_> = updates.iter().map(|u| u.controller.clone()).collect();
+    progress(Phase::Policy);
+    let policy_loss = s_step(
+        problem,
+        conditions,
+        learner,
+        data,
+        &controllers,
+        S_STEP,
+        seconds,
+    )?;
+    let policy_kl = policy_controller_kl(learner, &controllers, models, &samples)?;
+    Ok(StepsResult {
+        updates,
+        policy,
+        policy_kl,
+        policy_loss,
+    })
+}
+
+/// MDGPS's S-step: one policy update onto `controllers`' mean actions at every condition's
+/// samples ([`supervised_regression`]), its minibatches shuffled by (iteration, `index`).
+/// Returns the loss.
+fn s_step<E: Environment, L: PolicyLearner>(
+    problem: &Problem<E>,
+    conditions: &[ConditionState],
+    learner: &mut L,
+    data: &IterationData<E::Report>,
+    controllers: &[LinearGaussianController],
+    index: usize,
+    seconds: &mut Timings,
+) -> Result<f64, IterationError<E, L>> {
+    let clock = Instant::now();
+    let batch = supervised_regression(conditions, controllers, &data.samples());
+    let (seed, policy) = (problem.settings.seed, &problem.settings.policy);
+    let loss = policy_update(learner, &batch, policy, seed, data.iteration, index);
+    seconds.policy_training += clock.elapsed().as_secs_f64();
+    loss.map_err(GpsError::Learner)
+}
+
+/// Each condition's mean per-step sample estimate of KL(controller ‖ policy) after MDGPS's
+/// S-step (what BADMM logs after its last dual step), for the log.
+fn policy_controller_kl<E, L: PolicyLearner>(
+    learner: &L,
+    controllers: &[LinearGaussianController],
+    models: &[ConditionModel],
+    samples: &[&[Sample]],
+) -> Result<Vec<f64>, GpsError<E, L::Error>>
+where
+    E: std::error::Error + 'static,
+{
+    let horizon = models.first().map_or(0, |m| m.batch.horizon());
+    let covariance = policy_covariance(learner.policy(), horizon);
+    let kl_of = |c: usize| {
+        let means = policy_means(learner.policy(), samples[c]);
+        let (n, states) = (models[c].batch.count(), models[c].batch.states());
+        let kl = sample_policy_kl(&controllers[c], n, states, &means, &covariance)
+            .map_err(numerics("policy KL"))?;
+        Ok(kl.iter().sum::<f64>() / kl.len() as f64)
+    };
+    (0..controllers.len()).map(kl_of).collect()
+}
+
 /// The new controllers sample next; each condition remembers this iteration for the next
 /// step-size update.
 fn advance(
@@ -222,17 +365,17 @@ fn advance(
     anchors: Vec<LinearGaussianController>,
     models: &[ConditionModel],
     costs: &[ConditionCost],
-    inner: &InnerLoopResult,
+    steps: &StepsResult,
 ) {
     for (c, (cond, anchor)) in conditions.iter_mut().zip(anchors).enumerate() {
-        let update = &inner.updates[c];
+        let update = &steps.updates[c];
         cond.previous = Some(PreviousIteration {
             controller: anchor,
             dynamics: models[c].dynamics.clone(),
             initial_mean: models[c].initial_mean.clone(),
             initial_covariance: models[c].initial_covariance.clone(),
             cost: costs[c].cost.clone(),
-            policy_linearisation: inner.policy[c].linearisation.clone(),
+            policy_linearisation: steps.policy[c].linearisation.clone(),
             policy_weight: cond.duals.policy_weight.clone(),
             // The step actually taken: none when the update was rejected.
             update_kl: if update.rejection.is_some() {
@@ -240,6 +383,7 @@ fn advance(
             } else {
                 update.kl
             },
+            mean_cost: costs[c].mean_cost,
         });
         cond.controller = update.controller.clone();
     }
@@ -250,14 +394,14 @@ fn outcome<R>(
     conditions: &[ConditionState],
     rollouts: Vec<ConditionRollouts<R>>,
     costs: Vec<ConditionCost>,
-    inner: InnerLoopResult,
+    steps: StepsResult,
     seconds: Timings,
 ) -> IterationOutcome<R> {
     let per_condition = rollouts
         .into_iter()
         .zip(costs)
-        .zip(&inner.updates)
-        .zip(&inner.policy_kl)
+        .zip(&steps.updates)
+        .zip(&steps.policy_kl)
         .zip(conditions);
     IterationOutcome {
         conditions: per_condition
@@ -277,7 +421,7 @@ fn outcome<R>(
                 },
             )
             .collect(),
-        policy_loss: inner.policy_loss,
+        policy_loss: steps.policy_loss,
         seconds,
     }
 }

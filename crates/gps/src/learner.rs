@@ -111,3 +111,36 @@ impl<P: GlobalPolicy + Sync + ?Sized> lfd_core::Policy for MeanPolicy<'_, P> {
         self.0.mean_action(state, action);
     }
 }
+
+/// A policy's stochastic actions u = μ_θ(x) + √diag(Σ_π) ⊙ z (the reference's
+/// `TfPolicy.act`: the mean plus the Cholesky factor of Σ_π times the noise), as an
+/// [`lfd_core::Policy`] for MDGPS's on-policy samples. z is the environment's per-step
+/// noise, or the episode's precomputed (smoothed) noise `[T, dU]` when one is given.
+pub struct NoisyPolicy<'a, P: ?Sized> {
+    policy: &'a P,
+    std: Vec<f64>,
+    noise: Option<Vec<f64>>,
+}
+
+impl<'a, P: GlobalPolicy + ?Sized> NoisyPolicy<'a, P> {
+    /// `policy` exploring with its own variance, from the environment's noise or, given
+    /// `noise` ([T, dU]), from that.
+    pub fn new(policy: &'a P, noise: Option<Vec<f64>>) -> NoisyPolicy<'a, P> {
+        let std = policy.action_variance().iter().map(|v| v.sqrt()).collect();
+        NoisyPolicy { policy, std, noise }
+    }
+}
+
+impl<P: GlobalPolicy + Sync + ?Sized> lfd_core::Policy for NoisyPolicy<'_, P> {
+    fn act(&self, t: usize, state: &[f64], noise: &[f64], action: &mut [f64]) {
+        self.policy.mean_action(state, action);
+        let du = action.len();
+        let z = match &self.noise {
+            Some(episode) => &episode[t * du..(t + 1) * du],
+            None => noise,
+        };
+        for ((u, s), z) in action.iter_mut().zip(&self.std).zip(z) {
+            *u += s * z;
+        }
+    }
+}

@@ -29,13 +29,14 @@ pub use condition::{ConditionState, PreviousIteration};
 pub use error::GpsError;
 pub use iteration::{run_iteration, Phase};
 pub use learner::{
-    EarlyStopping, FitSettings, GlobalPolicy, MeanPolicy, PolicyLearner, RegressionBatch,
+    EarlyStopping, FitSettings, GlobalPolicy, MeanPolicy, NoisyPolicy, PolicyLearner,
+    RegressionBatch,
 };
 pub use outcome::{
     rejection_of, within_trust_region, ConditionOutcome, IterationOutcome, Timings, UpdateRejection,
 };
 pub use problem::{IterationError, Problem};
 pub use settings::{
-    BadmmSettings, DemoSelection, GpsSettings, PolicyFitSettings, SampleSettings,
-    TrajectorySettings,
+    Algorithm, BadmmSettings, DemoSelection, GpsSettings, MdgpsSettings, PolicyFitSettings,
+    SampleSettings, StepRule, TrajectorySettings,
 };

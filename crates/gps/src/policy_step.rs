@@ -1,7 +1,8 @@
-//! BADMM's policy step and the policy's local linearisation (docs/design.md 4.5): the
-//! global policy is fitted to every controller's actions shifted by the Lagrange
+//! The policy step and the policy's local linearisation (docs/design.md 4.5, 4.6, 4.8): under
+//! BADMM the global policy is fitted to every controller's actions shifted by the Lagrange
 //! multipliers, then linearised around each condition's samples for the dual step and the
-//! next trajectory update.
+//! next trajectory update; under MDGPS (its S-step) it is fitted to the new controllers'
+//! mean actions, and linearised for the next C-step.
 
 use lfd_core::gmm::GmmInit;
 use lfd_core::policy_linearisation::fit_policy_linearisation;
@@ -61,6 +62,34 @@ pub fn policy_regression(
     batch
 }
 
+/// The regression data of MDGPS's S-step (the reference's `AlgorithmMDGPS._update_policy`):
+/// every row (x, t) of every condition's samples, target the new controller's mean
+/// u = K_t x + k_t, precision Σ_t⁻¹ of that controller, weight ν_t (its initial value under
+/// MDGPS, which never steps it). It minimises Σ_n w_n (μ_θ(x_n) - u_n)ᵀ Σ⁻¹ (μ_θ(x_n) - u_n),
+/// the sample estimate of Σ_t E_p[KL(p(u|x) ‖ π_θ(u|x))] up to terms without θ: the
+/// projection of the C-step's controllers onto the policy class.
+pub fn supervised_regression(
+    conditions: &[ConditionState],
+    controllers: &[LinearGaussianController],
+    samples: &[&[Sample]],
+) -> RegressionBatch {
+    let mut batch = RegressionBatch::new();
+    for (c, (cond, controller)) in conditions.iter().zip(controllers).enumerate() {
+        let mut u = vec![0.0; controller.action_dim()];
+        for s in samples[c] {
+            for t in 0..s.horizon() {
+                let x = s.state(t);
+                controller.mean_action(t, x, &mut u);
+                batch.targets.extend_from_slice(&u);
+                batch.states.extend_from_slice(x);
+                batch.precisions.extend_from_slice(controller.precision(t));
+                batch.weights.push(cond.duals.policy_weight[t]);
+            }
+        }
+    }
+    batch
+}
+
 /// The policy step: fixes the learner's normalisation at its first update, then fits it to
 /// `batch` with the minibatch order seeded by (run seed, outer, inner iteration). Returns the
 /// loss.
@@ -103,7 +132,7 @@ pub fn policy_covariance<P: GlobalPolicy>(policy: &P, horizon: usize) -> Vec<f64
 }
 
 /// The policy's mean actions at every sample state of one condition, [N, T, dU].
-fn policy_means<P: GlobalPolicy>(policy: &P, samples: &[Sample]) -> Vec<f64> {
+pub(crate) fn policy_means<P: GlobalPolicy>(policy: &P, samples: &[Sample]) -> Vec<f64> {
     let du = policy.action_dim();
     let mut out = Vec::with_capacity(samples.len() * samples[0].horizon() * du);
     let mut u = vec![0.0; du];

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use crate::condition::ConditionState;
 use crate::error::{numerics, GpsError};
-use crate::learner::{MeanPolicy, PolicyLearner};
+use crate::learner::{MeanPolicy, NoisyPolicy, PolicyLearner};
 use crate::problem::{IterationError, Problem};
 use crate::seeds::{derive, Stream};
 
@@ -112,10 +112,23 @@ fn rollout<E: Environment, L: PolicyLearner>(
         })
 }
 
+/// The seed of the smoothed noise of sample r of `cond` at `iteration`: (run seed,
+/// [`Stream::SmoothedNoise`], iteration, index of c, r).
+fn noise_seed(run_seed: u64, cond: &ConditionState, (iteration, r): (usize, usize)) -> u64 {
+    let index = cond.condition as u64;
+    derive(
+        run_seed,
+        Stream::SmoothedNoise,
+        iteration as u64,
+        index,
+        r as u64,
+    )
+}
+
 /// Sample r of `cond`'s controller, from `seed`; sample 0 of each condition is recorded. With
-/// noise smoothing each sample explores with its own smoothed noise sequence, seeded from (run
-/// seed, [`Stream::SmoothedNoise`], iteration, index of c, r), instead of the environment's
-/// per-step draws (which it still makes, so its sensor noise is the same either way).
+/// noise smoothing each sample explores with its own smoothed noise sequence, seeded by
+/// [`noise_seed`], instead of the environment's per-step draws (which it still makes, so its
+/// sensor noise is the same either way).
 fn controller_sample<E: Environment, L: PolicyLearner>(
     problem: &Problem<E>,
     cond: &ConditionState,
@@ -128,22 +141,43 @@ fn controller_sample<E: Environment, L: PolicyLearner>(
         let environment = problem.environment;
         return rollout::<E, L>(environment, cond, &cond.controller, seed, r == 0, context);
     };
-    let index = cond.condition as u64;
-    let noise_seed = derive(
-        settings.seed,
-        Stream::SmoothedNoise,
-        iteration as u64,
-        index,
-        r as u64,
-    );
+    let noise_seed = noise_seed(settings.seed, cond, (iteration, r));
     let policy = smoothed_noise_controller(&cond.controller, smoothing, noise_seed)
         .map_err(numerics(format!("smoothed noise at {}", cond.name)))?;
     rollout::<E, L>(problem.environment, cond, &policy, seed, r == 0, context)
 }
 
-/// Runs this iteration's rollouts of every condition: the controllers' samples, the current
-/// policy's noise-free rollouts (from the second iteration on; before that the policy is
-/// untrained) and one noise-free rollout of every controller, all in one parallel pass.
+/// Sample r of the policy at `cond` (MDGPS's `sample_on_policy`), its exploration
+/// √Σ_π z ([`NoisyPolicy`]) from the same draws a controller's sample would use: the
+/// environment's, or the smoothed sequence of [`noise_seed`]. Sample 0 is recorded.
+fn policy_sample<E: Environment, L: PolicyLearner>(
+    problem: &Problem<E>,
+    cond: &ConditionState,
+    policy: &L::Policy,
+    (iteration, r): (usize, usize),
+    seed: u64,
+) -> Result<Rollout<E::Report>, IterationError<E, L>> {
+    let settings = problem.settings;
+    let noise = match settings.samples.noise_smoothing {
+        None => None,
+        Some(smoothing) => {
+            let (horizon, du) = (cond.controller.horizon(), cond.controller.action_dim());
+            let noise_seed = noise_seed(settings.seed, cond, (iteration, r));
+            let noise = smoothed_noise(horizon, du, smoothing, noise_seed)
+                .map_err(numerics(format!("smoothed noise at {}", cond.name)))?;
+            Some(noise)
+        }
+    };
+    let noisy = NoisyPolicy::new(policy, noise);
+    let context = || format!("policy sample at {}", cond.name);
+    rollout::<E, L>(problem.environment, cond, &noisy, seed, r == 0, context)
+}
+
+/// Runs this iteration's rollouts of every condition: the training samples (the controllers',
+/// or under MDGPS with `sample_on_policy` from the second iteration on, the policy's), the
+/// current policy's noise-free rollouts (from the second iteration on; before that the
+/// policy is untrained) and one noise-free rollout of every controller, all in one parallel
+/// pass.
 pub fn collect_rollouts<E: Environment, L: PolicyLearner>(
     problem: &Problem<E>,
     conditions: &[ConditionState],
@@ -156,7 +190,9 @@ pub fn collect_rollouts<E: Environment, L: PolicyLearner>(
     } else {
         settings.samples.policy_rollouts
     };
-    let policy = MeanPolicy(learner.policy());
+    let on_policy = settings.algorithm.samples_on_policy(iteration);
+    let global = learner.policy();
+    let policy = MeanPolicy(global);
     let jobs = jobs(
         conditions.len(),
         settings.samples.per_condition,
@@ -170,6 +206,9 @@ pub fn collect_rollouts<E: Environment, L: PolicyLearner>(
         |(kind, c, r), seed| {
             let cond = &conditions[c];
             match kind {
+                Kind::Sample if on_policy => {
+                    policy_sample::<E, L>(problem, cond, global, (iteration, r), seed)
+                }
                 Kind::Sample => controller_sample::<E, L>(problem, cond, (iteration, r), seed),
                 Kind::Policy => rollout::<E, L>(environment, cond, &policy, seed, false, || {
                     format!("policy at {}", cond.name)

@@ -2,6 +2,7 @@
 //! configuration file; the loop reads nothing else.
 
 use lfd_core::exploration_noise::NoiseSmoothing;
+pub use lfd_core::mdgps::StepRule;
 
 /// How local controllers are matched to demonstrations (docs/design.md 4.1).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -68,12 +69,44 @@ pub struct PolicyFitSettings {
     pub early_stopping: Option<crate::learner::EarlyStopping>,
 }
 
+/// Which guided policy search an outer iteration runs after its samples, dynamics and costs
+/// (docs/design.md 4.5, 4.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Algorithm {
+    /// The paper's BADMM: inner iterations of policy update, duals and a trajectory update
+    /// anchored at the sampling controller.
+    #[default]
+    Badmm,
+    /// Mirror-descent GPS (cbfinn/gps `AlgorithmMDGPS`): a C-step whose KL bound is to the
+    /// policy's linearisation, then one supervised S-step.
+    Mdgps(MdgpsSettings),
+}
+
+impl Algorithm {
+    /// Whether the samples of iteration `iteration` come from the policy (MDGPS with
+    /// `sample_on_policy`, from the second iteration on: before it the policy is untrained).
+    pub fn samples_on_policy(&self, iteration: usize) -> bool {
+        matches!(self, Algorithm::Mdgps(m) if m.sample_on_policy) && iteration > 0
+    }
+}
+
+/// MDGPS's own settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MdgpsSettings {
+    /// Sample the policy π_θ (mean plus its own noise, √Σ_π z) instead of the local
+    /// controllers (the reference's `sample_on_policy`).
+    pub sample_on_policy: bool,
+    /// Which cost estimates the step-size rule compares (the reference's `step_rule`).
+    pub step_rule: StepRule,
+}
+
 /// Everything the outer iteration depends on besides the environment, the demonstrations and
 /// the training state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GpsSettings {
     /// The run's seed: every draw is derived from it ([`crate::seeds`]).
     pub seed: u64,
+    pub algorithm: Algorithm,
     pub selection: DemoSelection,
     pub samples: SampleSettings,
     pub trajectory: TrajectorySettings,

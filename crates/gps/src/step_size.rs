@@ -1,11 +1,14 @@
-//! The step-size update (docs/design.md 4.5): the KL bound ε of each condition's next
+//! The step-size update (docs/design.md 4.5, 4.8): the KL bound ε of each condition's next
 //! controller update grows or shrinks with how well the last update's predicted improvement
-//! of the BADMM objective matched the actual one.
+//! matched the actual one: of the BADMM objective per condition ([`update_step_sizes`]), or
+//! under MDGPS of the expected cost, averaged over the conditions
+//! ([`update_step_sizes_mdgps`]).
 
 use lfd_core::badmm::{
     laplace_cost, laplace_objective, laplace_policy_kl, ObjectiveEstimates, StepSizeRule,
 };
 use lfd_core::lqg::forward_pass;
+use lfd_core::mdgps::{laplace_total_cost, next_step_mult, step_ratio, CostEstimates, StepRule};
 use lfd_core::{LfdError, LinearDynamics, LinearGaussianController, QuadraticCost};
 
 use crate::condition::ConditionState;
@@ -85,6 +88,57 @@ where
         cond.step_multiplier = rule
             .next_step_mult(cond.step_multiplier, prev.update_kl, horizon, estimates)
             .map_err(numerics("step size"))?;
+    }
+    Ok(())
+}
+
+/// MDGPS's step-size update (the reference's `AlgorithmMDGPS._stepadjust`; lfd-core
+/// [`lfd_core::mdgps`]): per condition the Laplace cost of the previous policy linearisation
+/// and of the previous C-step's controller (the current controller) under the previous
+/// model, and of the current linearisation `policy[c]` under this iteration's; with the
+/// samples' mean costs, averaged over the conditions into one ratio r that scales every
+/// condition's multiplier. Nothing changes before every condition has a previous iteration.
+pub fn update_step_sizes_mdgps<E, L>(
+    conditions: &mut [ConditionState],
+    models: &[ConditionModel],
+    costs: &[ConditionCost],
+    policy: &[PolicyAround],
+    settings: &TrajectorySettings,
+    rule: StepRule,
+) -> Result<(), GpsError<E, L>>
+where
+    E: std::error::Error + 'static,
+    L: std::error::Error + 'static,
+{
+    let mut estimates = Vec::with_capacity(conditions.len());
+    for (c, cond) in conditions.iter().enumerate() {
+        let Some(prev) = &cond.previous else {
+            return Ok(());
+        };
+        let (x0, s0) = (&prev.initial_mean, &prev.initial_covariance);
+        let before = |p: &LinearGaussianController| {
+            laplace_total_cost(p, &prev.dynamics, x0, s0, &prev.cost)
+        };
+        let (model, cost) = (&models[c], &costs[c].cost);
+        let (x0, s0) = (&model.initial_mean, &model.initial_covariance);
+        let now = laplace_total_cost(&policy[c].linearisation, &model.dynamics, x0, s0, cost);
+        let context = || format!("step size of condition {}", cond.name);
+        estimates.push(CostEstimates {
+            previous_laplace: before(&prev.policy_linearisation).map_err(numerics(context()))?,
+            previous_mc: prev.mean_cost,
+            predicted: before(&cond.controller).map_err(numerics(context()))?,
+            current_laplace: now.map_err(numerics(context()))?,
+            current_mc: costs[c].mean_cost,
+        });
+    }
+    let ratio = step_ratio(&estimates, rule).map_err(numerics("step size"))?;
+    for cond in conditions {
+        cond.step_multiplier = next_step_mult(
+            ratio,
+            cond.step_multiplier,
+            settings.min_step_multiplier,
+            settings.max_step_multiplier,
+        );
     }
     Ok(())
 }

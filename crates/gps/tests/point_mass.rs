@@ -5,12 +5,13 @@
 //! feedback law towards start + offset can serve both placements.
 //! Checks that the LfD cost falls, that each controller selects the demonstration of its own
 //! placement, that the policy ends where its controllers do, and that a run is a function of
-//! its seed whatever the thread count.
+//! its seed whatever the thread count, under BADMM and under MDGPS (sampling the controllers
+//! or the policy).
 
 use gps::{
-    BadmmSettings, ConditionState, DemoSelection, FitSettings, GlobalPolicy, GpsSettings,
-    IterationOutcome, MeanPolicy, PolicyFitSettings, PolicyLearner, Problem, RegressionBatch,
-    SampleSettings, TrajectorySettings,
+    Algorithm, BadmmSettings, ConditionState, DemoSelection, FitSettings, GlobalPolicy,
+    GpsSettings, IterationOutcome, MdgpsSettings, MeanPolicy, PolicyFitSettings, PolicyLearner,
+    Problem, RegressionBatch, SampleSettings, StepRule, TrajectorySettings,
 };
 use lfd_core::demo_targets::DemoTargets;
 use lfd_core::dynamics_fit::GmmPriorConfig;
@@ -251,9 +252,10 @@ impl PolicyLearner for LinearPolicy {
     }
 }
 
-fn settings(seed: u64) -> GpsSettings {
+fn settings(seed: u64, algorithm: Algorithm) -> GpsSettings {
     GpsSettings {
         seed,
+        algorithm,
         selection: DemoSelection::MixtureKl,
         samples: SampleSettings {
             per_condition: 5,
@@ -263,7 +265,13 @@ fn settings(seed: u64) -> GpsSettings {
         trajectory: TrajectorySettings {
             base_kl_step: 1.0,
             min_step_multiplier: 0.01,
-            max_step_multiplier: 10.0,
+            // MDGPS's steps are bounded by its KL to the policy rather than by the duals, and
+            // at 10 its multiplier swings the KL between 2 and 200 nats here; 3 is what the
+            // reference's MDGPS example (mjc_mdgps_example) uses.
+            max_step_multiplier: match algorithm {
+                Algorithm::Badmm => 10.0,
+                Algorithm::Mdgps(_) => 3.0,
+            },
             inner_iterations: 2,
             action_penalty: 1e-3,
             pressure_penalty: 0.0,
@@ -289,6 +297,7 @@ fn settings(seed: u64) -> GpsSettings {
 fn train(
     seed: u64,
     iterations: usize,
+    algorithm: Algorithm,
 ) -> (
     Vec<IterationOutcome<[f64; 3]>>,
     Vec<ConditionState>,
@@ -296,7 +305,7 @@ fn train(
 ) {
     let environment = PointMass::new();
     let targets = demo_targets();
-    let settings = settings(seed);
+    let settings = settings(seed, algorithm);
     let problem = Problem {
         environment: &environment,
         targets: &targets,
@@ -335,21 +344,32 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
 }
 
-#[test]
-fn cost_falls_each_controller_selects_its_demonstration_and_the_policy_follows() {
-    let (outcomes, conditions, learner) = train(3, 8);
+const MDGPS: Algorithm = Algorithm::Mdgps(MdgpsSettings {
+    sample_on_policy: false,
+    step_rule: StepRule::Laplace,
+});
+const MDGPS_ON_POLICY: Algorithm = Algorithm::Mdgps(MdgpsSettings {
+    sample_on_policy: true,
+    step_rule: StepRule::Laplace,
+});
+
+/// Trains `algorithm` for `iterations` iterations and checks that the cost falls, that each
+/// controller follows its own placement's demonstration and that the policy ends where its
+/// controllers do.
+fn check_cost_selection_and_policy(algorithm: Algorithm, iterations: usize) {
+    let (outcomes, conditions, learner) = train(3, iterations, algorithm);
     let (first, last) = (&outcomes[0], &outcomes[outcomes.len() - 1]);
     for c in 0..2 {
         let (before, after) = (first.conditions[c].mean_cost, last.conditions[c].mean_cost);
         assert!(
             after < 0.2 * before,
-            "condition {c}: LfD cost {before} -> {after}"
+            "{algorithm:?}, condition {c}: LfD cost {before} -> {after}"
         );
         let weights = &last.conditions[c].correspondence;
         let own: f64 = (0..HORIZON).map(|t| weights[t * 2 + c]).sum::<f64>() / HORIZON as f64;
         assert!(
             own > 0.9,
-            "condition {c} follows its own demonstration with mean weight {own}"
+            "{algorithm:?}: condition {c} follows its own demonstration with mean weight {own}"
         );
     }
     let environment = PointMass::new();
@@ -362,23 +382,65 @@ fn cost_falls_each_controller_selects_its_demonstration_and_the_policy_follows()
             .unwrap();
         assert!(
             distance(controller_end, GOALS[c]) < 0.03,
-            "controller {c} ends at {controller_end:?}"
+            "{algorithm:?}: controller {c} ends at {controller_end:?}"
         );
         assert!(
             distance(policy_end, controller_end) < 0.03,
-            "policy at {c} ends at {policy_end:?}, its controller at {controller_end:?}"
+            "{algorithm:?}: policy at {c} ends at {policy_end:?}, its controller at {controller_end:?}"
         );
     }
 }
 
 #[test]
-fn a_run_is_a_function_of_its_seed_whatever_the_thread_count() {
+fn cost_falls_each_controller_selects_its_demonstration_and_the_policy_follows() {
+    check_cost_selection_and_policy(Algorithm::Badmm, 8);
+}
+
+/// 12 iterations rather than 8: MDGPS takes one C-step per iteration (BADMM two inner ones
+/// here), and its step multiplier swings before it settles; by 12 its policies end within 2
+/// cm of the goals (BADMM's within 2.1 cm at 8).
+#[test]
+fn under_mdgps_too() {
+    check_cost_selection_and_policy(MDGPS, 12);
+}
+
+#[test]
+fn under_mdgps_sampling_the_policy_too() {
+    check_cost_selection_and_policy(MDGPS_ON_POLICY, 12);
+}
+
+/// MDGPS's C-step stays within its KL bound to the policy linearisation, and its step-size
+/// rule moves the multipliers of both conditions by the same ratio (so their KL budgets,
+/// equal at the start, stay equal).
+#[test]
+fn mdgps_moves_every_step_multiplier_by_one_ratio() {
+    let (outcomes, _, _) = train(3, 5, MDGPS);
+    let budgets: Vec<[f64; 2]> = outcomes
+        .iter()
+        .map(|o| [o.conditions[0].kl_budget, o.conditions[1].kl_budget])
+        .collect();
+    for (o, b) in outcomes.iter().zip(&budgets) {
+        assert_eq!(b[0], b[1], "budgets {budgets:?}");
+        for c in &o.conditions {
+            assert!(c.rejection.is_some() || c.update_kl <= 1.1 * c.kl_budget);
+            assert!(c.policy_kl.is_finite() && c.policy_kl >= 0.0);
+        }
+    }
+    assert!(
+        budgets.windows(2).any(|w| w[0] != w[1]),
+        "the step multiplier never moved: {budgets:?}"
+    );
+}
+
+/// Trains 3 iterations at `seed` on one thread and on the default pool; the two must agree
+/// bit for bit, and another seed must differ.
+fn check_seed_and_thread_count(algorithm: Algorithm) {
     let serial = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap();
-    let (a, conditions_a, learner_a) = serial.install(|| train(5, 3));
-    let (b, conditions_b, learner_b) = train(5, 3);
+    let (a, conditions_a, learner_a) = serial.install(|| train(5, 3, algorithm));
+    let (b, conditions_b, learner_b) = train(5, 3, algorithm);
     assert_eq!(conditions_a, conditions_b);
     assert_eq!(learner_a.theta, learner_b.theta);
     let costs = |o: &[IterationOutcome<[f64; 3]>]| -> Vec<f64> {
@@ -387,6 +449,16 @@ fn a_run_is_a_function_of_its_seed_whatever_the_thread_count() {
             .collect()
     };
     assert_eq!(costs(&a), costs(&b));
-    let (c, _, _) = train(6, 3);
+    let (c, _, _) = train(6, 3, algorithm);
     assert_ne!(costs(&a), costs(&c));
+}
+
+#[test]
+fn a_run_is_a_function_of_its_seed_whatever_the_thread_count() {
+    check_seed_and_thread_count(Algorithm::Badmm);
+}
+
+#[test]
+fn an_mdgps_run_is_a_function_of_its_seed_whatever_the_thread_count() {
+    check_seed_and_thread_count(MDGPS_ON_POLICY);
 }

@@ -24,6 +24,7 @@ pub mod layout;
 pub mod lfd_cost;
 pub mod linalg;
 pub mod lqg;
+pub mod mdgps;
 pub mod policy_linearisation;
 pub mod quadratic_cost;
 pub mod sample;

@@ -323,6 +323,20 @@ fn header(s: &mut String, summary: &ReproduceSummary) {
             summary.training_iterations.unwrap_or(0)
         );
     }
+    let mut beyond: Vec<String> = Vec::new();
+    for r in &summary.reports {
+        let name = r.report.method.name();
+        if r.report.method.beyond_paper() && !beyond.contains(&name) {
+            beyond.push(name);
+        }
+    }
+    if !beyond.is_empty() {
+        let _ = writeln!(
+            s,
+            "- beyond the paper: {} (ours trained by mirror-descent GPS instead of BADMM); no claim of the paper is attached to it",
+            beyond.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")
+        );
+    }
     let _ = writeln!(s, "- raw measurements: `measurements.csv`, `results.json`; per job: `eval/<task>_<method>_seed<S>.json`, `runs/<task>_<method>_seed<S>/`, `logs/<task>_<method>_seed<S>.log`\n");
 }
 

@@ -175,7 +175,11 @@ fn compare_backward(
     Ok(())
 }
 
-fn compare_controller(case: &Case, c: &LinearGaussianController, rtol: f64) -> Result<(), String> {
+pub fn compare_controller(
+    case: &Case,
+    c: &LinearGaussianController,
+    rtol: f64,
+) -> Result<(), String> {
     let (t, du) = (c.horizon(), c.action_dim());
     let per_step = |f: fn(&LinearGaussianController, usize) -> &[f64]| -> Vec<f64> {
         (0..t).flat_map(|s| f(c, s).to_vec()).collect()

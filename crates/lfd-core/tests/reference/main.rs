@@ -1,12 +1,14 @@
 //! Reference test: every `*.json` case in `LFD_REFERENCE_DIR` (default
 //! `../shared/reference/gps` relative to the project root) is dispatched on `config.kind` to a
 //! check that compares lfd-core with the public GPS implementation's outputs, to the
-//! tolerances of that folder's README.
+//! tolerances of that folder's README. The MDGPS cases are kept in this repository
+//! (`tests/reference/mdgps/`, from `scripts/gen_mdgps_reference.py`) and checked the same way.
 
 mod common;
 mod dynamics_checks;
 mod fingerprint;
 mod lqr_checks;
+mod mdgps_checks;
 
 use common::{Case, Check};
 use std::path::PathBuf;
@@ -21,13 +23,24 @@ fn reference_dir() -> PathBuf {
 fn all_checks() -> Vec<(&'static str, Check)> {
     let mut checks = lqr_checks::checks();
     checks.extend(dynamics_checks::checks());
+    checks.extend(mdgps_checks::checks());
     checks
 }
 
 #[test]
 fn every_reference_case_matches() {
-    let dir = reference_dir();
-    let entries = std::fs::read_dir(&dir)
+    check_every_case_in(&reference_dir());
+}
+
+#[test]
+fn every_mdgps_reference_case_matches() {
+    check_every_case_in(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/reference/mdgps"));
+}
+
+/// Dispatches every `*.json` case in `dir` on its `config.kind`; fails listing every case
+/// that does not match.
+fn check_every_case_in(dir: &std::path::Path) {
+    let entries = std::fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("reference directory {} unreadable: {e}", dir.display()));
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
