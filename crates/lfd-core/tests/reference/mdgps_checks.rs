@@ -51,9 +51,11 @@ fn cost(
     prefix: &str,
     (t, dx, du): (usize, usize, usize),
 ) -> Result<QuadraticCost, String> {
-    let constant = match v.get(format!("{prefix}cc")) {
-        Some(_) => array(v, &format!("{prefix}cc"))?,
-        None => vec![0.0; t],
+    let key = format!("{prefix}cc");
+    let constant = if v.get(&key).is_some() {
+        array(v, &key)?
+    } else {
+        vec![0.0; t]
     };
     let (h, g) = (
         array(v, &format!("{prefix}Cm"))?,
