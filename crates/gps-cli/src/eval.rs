@@ -259,13 +259,16 @@ pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<St
     (mean, std)
 }
 
-/// The method of a training run, from its config's demonstration selection and whether it
-/// trains at any extra training placement (`ours_dense`).
+/// The method of a training run, from its config's demonstration selection and, for the
+/// paper's selection, its algorithm (MDGPS: `ours_mdgps`) and whether it trains at any extra
+/// training placement (`ours_dense`); the baselines keep their names under either algorithm.
 pub fn method_of(config: &crate::config::TrainConfig) -> Method {
+    let mdgps = !config.algorithm.is_default();
     let extra = hand_sim::scene::placements(config.task)
         .into_iter()
         .any(|p| p.split == Split::ExtraTrain && config.conditions.contains(&p.name));
     match config.demos.selection {
+        Selection::MixtureKl if mdgps => Method::OursMdgps,
         Selection::MixtureKl if extra => Method::OursDense,
         Selection::MixtureKl => Method::Ours,
         Selection::Oracle { .. } => Method::Oracle,

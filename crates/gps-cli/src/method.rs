@@ -9,9 +9,13 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 pub enum Method {
     /// Trained with the paper's demonstration selection by mixture-KL correspondence.
     Ours,
-    /// Beyond the paper: ours with local controllers at the task's extra training placements
-    /// too (`Split::ExtraTrain`): `ours_dense`.
+    /// Ours with local controllers at the task's extra training placements too
+    /// (`Split::ExtraTrain`): `ours_dense`, beyond the paper ([`Method::beyond_paper`]).
     OursDense,
+    /// Ours with mirror-descent GPS in place of BADMM (`[algorithm] kind = "mdgps"`):
+    /// `ours_mdgps`, beyond the paper ([`Method::beyond_paper`]); no claim of the paper is
+    /// checked on it.
+    OursMdgps,
     /// Trained with the hand-made controller-to-demonstration assignment.
     Oracle,
     /// Trained with one controller following demonstration N (1-based, as the paper numbers
@@ -33,6 +37,7 @@ impl Method {
         match self {
             Method::Ours => "ours".into(),
             Method::OursDense => "ours_dense".into(),
+            Method::OursMdgps => "ours_mdgps".into(),
             Method::Oracle => "oracle".into(),
             Method::SingleDemo(n) => format!("single_demo_{n}"),
             Method::HandDesigned => "hand_designed".into(),
@@ -41,12 +46,19 @@ impl Method {
         }
     }
 
+    /// Whether the method goes beyond the paper's experiments (its reports mark it so, and
+    /// no claim is attached to it).
+    pub fn beyond_paper(self) -> bool {
+        matches!(self, Method::OursMdgps | Method::OursDense)
+    }
+
     /// The method of a name; an unknown name is an error listing the forms.
     pub fn from_name(name: &str) -> Result<Method, String> {
         let number = |rest: &str| rest.parse::<usize>().ok().filter(|&n| n >= 1);
         let method = match name {
             "ours" => Some(Method::Ours),
             "ours_dense" => Some(Method::OursDense),
+            "ours_mdgps" => Some(Method::OursMdgps),
             "oracle" => Some(Method::Oracle),
             "hand_designed" => Some(Method::HandDesigned),
             _ => {
@@ -67,8 +79,8 @@ impl Method {
         };
         method.ok_or_else(|| {
             format!(
-                "unknown method `{name}`, expected ours, ours_dense, oracle, single_demo_N, hand_designed, \
-                 hand_designed_N or hand_designed_<sequence>"
+                "unknown method `{name}`, expected ours, ours_mdgps, ours_dense, oracle, \
+                 single_demo_N, hand_designed, hand_designed_N or hand_designed_<sequence>"
             )
         })
     }
@@ -110,6 +122,7 @@ mod tests {
         for method in [
             Method::Ours,
             Method::OursDense,
+            Method::OursMdgps,
             Method::Oracle,
             Method::SingleDemo(2),
             Method::HandDesigned,
