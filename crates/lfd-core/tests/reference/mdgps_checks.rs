@@ -180,6 +180,9 @@ fn prefixed(c: &Value, when: &str) -> Value {
     Value::Object(out)
 }
 
+/// Reads one cost estimate of a condition.
+type Field = fn(&CostEstimates) -> f64;
+
 /// `_stepadjust`: the estimates per condition, then one ratio for all conditions.
 fn check_stepadjust(case: &Case) -> Result<(), String> {
     let dims = sizes(case)?;
@@ -196,7 +199,7 @@ fn check_stepadjust(case: &Case) -> Result<(), String> {
         .map(|c| estimates(c, dims))
         .collect::<Result<_, _>>()?;
     let reference = &case.outputs["estimates"];
-    let fields: [(&str, fn(&CostEstimates) -> f64); 5] = [
+    let fields: [(&str, Field); 5] = [
         ("prev_laplace", |e| e.previous_laplace),
         ("prev_predicted", |e| e.predicted),
         ("cur_laplace", |e| e.current_laplace),
