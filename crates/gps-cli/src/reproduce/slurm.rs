@@ -331,8 +331,9 @@ mod tests {
             &resources,
         );
         assert!(s.starts_with("#!/bin/bash\n"));
+        // The bottle's three methods (ours, ours_mdgps, hand_designed) at two seeds.
         for line in [
-            "#SBATCH --array=0-3",
+            "#SBATCH --array=0-5",
             "#SBATCH --output=/shared/o'ut/slurm/logs/task_%a.log",
             "#SBATCH --partition=cpu",
             "#SBATCH --cpus-per-task=2",
