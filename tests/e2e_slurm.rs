@@ -19,11 +19,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The task of the comparison: the bottle plans two jobs (its trained `ours` and the
-/// hand-designed grasp), the fewest of any task, and still trains a method, evaluates both
-/// and checks the bottle's claims.
+/// The task of the comparison: the bottle plans three jobs (its trained `ours` and
+/// `ours_mdgps`, and the hand-designed grasp), the fewest of any task, and still trains a
+/// method, evaluates each and checks the bottle's claims.
 const TASK: &str = "bottle";
-const JOBS: usize = 2;
+const JOBS: usize = 3;
 
 /// The programs the cluster needs, looked up on PATH and in the sbin folders.
 const PROGRAMS: [&str; 7] = [
@@ -417,7 +417,8 @@ fn a_slurm_reproduce_equals_the_local_one_and_resubmits_its_failed_tasks() {
     });
     assert!(run.stdout.contains("claims hold"), "{}", run.stdout);
     assert!(
-        run.stderr.contains("submitted 2 array tasks as Slurm job"),
+        run.stderr
+            .contains(&format!("submitted {JOBS} array tasks as Slurm job")),
         "{}",
         run.stderr
     );
@@ -427,7 +428,10 @@ fn a_slurm_reproduce_equals_the_local_one_and_resubmits_its_failed_tasks() {
     assert!(summary["command"].as_str().unwrap().contains("--slurm"));
     assert_eq!(summary["ran_on"], "slurm_array");
     let md = std::fs::read_to_string(slurm.join("report.md")).unwrap();
-    assert!(md.contains("as a Slurm array of 2 tasks"), "{md}");
+    assert!(
+        md.contains(&format!("as a Slurm array of {JOBS} tasks")),
+        "{md}"
+    );
     assert_eq!(
         read_json(&local.join("results.json"))["ran_on"],
         "local_pool"
