@@ -475,7 +475,10 @@ fn a_slurm_reproduce_equals_the_local_one_and_resubmits_its_failed_tasks() {
         &["--resubmit-failed", "--poll-seconds", "1", "--quiet"],
         &env,
     )
-    .expect_error("a failing array task", &["1 of 2 jobs failed", &job, &log]);
+    .expect_error(
+        "a failing array task",
+        &[&format!("1 of {JOBS} jobs failed"), &job, &log],
+    );
     let failed = &read_json(&slurm.join("results.json"))["failed_jobs"];
     assert_eq!(failed.as_array().unwrap().len(), 1, "{failed}");
     assert_eq!(failed[0]["job"], job.as_str());
