@@ -354,6 +354,13 @@ fn a_slurm_reproduce_equals_the_local_one_and_resubmits_its_failed_tasks() {
     });
     let reference = results(&local);
     assert_eq!(reference.1.len(), JOBS);
+    // --collect is for Slurm runs: a local reproduce has no submission to time it from.
+    let before = std::fs::read(local.join("report.md")).unwrap();
+    reproduce(&local, &["--collect"], &[]).expect_error(
+        "--collect of a local reproduce",
+        &["submissions.json", "no Slurm submission"],
+    );
+    assert_eq!(std::fs::read(local.join("report.md")).unwrap(), before);
 
     // sbatch missing from PATH: a clear error, and nothing submitted.
     let slurm = dir.path().join("slurm");

@@ -136,9 +136,17 @@ pub fn collect(out: &Path) -> Result<ReproduceSummary, CliError> {
     let layout = Layout { out: out.into() };
     let plan = plan::load(&layout.plan())?;
     let submissions = slurm::submissions(&layout)?;
+    // The wall time runs from the first submission; without one (a local reproduce, which
+    // writes its own report) there is nothing to measure it from.
+    let Some(first) = submissions.first().map(|s| s.submitted_at) else {
+        return Err(CliError::file(
+            slurm::SlurmLayout::new(&layout).submissions(),
+            "--collect reports a reproduce submitted with --slurm, and this folder records no \
+             Slurm submission; a local reproduce writes its own report (run it again with the \
+             same settings to write it again)",
+        ));
+    };
     let tasks = submissions.last().map_or(0, |s| s.tasks.len());
-    // The wall time from the first submission to the last finished job.
-    let first = submissions.first().map_or(0, |s| s.submitted_at);
     let last = finished_outcomes(&layout, &plan)?
         .values()
         .filter_map(|o| {
