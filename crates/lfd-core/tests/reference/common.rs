@@ -3,6 +3,12 @@
 use serde_json::Value;
 use std::path::Path;
 
+/// The reference README's tolerance for exact passes (forward, backward with its debug
+/// values and etas, KL, the BADMM and MDGPS cost terms, the Laplace estimates).
+pub const RTOL_EXACT_PASS: f64 = 1e-8;
+/// The reference README's tolerance for the dual gradient descent (the η search).
+pub const RTOL_DGD: f64 = 1e-6;
+
 /// A check of one case kind; returns a message naming the key and worst element on failure.
 pub type Check = fn(&Case) -> Result<(), String>;
 

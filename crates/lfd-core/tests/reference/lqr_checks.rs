@@ -1,17 +1,12 @@
 //! Reference checks of the KL-constrained LQG and the BADMM cost augmentation.
 
-use crate::common::{compare, compare_scalar, Case, Check};
+use crate::common::{compare, compare_scalar, Case, Check, RTOL_DGD, RTOL_EXACT_PASS};
 use lfd_core::badmm::BadmmDuals;
 use lfd_core::lqg::{
     backward_pass_traced, dual_gradient_descent, forward_pass, trajectory_kl, BackwardResult,
     BackwardTrace, BadmmAugmentation, CostAugmentation, DualSettings, TrajOptAugmentation,
 };
 use lfd_core::{LinearDynamics, LinearGaussianController, QuadraticCost};
-
-/// The README's tolerance for forward, backward (incl. debug and etas), KL and BADMM costs.
-const RTOL_EXACT_PASS: f64 = 1e-8;
-/// The README's tolerance for the dual gradient descent.
-const RTOL_DGD: f64 = 1e-6;
 
 /// The case kinds this module checks, with their check functions.
 pub fn checks() -> Vec<(&'static str, Check)> {

@@ -3,17 +3,12 @@
 //! cases live in this repository (`tests/reference/mdgps/`), written by
 //! `scripts/gen_mdgps_reference.py` from the reference's own code.
 
-use crate::common::{compare, compare_scalar, Array, Case, Check};
+use crate::common::{compare, compare_scalar, Array, Case, Check, RTOL_DGD, RTOL_EXACT_PASS};
 use crate::lqr_checks::{compare_controller, dynamics_from, sizes};
 use lfd_core::lqg::{dual_gradient_descent, CostAugmentation, DualSettings, TrajOptAugmentation};
 use lfd_core::mdgps::{laplace_total_cost, next_step_mult, step_ratio, CostEstimates, StepRule};
 use lfd_core::{LinearGaussianController, QuadraticCost};
 use serde_json::Value;
-
-/// The cost terms and the Laplace estimates are exact passes (the README's 1e-8).
-const RTOL_EXACT_PASS: f64 = 1e-8;
-/// The η search (the README's 1e-6).
-const RTOL_DGD: f64 = 1e-6;
 
 /// The case kinds this module checks, with their check functions.
 pub fn checks() -> Vec<(&'static str, Check)> {
