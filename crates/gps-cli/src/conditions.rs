@@ -10,13 +10,18 @@ use crate::error::CliError;
 /// The key's name, as errors and the TOML file spell it.
 pub const KEY: &str = "conditions";
 
-/// The names of `task`'s training placements in the scene's order: the default `conditions`.
-pub fn training_placements(task: hand_sim::Task) -> Vec<String> {
+/// The names of `task`'s placements whose split passes `keep`, in the scene's order.
+fn placement_names(task: hand_sim::Task, keep: impl Fn(Split) -> bool) -> Vec<String> {
     hand_sim::scene::placements(task)
         .into_iter()
-        .filter(|p| p.split == Split::Train)
+        .filter(|p| keep(p.split))
         .map(|p| p.name)
         .collect()
+}
+
+/// The names of `task`'s training placements in the scene's order: the default `conditions`.
+pub fn training_placements(task: hand_sim::Task) -> Vec<String> {
+    placement_names(task, |split| split == Split::Train)
 }
 
 /// Fills in the default `conditions` of a config table that does not set the key, so that the
@@ -43,11 +48,7 @@ pub fn insert_default(table: &mut toml::Table) {
 /// The names of every placement of `task` a controller may be trained at: the default
 /// training placements, then the extra ones (`Split::ExtraTrain`), in the scene's order.
 pub fn trainable_placements(task: hand_sim::Task) -> Vec<String> {
-    hand_sim::scene::placements(task)
-        .into_iter()
-        .filter(|p| p.split.is_training())
-        .map(|p| p.name)
-        .collect()
+    placement_names(task, Split::is_training)
 }
 
 /// Checks that `names` is a non-empty list of distinct training placements of `task` (the
