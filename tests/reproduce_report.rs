@@ -611,3 +611,111 @@ fn a_killed_reproduce_resumes_to_the_same_report_and_retries_only_failed_jobs() 
     );
     assert_eq!(a.2, b.2, "claims after the retry");
 }
+
+/// `reproduce --local-bound`: one job per held-out placement, each trained at that placement
+/// alone and evaluated there only, its noise-free controller as the bound and its policy
+/// beside it, at the evaluation seeds every method shares; the abacus, which has no held-out
+/// placement, is refused.
+#[test]
+fn a_local_bound_trains_and_evaluates_each_held_out_placement_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bound");
+    reproduce(
+        &out,
+        &["--local-bound", "--tasks", "abacus", "--seeds", "1"],
+    )
+    .expect_error(
+        "a local bound of the abacus",
+        &["--local-bound", "abacus", "valve or bottle"],
+    );
+    reproduce(
+        &out,
+        &[
+            "--local-bound",
+            "--tasks",
+            "valve",
+            "--seeds",
+            "1",
+            "--samples",
+            "1",
+        ],
+    )
+    .expect_success("reproduce --local-bound --tasks valve");
+    let held_out: Vec<&str> = VALVE_PLACEMENTS
+        .iter()
+        .copied()
+        .filter(|p| p.starts_with("val_") || p.starts_with("test_"))
+        .collect();
+    let results = read_json(&out.join("results.json"));
+    let rows = results["local_bound"].as_array().expect("local_bound rows");
+    let placements: BTreeSet<&str> = rows
+        .iter()
+        .map(|r| r["placement"].as_str().unwrap())
+        .collect();
+    assert_eq!(placements, held_out.iter().copied().collect());
+    assert!(results["claims"].as_array().unwrap().is_empty(), "no claim");
+    for placement in &held_out {
+        let name = format!("valve_local_bound_{placement}_seed1");
+        let outcome = read_json(&out.join("jobs").join(format!("{name}.json")));
+        for key in ["report", "bound_policy"] {
+            let evaluated: Vec<&str> = outcome[key]["placements"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| p["name"].as_str().unwrap())
+                .collect();
+            assert_eq!(evaluated, [*placement], "{name}: {key}");
+        }
+        assert!(
+            outcome["report"]["run"]
+                .as_str()
+                .unwrap()
+                .contains("noise-free controller"),
+            "{name}: the bound is the controller's"
+        );
+        let config =
+            std::fs::read_to_string(out.join("runs").join(&name).join("config.toml")).unwrap();
+        assert!(
+            config.contains(&format!("conditions = [\"{placement}\"]")),
+            "{name} trains at its placement alone: {config}"
+        );
+        // The policy's sample at its placement has the seed an eval of every placement gives it.
+        let seed = &outcome["bound_policy"]["placements"][0]["samples"][0]["seed"];
+        let eval = dir.path().join(format!("eval_{placement}"));
+        gps_cli([
+            "eval",
+            "--task",
+            "valve",
+            "--run",
+            out.join("runs").join(&name).to_str().unwrap(),
+            "--placements",
+            "validation,test",
+            "--samples",
+            "1",
+            "--out",
+            eval.to_str().unwrap(),
+        ])
+        .expect_success("eval of a local-bound run");
+        let report = read_json(&eval.join("report.json"));
+        let same = report["placements"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == *placement)
+            .unwrap();
+        assert_eq!(&same["samples"][0]["seed"], seed, "{name}");
+        assert_eq!(
+            same["samples"][0]["measures"],
+            outcome["bound_policy"]["placements"][0]["samples"][0]["measures"],
+            "{name}: the policy's evaluation is eval's"
+        );
+    }
+    let md = std::fs::read_to_string(out.join("local_bound.md")).unwrap();
+    assert!(md.contains("--local-bound --tasks valve"), "{md}");
+    for placement in &held_out {
+        assert!(
+            md.contains(&format!("| {placement} |")),
+            "{placement}: {md}"
+        );
+    }
+}

@@ -51,9 +51,23 @@ pub fn trainable_placements(task: hand_sim::Task) -> Vec<String> {
     placement_names(task, Split::is_training)
 }
 
+/// Whether a controller may be trained at a placement of `split`: a training split, or, in
+/// a local-bound run (`local_bound = true`), a held-out one.
+fn trainable(split: Split, local_bound: bool) -> bool {
+    if local_bound {
+        matches!(split, Split::Validation | Split::Test)
+    } else {
+        split.is_training()
+    }
+}
+
 /// Checks that `names` is a non-empty list of distinct training placements of `task` (the
-/// paper's or the extra ones); the message names the key and lists the valid names.
-pub fn validate(task: hand_sim::Task, names: &[String]) -> Result<(), String> {
+/// paper's or the extra ones), or, when `local_bound`, exactly one validation or test
+/// placement; the message names the key and lists the valid names.
+pub fn validate(task: hand_sim::Task, names: &[String], local_bound: bool) -> Result<(), String> {
+    if local_bound {
+        return validate_local_bound(task, names);
+    }
     let valid = trainable_placements(task);
     let expected = format!(
         "expected distinct training placements of task `{}`: {}",
@@ -81,15 +95,38 @@ pub fn validate(task: hand_sim::Task, names: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+/// The check of a local-bound run's `conditions`: one validation or test placement.
+fn validate_local_bound(task: hand_sim::Task, names: &[String]) -> Result<(), String> {
+    let valid = placement_names(task, |split| trainable(split, true));
+    let expected = format!(
+        "with `local_bound = true` expected exactly one validation or test placement of task \
+         `{}`: {}",
+        task.name(),
+        valid.join(", ")
+    );
+    match names {
+        [name] if valid.contains(name) => Ok(()),
+        [name] => Err(format!("key `{KEY}`: `{name}` is not one; {expected}")),
+        _ => Err(format!(
+            "key `{KEY}`: lists {} placements; {expected}",
+            names.len()
+        )),
+    }
+}
+
 /// The scene indices of the (validated) condition `names`, in their listed order.
-pub fn scene_indices(scene: &hand_sim::Scene, names: &[String]) -> Result<Vec<usize>, CliError> {
+pub fn scene_indices(
+    scene: &hand_sim::Scene,
+    names: &[String],
+    local_bound: bool,
+) -> Result<Vec<usize>, CliError> {
     names
         .iter()
         .map(|name| {
             scene
                 .conditions()
                 .iter()
-                .position(|c| c.name == *name && c.split.is_training())
+                .position(|c| c.name == *name && trainable(c.split, local_bound))
                 .ok_or_else(|| CliError::Config {
                     file: "the run's configuration".into(),
                     message: format!(
@@ -132,14 +169,14 @@ mod tests {
     #[test]
     fn subsets_in_any_order_are_valid_and_bad_lists_name_the_valid_ones() {
         let valve = hand_sim::Task::Valve;
-        assert!(validate(valve, &names(&["train_elsewhere", "train_cw"])).is_ok());
+        assert!(validate(valve, &names(&["train_elsewhere", "train_cw"]), false).is_ok());
         for (bad, why) in [
             (&[][..], "empty"),
             (&["train_cw", "nowhere"][..], "`nowhere` is not a placement"),
             (&["test_a"][..], "`test_a` is a test placement"),
             (&["train_cw", "train_cw"][..], "`train_cw` is listed twice"),
         ] {
-            let message = validate(valve, &names(bad)).unwrap_err();
+            let message = validate(valve, &names(bad), false).unwrap_err();
             assert!(message.contains("key `conditions`"), "{message}");
             assert!(message.contains(why), "{message}");
             assert!(
@@ -147,5 +184,28 @@ mod tests {
                 "{message}"
             );
         }
+    }
+
+    #[test]
+    fn a_local_bound_trains_at_exactly_one_held_out_placement() {
+        let valve = hand_sim::Task::Valve;
+        for ok in ["val_b", "test_a"] {
+            assert!(validate(valve, &names(&[ok]), true).is_ok(), "{ok}");
+        }
+        for (bad, why) in [
+            (&["train_cw"][..], "`train_cw` is not one"),
+            (&["extra_a"][..], "`extra_a` is not one"),
+            (&["val_a", "val_b"][..], "lists 2 placements"),
+            (&[][..], "lists 0 placements"),
+        ] {
+            let message = validate(valve, &names(bad), true).unwrap_err();
+            assert!(message.contains("key `conditions`"), "{message}");
+            assert!(message.contains(why), "{message}");
+            assert!(message.contains("val_a, val_b"), "{message}");
+        }
+        let scene = hand_sim::Scene::new(valve, hand_sim::HandParams::default()).unwrap();
+        let at = scene_indices(&scene, &names(&["val_b"]), true).unwrap();
+        assert_eq!(scene.conditions()[at[0]].name, "val_b");
+        assert!(scene_indices(&scene, &names(&["val_b"]), false).is_err());
     }
 }

@@ -24,6 +24,11 @@ pub struct TrainConfig {
     /// trained every training placement ([`TrainConfig::fill_default_conditions`]).
     #[serde(default)]
     pub conditions: Vec<String>,
+    /// `local_bound = true`: the run is an upper bound at one held-out placement, not a method
+    /// (see `reproduce --local-bound`): `conditions` must then name exactly one validation or
+    /// test placement, which no other run may train at. Absent (and not written) otherwise.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub local_bound: bool,
     pub demos: DemoConfig,
     pub samples: SampleConfig,
     pub controller: ControllerConfig,
@@ -448,7 +453,7 @@ impl TrainConfig {
         at_least("iterations", self.iterations, 1)?;
         at_least("samples.per_condition", self.samples.per_condition, 2)?;
         let task = self.task;
-        crate::conditions::validate(task, &self.conditions)?;
+        crate::conditions::validate(task, &self.conditions, self.local_bound)?;
         if let Selection::Oracle { assignment } = &self.demos.selection {
             if assignment.len() != self.conditions.len() {
                 return Err(format!(

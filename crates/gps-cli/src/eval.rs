@@ -312,17 +312,35 @@ pub fn ghost_demos(
 
 /// The report of a trained run's `policy.json` (method name from its saved config).
 pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
-    let config = crate::train::saved_config(&args.run)?;
-    if config.task != args.task {
+    let scene = scene_for(args.task, &args.settings)?;
+    let (config, policy) = load_run_policy(args.task, &args.run, &scene)?;
+    evaluate(
+        &scene,
+        &MeanPolicy(&policy),
+        method_of(&config),
+        &args.run.display().to_string(),
+        &args.settings,
+    )
+}
+
+/// A trained run's saved config and `policy.json`, checked against `task` and against the
+/// state and action sizes of `scene`; an error names the file.
+pub fn load_run_policy(
+    task: hand_sim::Task,
+    run: &Path,
+    scene: &hand_sim::Scene,
+) -> Result<(crate::config::TrainConfig, PolicySnapshot), CliError> {
+    let config = crate::train::saved_config(run)?;
+    if config.task != task {
         return Err(CliError::file(
-            args.run.join("config.toml"),
+            run.join("config.toml"),
             format!(
                 "the run was trained on task `{}`, not `{}`",
-                config.task, args.task
+                config.task, task
             ),
         ));
     }
-    let policy_path = args.run.join("policy.json");
+    let policy_path = run.join("policy.json");
     let bytes = std::fs::read(&policy_path)
         .map_err(|e| CliError::file(&policy_path, format!("no trained policy: {e}")))?;
     let policy: PolicySnapshot =
@@ -330,7 +348,6 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     policy
         .validate()
         .map_err(|e| CliError::file(&policy_path, e))?;
-    let scene = scene_for(args.task, &args.settings)?;
     if policy.state_dim != scene.layout().state_dim()
         || policy.action_dim != scene.layout().action_dim()
     {
@@ -339,13 +356,7 @@ pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
             "the policy's state or action size does not match the task",
         ));
     }
-    evaluate(
-        &scene,
-        &MeanPolicy(&policy),
-        method_of(&config),
-        &args.run.display().to_string(),
-        &args.settings,
-    )
+    Ok((config, policy))
 }
 
 /// How an evaluation samples: per placement `samples` rollouts with seeds derived from `seed`.
@@ -471,11 +482,24 @@ pub fn evaluate(
     run: &str,
     settings: &EvalSettings,
 ) -> Result<EvalReport, CliError> {
+    let chosen = chosen_conditions(scene, settings.placements)?;
+    evaluate_conditions(scene, policy, method, run, settings, &chosen)
+}
+
+/// [`evaluate`] at the conditions `chosen` of `scene` (indices into its conditions), in
+/// that order, whatever `settings.placements` says.
+pub fn evaluate_conditions(
+    scene: &hand_sim::Scene,
+    policy: &dyn lfd_core::Policy,
+    method: Method,
+    run: &str,
+    settings: &EvalSettings,
+    chosen: &[usize],
+) -> Result<EvalReport, CliError> {
     if settings.samples == 0 {
         return Err(CliError::Usage("--samples: expected at least 1".into()));
     }
     let task = scene.task();
-    let chosen = chosen_conditions(scene, settings.placements)?;
     let vented = Vented {
         inner: policy,
         chambers: &settings.vent.0,

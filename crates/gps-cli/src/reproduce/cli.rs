@@ -84,6 +84,12 @@ pub struct ReproduceCli {
     /// seed, locally or with --slurm, with a table of results per grid point (OUT/sweep.md).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["tasks", "seeds", "samples", "quick", "seed", "job", "collect", "resubmit_failed"])]
     sweep: Option<PathBuf>,
+    /// Run the upper bound per placement instead of the paper's reproduce: at every
+    /// validation and test placement of --tasks (default valve,bottle), the paper's method
+    /// trained at that placement alone, its noise-free controller and its policy evaluated
+    /// there (OUT/local_bound.md). A row of its own: no claim, no setting is chosen by it.
+    #[arg(long, conflicts_with_all = ["sweep", "job", "collect", "resubmit_failed"])]
+    local_bound: bool,
     /// No progress display.
     #[arg(long)]
     quiet: bool,
@@ -190,6 +196,7 @@ pub fn run(cli: ReproduceCli) -> Result<(), CliError> {
         seeds: cli.seeds,
         tasks: cli.tasks,
         sweep: cli.sweep,
+        local_bound: cli.local_bound,
         executor,
         quiet: cli.quiet,
     })?;
@@ -215,7 +222,9 @@ fn print_finished(out: &std::path::Path, finished: Finished) -> Result<(), CliEr
 
 /// The closing line of a reproduce, or the error naming its failed jobs.
 fn print_report(out: &std::path::Path, summary: &ReproduceSummary) -> Result<(), CliError> {
-    let report = out.join(if summary.points.is_empty() {
+    let report = out.join(if !summary.local_bound.is_empty() {
+        "local_bound.md"
+    } else if summary.points.is_empty() {
         "report.md"
     } else {
         "sweep.md"
@@ -232,6 +241,15 @@ fn print_report(out: &std::path::Path, summary: &ReproduceSummary) -> Result<(),
             report.display(),
             out.display()
         )));
+    }
+    if !summary.local_bound.is_empty() {
+        return stdout::write(&format!(
+            "bounded {} placements at {} seeds in {:.1} min; table at {}\n",
+            summary.local_bound.len(),
+            summary.seeds.len(),
+            summary.wall_seconds / 60.0,
+            report.display()
+        ));
     }
     if !summary.points.is_empty() {
         return stdout::write(&format!(

@@ -22,6 +22,10 @@ pub struct JobOutcome {
     /// crosses the test placements' offsets) and for the abacus (no placement axis).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curve: Option<EvalReport>,
+    /// A local-bound job ([`super::local_bound`]): the distilled policy at the job's
+    /// placement; `report` then holds its noise-free controller's evaluation there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bound_policy: Option<EvalReport>,
     /// Training time of this worker (0 for the hand-designed baselines; only the resumed part
     /// when an earlier worker had trained some iterations).
     pub train_seconds: f64,
@@ -54,7 +58,13 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             offsets: Some(offsets),
             ..settings.clone()
         });
+    let bound_at = plan
+        .points
+        .iter()
+        .find(|p| Some(&p.name) == job.point.as_ref())
+        .and_then(|p| p.bound_at.clone());
     let started = Instant::now();
+    let mut bound_policy = None;
     let (report, curve, train_seconds) = match method.kind {
         MethodKind::Trained { variant } => {
             let run_dir = layout.run(job);
@@ -73,17 +83,23 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
                 keep_checkpoints: false,
             })?;
             let train_seconds = started.elapsed().as_secs_f64();
-            let eval = |settings: &EvalSettings| {
-                evaluate_run(&EvalArgs {
-                    task: job.task,
-                    run: run_dir.clone(),
-                    out: None,
-                    settings: settings.clone(),
-                })
-            };
-            let report = eval(&settings)?;
-            let curve = curve_settings.as_ref().map(eval).transpose()?;
-            (report, curve, train_seconds)
+            if let Some(placement) = &bound_at {
+                let bound = super::local_bound::evaluate(job.task, &run_dir, placement, &settings)?;
+                bound_policy = Some(bound.policy);
+                (bound.controller, None, train_seconds)
+            } else {
+                let eval = |settings: &EvalSettings| {
+                    evaluate_run(&EvalArgs {
+                        task: job.task,
+                        run: run_dir.clone(),
+                        out: None,
+                        settings: settings.clone(),
+                    })
+                };
+                let report = eval(&settings)?;
+                let curve = curve_settings.as_ref().map(eval).transpose()?;
+                (report, curve, train_seconds)
+            }
         }
         MethodKind::HandDesigned { sequence } => {
             let eval =
@@ -105,6 +121,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
         job: job.clone(),
         report,
         curve,
+        bound_policy,
         train_seconds,
         eval_seconds: started.elapsed().as_secs_f64() - train_seconds,
     };

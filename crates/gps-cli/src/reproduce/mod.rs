@@ -11,6 +11,7 @@
 
 pub mod cli;
 pub mod job;
+pub mod local_bound;
 pub mod on_slurm;
 pub mod plan;
 pub mod pool;
@@ -48,7 +49,7 @@ pub const DEFAULT_SEEDS: [u64; 3] = [1, 2, 3];
 
 /// The files `reproduce` writes at the top of its output folder (besides the folders of
 /// [`Layout::folders`] and `plan.json`).
-const OUTPUT_FILES: [&str; 8] = [
+const OUTPUT_FILES: [&str; 9] = [
     "measurements.csv",
     "valve_rotation.svg",
     "generalization_valve.svg",
@@ -56,6 +57,7 @@ const OUTPUT_FILES: [&str; 8] = [
     "results.json",
     "report.md",
     "sweep.md",
+    "local_bound.md",
     SWEEP_COPY,
 ];
 
@@ -80,6 +82,8 @@ pub struct ReproduceArgs {
     /// A sweep file to run instead of the paper's reproduce (`--sweep`); the settings above
     /// then come from it.
     pub sweep: Option<PathBuf>,
+    /// Run the upper bound per placement ([`local_bound`]) instead of the paper's reproduce.
+    pub local_bound: bool,
     /// Where the jobs run.
     pub executor: Executor,
     pub quiet: bool,
@@ -150,6 +154,9 @@ pub struct ReproduceSummary {
     /// A sweep's results per grid point (none for the paper's reproduce).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<sweep_report::PointResult>,
+    /// A local-bound study's rows, one per placement (none otherwise).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub local_bound: Vec<local_bound::BoundRow>,
 }
 
 /// The commit of the working directory's git checkout (with `-dirty` when tracked files
@@ -222,8 +229,20 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
             "--seeds: seed {s} is given twice (expected distinct seeds)"
         )));
     }
-    let tasks = requested_tasks(&args.tasks)?;
     let iterations = args.quick.then_some(QUICK_ITERATIONS);
+    if args.local_bound {
+        let tasks = if args.tasks.is_empty() {
+            vec![hand_sim::Task::Valve, hand_sim::Task::Bottle]
+        } else {
+            requested_tasks(&args.tasks)?
+        };
+        let points = local_bound::points(&tasks, args.quick.then_some(QUICK_OVERLAY))?;
+        return Ok(Plan {
+            quick_iterations: iterations,
+            ..Plan::sweep(points, &args.seeds, samples, args.seed)
+        });
+    }
+    let tasks = requested_tasks(&args.tasks)?;
     Ok(Plan::new(
         &tasks,
         &args.seeds,
@@ -538,7 +557,17 @@ fn summarise(
         seeds.join(","),
         how.flags
     );
-    if !plan.points.is_empty() {
+    if local_bound::is_local_bound(plan) {
+        let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
+        command = format!(
+            "gps-cli reproduce --local-bound --tasks {} --out {} --samples {} --seeds {} {}",
+            tasks.join(","),
+            out.display(),
+            plan.samples,
+            seeds.join(","),
+            how.flags
+        );
+    } else if !plan.points.is_empty() {
         command = format!(
             "gps-cli reproduce --sweep {} --out {} {}",
             out.join(SWEEP_COPY).display(),
@@ -581,6 +610,16 @@ fn summarise(
             Vec::new()
         },
         points: sweep_report::point_results(plan, &reports),
+        local_bound: local_bound::rows(
+            plan,
+            &finished
+                .iter()
+                .filter_map(|o| {
+                    let point = o.job.point.as_deref()?;
+                    Some((o.job.seed, point, &o.report, o.bound_policy.as_ref()?))
+                })
+                .collect::<Vec<_>>(),
+        ),
         intervals: report::cell_intervals(&reports),
         generalization: curves(&finished),
         failed_jobs,
@@ -629,6 +668,13 @@ fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Re
         &out.join("measurements.csv"),
         report::measurements_csv(&summary.reports).as_bytes(),
     )?;
+    if local_bound::is_local_bound(plan) {
+        write_atomic(&out.join("results.json"), &to_json(summary)?)?;
+        return write_atomic(
+            &out.join("local_bound.md"),
+            local_bound::markdown(summary).as_bytes(),
+        );
+    }
     if !plan.points.is_empty() {
         write_atomic(&out.join("results.json"), &to_json(summary)?)?;
         return write_atomic(

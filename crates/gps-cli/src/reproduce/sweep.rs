@@ -66,6 +66,10 @@ pub struct GridPoint {
     pub settings: BTreeMap<String, String>,
     /// The point's whole config overlay (variant, `[config]`, iterations and settings).
     pub config: String,
+    /// In a local-bound study ([`super::local_bound`]), the one placement the point trains a
+    /// controller at and evaluates it at; `None` in a sweep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bound_at: Option<String>,
 }
 
 fn error(file: &Path, message: impl Into<String>) -> CliError {
@@ -240,6 +244,7 @@ fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, CliError> {
                         .map(|(k, v)| (k.clone(), v.to_string()))
                         .collect(),
                     config,
+                    bound_at: None,
                 });
             }
         }

@@ -294,7 +294,8 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     let config = effective_config(args)?;
     let scene = hand_sim::Scene::new(config.task, hand_sim::HandParams::default())
         .map_err(CliError::simulator)?;
-    let train_conditions = crate::conditions::scene_indices(&scene, &config.conditions)?;
+    let train_conditions =
+        crate::conditions::scene_indices(&scene, &config.conditions, config.local_bound)?;
     let files: Vec<String> = match config.demos.selection {
         Selection::Single { demo } => vec![config.demos.files[demo].clone()],
         _ => config.demos.files.clone(),
