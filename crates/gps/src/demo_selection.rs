@@ -1,4 +1,5 @@
-//! Algorithm 1, step 2: which demonstration each controller follows, and its cost.
+//! Algorithm 1, step 3 (after the dynamics fit, [`crate::iteration`]): which demonstration
+//! each controller follows, and its cost.
 //!
 //! The correspondence weights a_dct (docs/design.md 4.1) come from the KL divergence between
 //! each condition's object-centric sample Gaussian N(x̄_ct, S_ct) and each demonstration's

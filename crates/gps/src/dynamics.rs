@@ -1,4 +1,4 @@
-//! Algorithm 1, step 3: time-varying linear-Gaussian dynamics p(x_t+1 | x_t, u_t) of every
+//! Algorithm 1, step 2: time-varying linear-Gaussian dynamics p(x_t+1 | x_t, u_t) of every
 //! condition, fitted to its samples with the normal-inverse-Wishart prior of a Gaussian
 //! mixture over (x, u, x') tuples (docs/design.md 4.3), and the initial-state Gaussian.
 
