@@ -23,6 +23,8 @@ pub mod sampling;
 pub mod seeds;
 pub mod settings;
 pub mod step_size;
+#[cfg(test)]
+mod test_support;
 pub mod trajectory_step;
 
 pub use condition::{ConditionState, PreviousIteration};

@@ -196,3 +196,320 @@ where
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::*;
+    use lfd_core::badmm::BadmmDuals;
+
+    /// μ(x) = W x + b with a fixed diagonal variance.
+    #[derive(Debug, Clone)]
+    struct Affine {
+        /// dU x dX, row-major.
+        w: Vec<f64>,
+        b: Vec<f64>,
+        var: Vec<f64>,
+    }
+
+    impl GlobalPolicy for Affine {
+        fn action_dim(&self) -> usize {
+            self.b.len()
+        }
+        fn mean_action(&self, state: &[f64], action: &mut [f64]) {
+            let dx = state.len();
+            for (a, u) in action.iter_mut().enumerate() {
+                *u = self.b[a] + (0..dx).map(|j| self.w[a * dx + j] * state[j]).sum::<f64>();
+            }
+        }
+        fn action_variance(&self) -> &[f64] {
+            &self.var
+        }
+    }
+
+    /// A learner that does not learn: it records what the policy step asked of it.
+    struct Recorder {
+        policy: Affine,
+        normalisations: usize,
+        fits: Vec<(usize, FitSettings)>,
+    }
+
+    impl PolicyLearner for Recorder {
+        type Error = NoError;
+        type Policy = Affine;
+        fn policy(&self) -> &Affine {
+            &self.policy
+        }
+        fn is_normalised(&self) -> bool {
+            self.normalisations > 0
+        }
+        fn fit_normalisation(&mut self, _batch: &RegressionBatch) {
+            self.normalisations += 1;
+        }
+        /// The loss is the number of rows, so that the caller's return value can be traced.
+        fn fit(&mut self, batch: &RegressionBatch, settings: &FitSettings) -> Result<f64, NoError> {
+            self.fits.push((batch.len(), *settings));
+            Ok(batch.len() as f64)
+        }
+    }
+
+    /// Two steps, dX = 2, dU = 1: K_0 = (1, -1), K_1 = (0.5, 2), k = (0.2, -0.1),
+    /// Σ = (0.5, 0.25).
+    fn controller() -> LinearGaussianController {
+        LinearGaussianController::new(
+            2,
+            2,
+            1,
+            vec![1.0, -1.0, 0.5, 2.0],
+            vec![0.2, -0.1],
+            vec![0.5, 0.25],
+        )
+        .unwrap()
+    }
+
+    /// λ_K,0 = (0.1, 0.2), λ_K,1 = (-0.3, 0), λ_k = (0.05, 0.4), ν = (0.5, 2).
+    fn duals() -> BadmmDuals {
+        BadmmDuals::from_parts(
+            2,
+            2,
+            1,
+            vec![0.1, 0.2, -0.3, 0.0],
+            vec![0.05, 0.4],
+            vec![0.5, 2.0],
+        )
+        .unwrap()
+    }
+
+    fn two_step_sample(x0: [f64; 2], x1: [f64; 2]) -> Sample {
+        sample(0, 2, 1, [x0, x1].concat(), vec![0.0, 0.0])
+    }
+
+    /// Condition 0 (the controller and duals above) with one sample and one policy rollout;
+    /// condition 1 (open loop u = 3, Σ = 2, λ = 0, ν = 1) with one sample and none.
+    fn setup() -> (
+        Vec<ConditionState>,
+        Vec<LinearGaussianController>,
+        Vec<Vec<Sample>>,
+        Vec<Vec<Sample>>,
+    ) {
+        let other = LinearGaussianController::open_loop(2, 2, &[3.0], 2.0).unwrap();
+        let mut conditions = vec![
+            ConditionState::new(0, "c0", controller(), 1.0, &small_prior()).unwrap(),
+            ConditionState::new(1, "c1", other.clone(), 1.0, &small_prior()).unwrap(),
+        ];
+        conditions[0].duals = duals();
+        let samples = vec![
+            vec![two_step_sample([1.0, 2.0], [-1.0, 0.5])],
+            vec![two_step_sample([4.0, 4.0], [5.0, 5.0])],
+        ];
+        let policy_samples = vec![vec![two_step_sample([0.0, 1.0], [2.0, 2.0])], vec![]];
+        (
+            conditions,
+            vec![controller(), other],
+            samples,
+            policy_samples,
+        )
+    }
+
+    /// BADMM's policy targets (design 4.5, the reference's `_update_policy` with its TODO, the
+    /// division by ν_t, done): every row (x, t) of every condition's samples, then its policy
+    /// rollouts, gets u* = K_t x + k_t − Σ_t (λ_K,t x + λ_k,t)/ν_t, precision Σ_t⁻¹ of that
+    /// condition's controller and weight ν_t; the numbers are worked out here by hand.
+    #[test]
+    fn badmm_targets_are_the_controllers_actions_shifted_by_the_multipliers() {
+        let (conditions, controllers, samples, policy_samples) = setup();
+        let s: Vec<&[Sample]> = samples.iter().map(Vec::as_slice).collect();
+        let p: Vec<&[Sample]> = policy_samples.iter().map(Vec::as_slice).collect();
+        let batch = policy_regression(&conditions, &controllers, &s, &p);
+        // Condition 0, sample x_0 = (1, 2): K x + k = 1 - 2 + 0.2 = -0.8;
+        // λ(x) = 0.1 + 0.4 + 0.05 = 0.55; shift 0.5 · 0.55 / 0.5 = 0.55.
+        // x_1 = (-1, 0.5): -0.5 + 1 - 0.1 = 0.4; λ = 0.3 + 0.4 = 0.7; shift 0.25 · 0.7 / 2.
+        // Policy rollout x_0 = (0, 1): -1 + 0.2 = -0.8; λ = 0.2 + 0.05; shift 0.25.
+        // x_1 = (2, 2): 1 + 4 - 0.1 = 4.9; λ = -0.6 + 0.4 = -0.2; shift 0.25 · -0.2 / 2.
+        // Condition 1: u = 3 with λ = 0.
+        let expected_targets = [
+            -0.8 - 0.55,
+            0.4 - 0.25 * 0.7 / 2.0,
+            -0.8 - 0.25,
+            4.9 + 0.25 * 0.2 / 2.0,
+            3.0,
+            3.0,
+        ];
+        assert_eq!(batch.len(), 6);
+        for (got, want) in batch.targets.iter().zip(expected_targets) {
+            assert_close(*got, want, 1e-12, "target");
+        }
+        assert_eq!(
+            batch.states,
+            [1.0, 2.0, -1.0, 0.5, 0.0, 1.0, 2.0, 2.0, 4.0, 4.0, 5.0, 5.0]
+        );
+        assert_all_close(
+            &batch.precisions,
+            &[2.0, 4.0, 2.0, 4.0, 0.5, 0.5],
+            "precision",
+        );
+        assert_eq!(batch.weights, [0.5, 2.0, 0.5, 2.0, 1.0, 1.0]);
+    }
+
+    /// MDGPS's S-step regresses onto the new controllers' mean actions u = K_t x + k_t, with
+    /// no multiplier shift (λ is BADMM's) and only the samples' rows; precision Σ_t⁻¹, weight
+    /// ν_t.
+    #[test]
+    fn s_step_targets_are_the_controllers_mean_actions() {
+        let (conditions, controllers, samples, _) = setup();
+        let s: Vec<&[Sample]> = samples.iter().map(Vec::as_slice).collect();
+        let batch = supervised_regression(&conditions, &controllers, &s);
+        let expected = [-0.8, 0.4, 3.0, 3.0];
+        assert_eq!(batch.len(), expected.len());
+        for (got, want) in batch.targets.iter().zip(expected) {
+            assert_close(*got, want, 1e-12, "target");
+        }
+        assert_eq!(batch.states, [1.0, 2.0, -1.0, 0.5, 4.0, 4.0, 5.0, 5.0]);
+        assert_all_close(&batch.precisions, &[2.0, 4.0, 0.5, 0.5], "precision");
+        assert_eq!(batch.weights, [0.5, 2.0, 1.0, 1.0]);
+    }
+
+    /// The policy step fixes the normalisation once, at the first update only (the
+    /// reference's `policy_opt` computes its scale and bias once), passes the optimiser
+    /// settings through, shuffles by (run seed, outer, inner iteration) — the same update
+    /// the same order, so a resumed run repeats it, and another update another order — and
+    /// returns the learner's loss.
+    #[test]
+    fn the_policy_update_normalises_once_and_seeds_its_shuffle_by_place() {
+        let mut learner = Recorder {
+            policy: Affine {
+                w: vec![0.0, 0.0],
+                b: vec![0.0],
+                var: vec![1.0],
+            },
+            normalisations: 0,
+            fits: Vec::new(),
+        };
+        let settings = PolicyFitSettings {
+            epochs: 3,
+            batch_size: 7,
+            learning_rate: 1e-3,
+            weight_decay: 1e-5,
+            early_stopping: None,
+        };
+        let (conditions, controllers, samples, _) = setup();
+        let s: Vec<&[Sample]> = samples.iter().map(Vec::as_slice).collect();
+        let batch = supervised_regression(&conditions, &controllers, &s);
+        let places = [(0, 1), (1, 0), (0, 1)];
+        for (k, i) in places {
+            let loss = policy_update(&mut learner, &batch, &settings, 42, k, i).unwrap();
+            assert_eq!(loss, batch.len() as f64);
+        }
+        assert_eq!(learner.normalisations, 1);
+        let seeds: Vec<u64> = learner.fits.iter().map(|(_, f)| f.shuffle_seed).collect();
+        assert_eq!(seeds[0], derive(42, Stream::PolicyShuffle, 0, 1, 0));
+        assert_ne!(seeds[0], seeds[1]);
+        assert_eq!(seeds[0], seeds[2]);
+        let (_, fit) = learner.fits[0];
+        assert_eq!(
+            (
+                fit.epochs,
+                fit.batch_size,
+                fit.learning_rate,
+                fit.weight_decay
+            ),
+            (3, 7, 1e-3, 1e-5)
+        );
+    }
+
+    /// Σ_π's diagonal tiled over T: [T, dU, dU] with diag(σ²) at every step.
+    #[test]
+    fn the_policy_covariance_is_its_diagonal_at_every_step() {
+        let policy = Affine {
+            w: vec![0.0; 4],
+            b: vec![0.0; 2],
+            var: vec![0.1, 0.4],
+        };
+        assert_eq!(
+            policy_covariance(&policy, 2),
+            [0.1, 0.0, 0.0, 0.4, 0.1, 0.0, 0.0, 0.4]
+        );
+    }
+
+    /// The linearisation of a policy that is already linear, μ(x) = 0.7 x − 0.3, is that
+    /// policy: every point [x, μ(x)] lies on the line, so the conditional fit (with any
+    /// prior fitted to the same points) gives K_π = 0.7, k_π = −0.3 and a conditional
+    /// variance of ~0, to which the policy's own Σ_π (0.05) is added; and the policy's means
+    /// at the samples are μ(x) there. Two conditions, each with its own samples.
+    #[test]
+    fn a_linear_policy_linearises_to_itself() {
+        let policy = Affine {
+            w: vec![0.7],
+            b: vec![-0.3],
+            var: vec![0.05],
+        };
+        let learner = Recorder {
+            policy: policy.clone(),
+            normalisations: 1,
+            fits: Vec::new(),
+        };
+        const T: usize = 3;
+        let states: [Vec<Vec<f64>>; 2] = [
+            vec![
+                vec![0.0, 0.5, 1.1],
+                vec![0.2, 0.9, 1.4],
+                vec![-0.3, 0.1, 0.8],
+                vec![0.4, 1.2, 2.0],
+            ],
+            vec![
+                vec![-1.0, -2.0, -2.5],
+                vec![-0.5, -1.4, -3.0],
+                vec![-1.2, -1.9, -2.2],
+                vec![-0.8, -1.1, -2.9],
+            ],
+        ];
+        let samples: Vec<Vec<Sample>> = states
+            .iter()
+            .enumerate()
+            .map(|(c, xs)| {
+                xs.iter()
+                    .map(|x| sample(c, 1, 1, x.clone(), vec![0.0; T]))
+                    .collect()
+            })
+            .collect();
+        let slices: Vec<&[Sample]> = samples.iter().map(Vec::as_slice).collect();
+        let dynamics = Scalar {
+            a: 1.0,
+            b: 1.0,
+            f: 0.0,
+            noise: 1.0,
+        }
+        .dynamics(T);
+        let models: Vec<ConditionModel> = states
+            .iter()
+            .map(|xs| model(dynamics.clone(), (0.0, 1.0), xs))
+            .collect();
+        let mut conditions = vec![
+            condition(0, open_loop(T, 0.0, 1.0), 1.0),
+            condition(1, open_loop(T, 0.0, 1.0), 1.0),
+        ];
+        let covariance = policy_covariance(&policy, T);
+        let around = linearise_policy::<NoError, Recorder>(
+            &mut conditions,
+            &learner,
+            &models,
+            &slices,
+            &covariance,
+            (7, 0, 0),
+        )
+        .unwrap();
+        for (c, xs) in states.iter().enumerate() {
+            let means: Vec<f64> = xs.concat().iter().map(|x| 0.7 * x - 0.3).collect();
+            for (got, want) in around[c].means.iter().zip(&means) {
+                assert_close(*got, *want, 1e-12, "policy mean at a sample");
+            }
+            let lin = &around[c].linearisation;
+            for t in 0..T {
+                let (k, b, var) = gain_bias_var(lin, t);
+                assert_close(k, 0.7, 1e-5, "K_π");
+                assert_close(b, -0.3, 1e-5, "k_π");
+                assert_close(var, 0.05, 1e-5, "S_π");
+            }
+        }
+    }
+}
