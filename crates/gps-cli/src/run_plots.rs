@@ -38,7 +38,9 @@ pub struct ConditionMetrics {
 pub struct IterationMetrics {
     pub iteration: usize,
     pub conditions: Vec<ConditionMetrics>,
-    pub policy_loss: f64,
+    /// None (null) when the iteration did not update the policy; logs written before it
+    /// could be null hold 0 there.
+    pub policy_loss: Option<f64>,
 }
 
 /// A `/correspondence/<condition>` message: weights[t][j] over time steps and demonstrations.
@@ -319,7 +321,10 @@ fn learning_panels(history: &RunHistory) -> Vec<(String, String, Vec<Line>, bool
                 points: history
                     .metrics
                     .iter()
-                    .map(|m| (m.iteration as f64, m.policy_loss))
+                    .filter_map(|m| {
+                        let loss = m.policy_loss.filter(|l| l.is_finite())?;
+                        Some((m.iteration as f64, loss))
+                    })
                     .collect(),
             }],
             true,
@@ -482,4 +487,39 @@ pub fn write_plots(run: &Path) -> Result<Vec<PathBuf>, CliError> {
         written.push(path);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `/metrics` message of iteration `k` with one condition and `policy_loss` as given.
+    fn metrics(k: usize, policy_loss: &str) -> IterationMetrics {
+        let text = format!(
+            r#"{{"iteration": {k}, "policy_loss": {policy_loss}, "wall_seconds": {{}},
+               "conditions": [{{"name": "c", "mean_cost": 1.0, "kl": 0.1, "kl_budget": 0.2,
+                                "eta": 1.0, "measures": {{}}, "policy_measures": {{}}}}]}}"#
+        );
+        serde_json::from_str(&text).unwrap()
+    }
+
+    /// The policy loss of an iteration that did not update the policy is null in the log and
+    /// has no point on the curve; a number, as every log before null was allowed holds
+    /// (0 for that iteration), still reads.
+    #[test]
+    fn a_null_policy_loss_reads_and_leaves_a_gap_in_the_curve() {
+        let history = RunHistory {
+            metrics: vec![metrics(0, "null"), metrics(1, "0.5"), metrics(2, "0")],
+            correspondence: Vec::new(),
+        };
+        assert_eq!(history.metrics[0].policy_loss, None);
+        assert_eq!(history.metrics[2].policy_loss, Some(0.0));
+        let panels = learning_panels(&history);
+        let (_, _, lines, _) = panels
+            .iter()
+            .find(|(title, ..)| title == "policy loss")
+            .unwrap();
+        assert_eq!(lines[0].points, [(1.0, 0.5), (2.0, 0.0)]);
+        learning_curves_svg(&history).unwrap();
+    }
 }

@@ -63,12 +63,12 @@ impl std::fmt::Display for Phase {
 
 /// What the algorithm's steps leave: the last trajectory update and policy linearisation of
 /// every condition, the policy-controller KL of every condition (mean per step), and the
-/// last policy loss.
+/// last policy loss (None when the steps did not update the policy).
 struct StepsResult {
     updates: Vec<ControllerUpdate>,
     policy: Vec<PolicyAround>,
     policy_kl: Vec<f64>,
-    policy_loss: f64,
+    policy_loss: Option<f64>,
 }
 
 /// What this iteration's steps read besides the conditions and the learner.
@@ -173,7 +173,7 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
         updates: Vec::new(),
         policy: Vec::new(),
         policy_kl: vec![0.0; conditions.len()],
-        policy_loss: f64::NAN,
+        policy_loss: None,
     };
     for i in 0..inner {
         let policy_trained = iteration > 0 || i > 0;
@@ -181,7 +181,7 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
             progress(Phase::Policy);
             let clock = Instant::now();
             let batch = policy_regression(conditions, &controllers, &samples, &policy_samples);
-            result.policy_loss = policy_update(
+            let loss = policy_update(
                 learner,
                 &batch,
                 &settings.policy,
@@ -190,6 +190,7 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
                 i,
             )
             .map_err(GpsError::Learner)?;
+            result.policy_loss = Some(loss);
             seconds.policy_training += clock.elapsed().as_secs_f64();
         }
         let clock = Instant::now();
@@ -311,7 +312,7 @@ fn mdgps_steps<E: Environment, L: PolicyLearner>(
         updates,
         policy,
         policy_kl,
-        policy_loss,
+        policy_loss: Some(policy_loss),
     })
 }
 

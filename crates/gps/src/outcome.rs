@@ -90,8 +90,10 @@ pub struct ConditionOutcome<R> {
 #[derive(Debug, Clone)]
 pub struct IterationOutcome<R> {
     pub conditions: Vec<ConditionOutcome<R>>,
-    /// The last policy update's loss (NaN when the policy was not updated).
-    pub policy_loss: f64,
+    /// The last policy update's loss; None when the iteration did not update the policy
+    /// (BADMM's first iteration with one inner iteration: the policy is not trained before
+    /// the first trajectory update).
+    pub policy_loss: Option<f64>,
     pub seconds: Timings,
 }
 

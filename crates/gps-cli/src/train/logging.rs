@@ -156,7 +156,9 @@ pub fn iteration_records(
         message: json!({
             "iteration": k,
             "conditions": conditions,
-            "policy_loss": if outcome.policy_loss.is_finite() { outcome.policy_loss } else { 0.0 },
+            // null when the iteration did not update the policy (serde_json writes a
+            // non-finite loss as null too).
+            "policy_loss": outcome.policy_loss,
             "wall_seconds": {
                 "sampling": t.sampling,
                 "dynamics_fit": t.dynamics_fit,
@@ -251,10 +253,13 @@ fn summary_text(
         .zip(&outcome.conditions)
         .map(|(c, done)| format!("{}={:.3e}", c.name, done.mean_cost))
         .collect();
+    let policy_loss = match outcome.policy_loss {
+        Some(loss) => format!("{loss:.3e}"),
+        None => "- (not updated)".into(),
+    };
     let mut line = format!(
-        "iteration {label}: cost {} | policy loss {:.3e}",
-        costs.join(" "),
-        outcome.policy_loss
+        "iteration {label}: cost {} | policy loss {policy_loss}",
+        costs.join(" ")
     );
     if let Some(t) = timings {
         line += &format!(

@@ -57,7 +57,8 @@ pub struct TrainSummary {
 pub struct IterationSummary {
     pub iteration: usize,
     pub mean_cost: Vec<f64>,
-    pub policy_loss: f64,
+    /// null when the iteration did not update the policy.
+    pub policy_loss: Option<f64>,
     pub seconds: Timings,
 }
 
