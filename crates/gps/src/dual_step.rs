@@ -153,9 +153,7 @@ mod tests {
         .unwrap();
         assert_eq!(out, None);
         let duals = &conditions[0].duals;
-        for t in 0..2 {
-            assert_close(duals.lambda_bias[t], lambda[t], 1e-12, "λ_k");
-        }
+        assert_all_close(&duals.lambda_bias, &lambda, "λ_k");
         assert_eq!(duals.lambda_gain, vec![0.0; 2]);
         assert_eq!(duals.policy_weight, vec![nu; 2]);
         assert_eq!(conditions[0].previous_policy_kl, None);

@@ -284,14 +284,17 @@ mod tests {
         sample(0, 2, 1, [x0, x1].concat(), vec![0.0, 0.0])
     }
 
-    /// Condition 0 (the controller and duals above) with one sample and one policy rollout;
-    /// condition 1 (open loop u = 3, Σ = 2, λ = 0, ν = 1) with one sample and none.
-    fn setup() -> (
+    /// The conditions, their controllers, samples and policy rollouts.
+    type Setup = (
         Vec<ConditionState>,
         Vec<LinearGaussianController>,
         Vec<Vec<Sample>>,
         Vec<Vec<Sample>>,
-    ) {
+    );
+
+    /// Condition 0 (the controller and duals above) with one sample and one policy rollout;
+    /// condition 1 (open loop u = 3, Σ = 2, λ = 0, ν = 1) with one sample and none.
+    fn setup() -> Setup {
         let other = LinearGaussianController::open_loop(2, 2, &[3.0], 2.0).unwrap();
         let mut conditions = vec![
             ConditionState::new(0, "c0", controller(), 1.0, &small_prior()).unwrap(),
