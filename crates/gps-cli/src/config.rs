@@ -6,8 +6,8 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use crate::error::CliError;
-use crate::policy::Trainer;
 
+use gps_policy::Trainer;
 use hand_sim::Task;
 
 /// Everything a training run depends on, apart from the demonstrations' contents.

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use thiserror::Error;
 
-use crate::policy::PolicyError;
+use gps_policy::PolicyError;
 
 /// A boxed cause: an I/O, JSON or TOML error, or a message of our own.
 pub type Cause = Box<dyn std::error::Error + Send + Sync>;

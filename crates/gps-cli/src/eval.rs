@@ -12,8 +12,8 @@ use crate::config::Selection;
 use crate::error::CliError;
 pub use crate::generalization::Offsets;
 use crate::method::Method;
-use crate::policy::{MeanPolicy, PolicySnapshot};
 use gps::seeds::{derive, Stream};
+use gps_policy::{MeanPolicy, PolicySnapshot};
 
 /// Which of a scene's own placements to evaluate: a set of its fixed splits, written
 /// `train`, `extra_train`, `validation`, `test`, `all` or a comma list of them

@@ -2,7 +2,7 @@
 //! demonstrations by guided policy search (Gupta, Eppner, Levine, Abbeel, IROS 2016).
 //!
 //! The binary is thin: arguments are parsed once into typed settings here, and each
-//! subcommand's module does the work on top of lfd-core, hand-sim and mocap.
+//! subcommand's module does the work on top of lfd-core, gps, gps-policy, hand-sim and mocap.
 
 mod algorithm;
 mod atomic;
@@ -17,11 +17,8 @@ mod error;
 mod eval;
 mod generalization;
 mod import_demo;
-mod libtorch_cpu;
 mod method;
-mod native_mlp;
 mod plots;
-mod policy;
 mod reproduce;
 mod run_lock;
 mod run_plots;
@@ -263,8 +260,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
 }
 
 fn main() -> ExitCode {
-    libtorch_cpu::pin();
-    tch::set_num_threads(1);
+    gps_policy::libtorch_cpu::pin();
+    gps_policy::libtorch_cpu::single_threaded();
     let cli = Cli::try_parse().unwrap_or_else(|e| {
         // --help and --version print and exit 0; a command line that does not parse exits
         // with clap's usage code.

@@ -138,7 +138,7 @@ pub fn evaluate(
     let (_, policy) = crate::eval::load_run_policy(task, run_dir, &scene)?;
     let policy = crate::eval::evaluate_conditions(
         &scene,
-        &crate::policy::MeanPolicy(&policy),
+        &gps_policy::MeanPolicy(&policy),
         Method::Ours,
         &run,
         settings,

@@ -130,8 +130,8 @@ pub struct FailedJob {
 pub struct ReproduceSummary {
     pub command: String,
     pub commit: String,
-    /// The CPU's model name, and which libtorch kernels ran (see `libtorch_cpu`): the policy
-    /// network's numbers depend on them.
+    /// The CPU's model name, and which libtorch kernels ran (see `gps_policy::libtorch_cpu`):
+    /// the policy network's numbers depend on them.
     pub cpu: String,
     pub libtorch_kernels: String,
     pub quick: bool,
@@ -586,7 +586,7 @@ fn summarise(
         command,
         commit,
         cpu: cpu_model(),
-        libtorch_kernels: crate::libtorch_cpu::selection(),
+        libtorch_kernels: gps_policy::libtorch_cpu::selection(),
         quick,
         samples: plan.samples,
         training_iterations: plan.quick_iterations,

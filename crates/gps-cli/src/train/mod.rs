@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use gps::seeds::{derive, Stream};
 use gps::{ConditionState, Timings};
+use gps_policy::{HandRelative, PolicyNetwork};
 use indicatif::{ProgressBar, ProgressStyle};
 use lfd_core::demo_targets::DemoTargets;
 use lfd_core::dynamics_fit::GmmPriorConfig;
@@ -18,7 +19,6 @@ use crate::atomic::write_atomic;
 use crate::config::{Observation, Selection, TrainConfig};
 use crate::demos::load_demos;
 use crate::error::CliError;
-use crate::policy::{HandRelative, PolicyNetwork};
 use crate::run_lock::RunLock;
 use crate::runlog;
 use state::{TrainState, CHECKPOINT_FORMAT_VERSION};

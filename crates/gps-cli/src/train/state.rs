@@ -36,6 +36,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use gps::ConditionState;
+use gps_policy::PolicySnapshot;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Number, Value};
@@ -44,7 +45,6 @@ use sha2::{Digest, Sha256};
 use crate::atomic::write_atomic;
 use crate::config::TrainConfig;
 use crate::error::CliError;
-use crate::policy::PolicySnapshot;
 
 /// The checkpoint format version: 4 records the simulator's physics (3 did not, and was
 /// written with two solver iterations per step).

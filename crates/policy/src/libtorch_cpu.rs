@@ -30,6 +30,13 @@ pub fn pin() {
     }
 }
 
+/// Runs libtorch's operations on the calling thread only (`tch::set_num_threads(1)`), so that
+/// the policy update does not start a thread pool of its own beside the program's. Call it
+/// after [`pin`].
+pub fn single_threaded() {
+    tch::set_num_threads(1);
+}
+
 /// The kernel selection in effect, for reports: `MKL_CBWR=AVX2, ATEN_CPU_CAPABILITY=avx2`, or
 /// `libtorch's own choice` where neither is set.
 pub fn selection() -> String {

@@ -1,196 +1,29 @@
-//! The neural-network policy π_θ(u|x) = N(μ_θ(x), diag σ²): an MLP on tch (libtorch) trained
-//! by BADMM's precision-weighted regression, and its [`PolicySnapshot`], the saved form.
-//!
-//! The network sees the normalised state z = (x - x_mean) / x_std and outputs the normalised
-//! action; μ_θ(x) = u_offset + u_scale ⊙ MLP(z). Both normalisations are fitted once, on the
-//! first policy update's data, and are part of the saved policy. Rollouts and evaluation run the
-//! snapshot's plain-Rust forward pass (no libtorch, thread-safe, deterministic); training runs
-//! on libtorch on the CPU, or on CUDA when asked for and available.
+//! [`PolicyNetwork`], the trainable policy (gps's [`PolicyLearner`]): the snapshot it updates,
+//! its normalisation, fitted once, and one update (BADMM step 2, MDGPS's S-step) run by its
+//! [`Trainer`]; σ² from the batch's precisions afterwards.
 
 use serde::{Deserialize, Serialize};
-use tch::nn::{self, Module, OptimizerConfig};
-use tch::{Device, Kind, Tensor};
 
-use gps::{EarlyStopping, FitSettings, GlobalPolicy, PolicyLearner, RegressionBatch};
+use gps::{FitSettings, PolicyLearner, RegressionBatch};
 
-use crate::native_mlp::{NativeMlp, RegressionRows};
+use crate::epochs::RegressionRows;
+use crate::error::PolicyError;
+#[cfg(feature = "libtorch")]
+use crate::libtorch::TorchMlp;
+use crate::native_mlp;
+use crate::snapshot::{DenseLayer, HandRelative, PolicySnapshot, POLICY_FORMAT_VERSION};
 
-/// Why the policy network could not be built, restored or trained.
-#[derive(Debug, thiserror::Error)]
-pub enum PolicyError {
-    /// The network or its data are not what was expected.
-    #[error("{0}")]
-    Invalid(String),
-    /// libtorch failed.
-    #[error("{context}: {source}")]
-    Torch {
-        context: &'static str,
-        #[source]
-        source: tch::TchError,
-    },
-}
-
-/// The saved policy format version.
-pub const POLICY_FORMAT_VERSION: u32 = 1;
-
-/// One dense layer, y = W x + b, W stored row-major [outputs, inputs] in f32 as trained.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DenseLayer {
-    pub inputs: usize,
-    pub outputs: usize,
-    pub weight: Vec<f32>,
-    pub bias: Vec<f32>,
-}
-
-/// Where the marker positions and the hand mount sit in the state, for the hand-relative
-/// observation: the network sees each marker's position minus the mount position (the object
-/// as the hand sees it) and not the mount's own position, which makes the policy invariant to
-/// moving hand and object together.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct HandRelative {
-    /// Index of the first marker coordinate (x of marker 0) in the state.
-    pub marker_positions_start: usize,
-    pub markers: usize,
-    /// Index of the mount's x; y and z follow.
-    pub mount_start: usize,
-}
-
-/// A trained policy as plain data (the `policy.json` of a run): ReLU MLP weights, state and
-/// action normalisation, and the diagonal action variance σ².
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PolicySnapshot {
-    pub format_version: u32,
-    pub state_dim: usize,
-    pub action_dim: usize,
-    pub state_mean: Vec<f64>,
-    pub state_std: Vec<f64>,
-    pub action_offset: Vec<f64>,
-    pub action_scale: Vec<f64>,
-    /// Hidden layers (ReLU after each) then the linear output layer.
-    pub layers: Vec<DenseLayer>,
-    /// σ², the policy's diagonal action variance.
-    pub action_variance: Vec<f64>,
-    /// If set, the network's input is the hand-relative observation of the state.
-    pub hand_relative: Option<HandRelative>,
-}
-
-impl PolicySnapshot {
-    /// The network's input before normalisation: the state, or, when `hand_relative` is set,
-    /// the state with marker positions p_m - p_mount and the mount block zeroed (a constant
-    /// input, so the network cannot tell where in the task frame hand and object stand).
-    pub fn observe(&self, state: &[f64]) -> Vec<f64> {
-        let mut obs = state.to_vec();
-        if let Some(h) = self.hand_relative {
-            for m in 0..h.markers {
-                for axis in 0..3 {
-                    obs[h.marker_positions_start + 3 * m + axis] -= state[h.mount_start + axis];
-                }
-            }
-            obs[h.mount_start..h.mount_start + 3].fill(0.0);
-        }
-        obs
-    }
-
-    /// μ_θ(x), computed in f64 from the f32 weights.
-    pub fn mean_action(&self, state: &[f64], action: &mut [f64]) {
-        let mut h: Vec<f64> = self
-            .observe(state)
-            .iter()
-            .zip(self.state_mean.iter().zip(&self.state_std))
-            .map(|(x, (m, s))| (x - m) / s)
-            .collect();
-        for (li, layer) in self.layers.iter().enumerate() {
-            let mut out = vec![0.0; layer.outputs];
-            for (o, v) in out.iter_mut().enumerate() {
-                let row = &layer.weight[o * layer.inputs..(o + 1) * layer.inputs];
-                let mut s = layer.bias[o] as f64;
-                for (w, x) in row.iter().zip(&h) {
-                    s += *w as f64 * x;
-                }
-                *v = if li + 1 < self.layers.len() {
-                    s.max(0.0)
-                } else {
-                    s
-                };
-            }
-            h = out;
-        }
-        for (i, a) in action.iter_mut().enumerate() {
-            *a = self.action_offset[i] + self.action_scale[i] * h[i];
-        }
-    }
-
-    /// Checks the version and every shape; the message names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.format_version != POLICY_FORMAT_VERSION {
-            return Err(format!(
-                "field `format_version`: expected {POLICY_FORMAT_VERSION}, got {}",
-                self.format_version
-            ));
-        }
-        let (dx, du) = (self.state_dim, self.action_dim);
-        for (name, v, n) in [
-            ("state_mean", &self.state_mean, dx),
-            ("state_std", &self.state_std, dx),
-            ("action_offset", &self.action_offset, du),
-            ("action_scale", &self.action_scale, du),
-            ("action_variance", &self.action_variance, du),
-        ] {
-            if v.len() != n || v.iter().any(|x| !x.is_finite()) {
-                return Err(format!("field `{name}`: expected {n} finite numbers"));
-            }
-        }
-        let mut inputs = dx;
-        for (i, l) in self.layers.iter().enumerate() {
-            if l.inputs != inputs
-                || l.weight.len() != l.inputs * l.outputs
-                || l.bias.len() != l.outputs
-            {
-                return Err(format!("field `layers[{i}]`: inconsistent shape"));
-            }
-            inputs = l.outputs;
-        }
-        if self.layers.is_empty() || inputs != du {
-            return Err("field `layers`: the last layer must output the action".into());
-        }
-        if let Some(h) = self.hand_relative {
-            if h.marker_positions_start + 3 * h.markers > dx || h.mount_start + 3 > dx {
-                return Err("field `hand_relative`: indices outside the state".into());
-            }
-        }
-        Ok(())
-    }
-}
-
-impl lfd_core::Policy for PolicySnapshot {
-    /// u = μ_θ(x) + σ ⊙ z.
-    fn act(&self, _t: usize, state: &[f64], noise: &[f64], action: &mut [f64]) {
-        self.mean_action(state, action);
-        for ((a, z), v) in action.iter_mut().zip(noise).zip(&self.action_variance) {
-            *a += v.sqrt() * z;
-        }
-    }
-}
-
-/// The snapshot without exploration noise: u = μ_θ(x) (used for evaluation).
-pub struct MeanPolicy<'a>(pub &'a PolicySnapshot);
-
-impl lfd_core::Policy for MeanPolicy<'_> {
-    fn act(&self, _t: usize, state: &[f64], _noise: &[f64], action: &mut [f64]) {
-        self.0.mean_action(state, action);
-    }
-}
-
-/// The trainable network: a libtorch MLP plus the normalisation it was built with.
+/// The trainable network: the policy as plain data, updated by its trainer, plus (with the
+/// `libtorch` feature) the libtorch MLP that [`Trainer::Libtorch`] steps.
 pub struct PolicyNetwork {
-    vars: nn::VarStore,
-    mlp: nn::Sequential,
-    hidden: Vec<usize>,
     snapshot: PolicySnapshot,
     /// Whether the normalisation has been fitted (at the first update).
     normalised: bool,
     /// What runs the updates' optimiser steps.
     trainer: Trainer,
+    /// The layers as libtorch variables on `policy.device`, holding the snapshot's weights.
+    #[cfg(feature = "libtorch")]
+    torch: TorchMlp,
 }
 
 /// What runs a policy update's forward passes, gradients and Adam steps. Both compute the same
@@ -207,37 +40,17 @@ pub enum Trainer {
     Native,
 }
 
-fn device_from_name(name: &str) -> Result<Device, PolicyError> {
+/// Refuses what only libtorch provides when the crate is built without it.
+#[cfg(not(feature = "libtorch"))]
+fn check_device_without_libtorch(name: &str) -> Result<(), PolicyError> {
     match name {
-        "cpu" => Ok(Device::Cpu),
-        "cuda" if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
+        "cpu" => Ok(()),
         "cuda" => Err(PolicyError::Invalid(
-            "policy.device = \"cuda\" but no CUDA device is available to libtorch".into(),
+            "policy.device = \"cuda\" needs libtorch (gps-policy built without its `libtorch` feature)"
+                .into(),
         )),
         other => Err(PolicyError::Invalid(format!("unknown device `{other}`"))),
     }
-}
-
-fn build_mlp(root: &nn::Path, dx: usize, du: usize, hidden: &[usize]) -> nn::Sequential {
-    let mut seq = nn::seq();
-    let mut inputs = dx as i64;
-    for (i, &h) in hidden.iter().enumerate() {
-        seq = seq
-            .add(nn::linear(
-                root / format!("hidden{i}"),
-                inputs,
-                h as i64,
-                Default::default(),
-            ))
-            .add_fn(|x| x.relu());
-        inputs = h as i64;
-    }
-    seq.add(nn::linear(
-        root / "output",
-        inputs,
-        du as i64,
-        Default::default(),
-    ))
 }
 
 /// Layers with weights and biases uniform in ±1/√fan_in, from a generator seeded with `seed`.
@@ -279,13 +92,13 @@ impl PolicyNetwork {
         device: &str,
         hand_relative: Option<HandRelative>,
     ) -> Result<PolicyNetwork, PolicyError> {
-        let device = device_from_name(device)?;
-        let vars = nn::VarStore::new(device);
-        let mlp = build_mlp(&vars.root(), state_dim, action_dim, hidden);
+        #[cfg(feature = "libtorch")]
+        let torch = TorchMlp::new(state_dim, action_dim, hidden, device)?;
+        #[cfg(not(feature = "libtorch"))]
+        check_device_without_libtorch(device)?;
         let mut net = PolicyNetwork {
-            vars,
-            mlp,
-            hidden: hidden.to_vec(),
+            #[cfg(feature = "libtorch")]
+            torch,
             normalised: false,
             trainer: Trainer::Libtorch,
             snapshot: PolicySnapshot {
@@ -302,7 +115,8 @@ impl PolicyNetwork {
             },
         };
         let layers = initial_layers(state_dim, action_dim, hidden, seed);
-        net.write_layers(&layers)?;
+        #[cfg(feature = "libtorch")]
+        net.torch.write_layers(&layers)?;
         net.snapshot.layers = layers;
         Ok(net)
     }
@@ -327,7 +141,8 @@ impl PolicyNetwork {
             device,
             snapshot.hand_relative,
         )?;
-        net.write_layers(&snapshot.layers)?;
+        #[cfg(feature = "libtorch")]
+        net.torch.write_layers(&snapshot.layers)?;
         net.snapshot = snapshot.clone();
         net.normalised = normalised;
         Ok(net)
@@ -342,59 +157,6 @@ impl PolicyNetwork {
     /// The current policy as plain data.
     pub fn snapshot(&self) -> &PolicySnapshot {
         &self.snapshot
-    }
-
-    fn layer_names(&self) -> Vec<String> {
-        (0..self.hidden.len())
-            .map(|i| format!("hidden{i}"))
-            .chain(std::iter::once("output".to_string()))
-            .collect()
-    }
-
-    fn read_layers(&self) -> Result<Vec<DenseLayer>, PolicyError> {
-        let vars = self.vars.variables();
-        self.layer_names()
-            .iter()
-            .map(|name| {
-                let w = &vars[&format!("{name}.weight")];
-                let b = &vars[&format!("{name}.bias")];
-                let size = w.size();
-                let to_vec = |t: &Tensor| -> Result<Vec<f32>, PolicyError> {
-                    Vec::<f32>::try_from(t.to_device(Device::Cpu).flatten(0, -1)).map_err(
-                        |source| PolicyError::Torch {
-                            context: "reading the weights",
-                            source,
-                        },
-                    )
-                };
-                Ok(DenseLayer {
-                    inputs: size[1] as usize,
-                    outputs: size[0] as usize,
-                    weight: to_vec(w)?,
-                    bias: to_vec(b)?,
-                })
-            })
-            .collect()
-    }
-
-    fn write_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError> {
-        let mut vars = self.vars.variables();
-        let device = self.vars.device();
-        for (name, layer) in self.layer_names().iter().zip(layers) {
-            let w = vars
-                .get_mut(&format!("{name}.weight"))
-                .ok_or_else(|| PolicyError::Invalid(format!("network has no layer `{name}`")))?;
-            let src = Tensor::from_slice(&layer.weight)
-                .reshape([layer.outputs as i64, layer.inputs as i64])
-                .to_device(device);
-            tch::no_grad(|| w.copy_(&src));
-            let b = vars
-                .get_mut(&format!("{name}.bias"))
-                .ok_or_else(|| PolicyError::Invalid(format!("network has no layer `{name}`")))?;
-            let src = Tensor::from_slice(&layer.bias).to_device(device);
-            tch::no_grad(|| b.copy_(&src));
-        }
-        Ok(())
     }
 
     /// Fits the state and action normalisation to the batch (done once, before the first
@@ -530,241 +292,20 @@ impl PolicyNetwork {
         data: &RegressionRows,
         settings: &FitSettings,
     ) -> Result<(f64, usize), PolicyError> {
-        let n = data.weights.len();
         match self.trainer {
+            #[cfg(feature = "libtorch")]
             Trainer::Libtorch => {
-                let tensors = RegressionTensors::new(data, self.vars.device());
-                let mut backend = LibtorchSteps::new(self, tensors, settings)?;
-                let result = run_epochs(&mut backend, n, settings)?;
-                drop(backend);
-                self.snapshot.layers = self.read_layers()?;
+                let result = self.torch.optimise(data, settings)?;
+                self.snapshot.layers = self.torch.read_layers()?;
                 Ok(result)
             }
-            Trainer::Native => {
-                let layers = self.snapshot.layers.clone();
-                let mlp = NativeMlp::new(layers, settings.learning_rate, settings.weight_decay);
-                let mut backend = NativeSteps { mlp, data };
-                let result = run_epochs(&mut backend, n, settings)?;
-                self.snapshot.layers = backend.mlp.layers().to_vec();
-                Ok(result)
-            }
+            #[cfg(not(feature = "libtorch"))]
+            Trainer::Libtorch => Err(PolicyError::Invalid(
+                "policy.trainer = \"libtorch\" needs libtorch (gps-policy built without its `libtorch` feature)"
+                    .into(),
+            )),
+            Trainer::Native => native_mlp::optimise(&mut self.snapshot.layers, data, settings),
         }
-    }
-}
-
-/// A regression batch on the network's device: normalised inputs z_n, targets u_n,
-/// precisions P_n, weights w_n scaled to average one, and the action normalisation.
-struct RegressionTensors {
-    inputs: Tensor,
-    targets: Tensor,
-    precisions: Tensor,
-    weights: Tensor,
-    offset: Tensor,
-    scale: Tensor,
-}
-
-impl RegressionTensors {
-    fn new(rows: &RegressionRows, device: Device) -> RegressionTensors {
-        let (n, dx, du) = (
-            rows.weights.len() as i64,
-            rows.state_dim as i64,
-            rows.action_dim as i64,
-        );
-        let tensor = |v: &[f32]| Tensor::from_slice(v).to_device(device);
-        RegressionTensors {
-            inputs: tensor(&rows.inputs).reshape([n, dx]),
-            targets: tensor(&rows.targets).reshape([n, du]),
-            precisions: tensor(&rows.precisions).reshape([n, du, du]),
-            weights: tensor(&rows.weights),
-            offset: tensor(&rows.offset),
-            scale: tensor(&rows.scale),
-        }
-    }
-}
-
-/// Rows `0..n` split for early stopping: a held-out share drawn by a generator of its own
-/// (seeded from the update's shuffle seed), and the rest, in ascending order, to train on.
-fn split_rows(n: usize, stopping: &EarlyStopping, seed: u64) -> (Vec<i64>, Vec<i64>) {
-    use rand::seq::SliceRandom;
-    use rand::SeedableRng;
-    let mut rows: Vec<i64> = (0..n as i64).collect();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x4845_4c44_4f55_5400);
-    rows.shuffle(&mut rng);
-    let held = ((n as f64 * stopping.validation_fraction).round() as usize).clamp(1, n - 1);
-    let mut train = rows[held..].to_vec();
-    train.sort_unstable();
-    let mut held_out = rows[..held].to_vec();
-    held_out.sort_unstable();
-    (train, held_out)
-}
-
-/// What the epoch loop of a policy update needs of a [`Trainer`].
-trait OptimiserSteps {
-    /// One Adam step on the minibatch `rows`; returns its loss before the step.
-    fn step(&mut self, rows: &[i64]) -> Result<f64, PolicyError>;
-    /// The loss on `rows`, without a gradient.
-    fn loss(&mut self, rows: &[i64]) -> Result<f64, PolicyError>;
-    fn layers(&self) -> Result<Vec<DenseLayer>, PolicyError>;
-    fn set_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError>;
-}
-
-/// Adam on minibatches of the `n` rows for `settings.epochs` epochs, in an order seeded by the
-/// shuffle seed; with early stopping, on the training share only, stopping once the held-out
-/// loss has not improved for `patience` epochs and keeping the weights of its best epoch.
-/// Returns the last epoch's mean training loss and the epochs run.
-fn run_epochs(
-    steps: &mut impl OptimiserSteps,
-    n: usize,
-    settings: &FitSettings,
-) -> Result<(f64, usize), PolicyError> {
-    use rand::seq::SliceRandom;
-    use rand::SeedableRng;
-    // A batch of one row has nothing to hold out: it trains on all of it.
-    let stopping = settings.early_stopping.filter(|_| n >= 2);
-    let (mut order, held_out) = match &stopping {
-        None => ((0..n as i64).collect(), Vec::new()),
-        Some(stopping) => split_rows(n, stopping, settings.shuffle_seed),
-    };
-    let mut best: Option<(f64, Vec<DenseLayer>)> = None;
-    let mut since_best = 0;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(settings.shuffle_seed);
-    let mut last_loss = f64::NAN;
-    let mut epochs = 0;
-    for _ in 0..settings.epochs {
-        epochs += 1;
-        order.shuffle(&mut rng);
-        let (mut sum, mut count) = (0.0, 0.0);
-        for chunk in order.chunks(settings.batch_size) {
-            sum += steps.step(chunk)? * chunk.len() as f64;
-            count += chunk.len() as f64;
-        }
-        last_loss = sum / count;
-        let Some(stopping) = &stopping else {
-            continue;
-        };
-        let held = steps.loss(&held_out)?;
-        if best.as_ref().is_none_or(|(b, _)| held < *b) {
-            best = Some((held, steps.layers()?));
-            since_best = 0;
-        } else {
-            since_best += 1;
-            if since_best >= stopping.patience {
-                break;
-            }
-        }
-    }
-    if let Some((_, layers)) = best {
-        steps.set_layers(&layers)?;
-    }
-    Ok((last_loss, epochs))
-}
-
-/// [`Trainer::Libtorch`]: the network's tensors, its Adam optimiser and the batch on its device.
-struct LibtorchSteps<'a> {
-    net: &'a mut PolicyNetwork,
-    optimiser: nn::Optimizer,
-    data: RegressionTensors,
-}
-
-impl<'a> LibtorchSteps<'a> {
-    fn new(
-        net: &'a mut PolicyNetwork,
-        data: RegressionTensors,
-        settings: &FitSettings,
-    ) -> Result<LibtorchSteps<'a>, PolicyError> {
-        let optimiser = nn::Adam {
-            wd: settings.weight_decay,
-            ..Default::default()
-        }
-        .build(&net.vars, settings.learning_rate)
-        .map_err(|source| PolicyError::Torch {
-            context: "building the optimiser",
-            source,
-        })?;
-        Ok(LibtorchSteps {
-            net,
-            optimiser,
-            data,
-        })
-    }
-
-    fn index(&self, rows: &[i64]) -> Tensor {
-        Tensor::from_slice(rows).to_device(self.net.vars.device())
-    }
-
-    /// Σ_rows w_n (μ_θ(x_n) - u_n)ᵀ P_n (μ_θ(x_n) - u_n) / |rows| over the rows `idx`.
-    fn rows_loss(&self, idx: &Tensor) -> Tensor {
-        let data = &self.data;
-        let mean =
-            self.net.mlp.forward(&data.inputs.index_select(0, idx)) * &data.scale + &data.offset;
-        let diff = mean - data.targets.index_select(0, idx);
-        let prec_diff = data
-            .precisions
-            .index_select(0, idx)
-            .matmul(&diff.unsqueeze(-1))
-            .squeeze_dim(-1);
-        let per_row = (&diff * prec_diff).sum_dim_intlist([1i64].as_slice(), false, Kind::Float);
-        (per_row * data.weights.index_select(0, idx)).mean(Kind::Float)
-    }
-}
-
-impl OptimiserSteps for LibtorchSteps<'_> {
-    fn step(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
-        let loss = self.rows_loss(&self.index(rows));
-        self.optimiser.backward_step(&loss);
-        Ok(loss.double_value(&[]))
-    }
-
-    fn loss(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
-        let idx = self.index(rows);
-        Ok(tch::no_grad(|| self.rows_loss(&idx)).double_value(&[]))
-    }
-
-    fn layers(&self) -> Result<Vec<DenseLayer>, PolicyError> {
-        self.net.read_layers()
-    }
-
-    fn set_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError> {
-        self.net.write_layers(layers)
-    }
-}
-
-/// [`Trainer::Native`]: the network's layers under [`NativeMlp`]'s Adam, and the batch.
-struct NativeSteps<'a> {
-    mlp: NativeMlp,
-    data: &'a RegressionRows,
-}
-
-impl OptimiserSteps for NativeSteps<'_> {
-    fn step(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
-        Ok(self.mlp.step(self.data, rows))
-    }
-
-    fn loss(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
-        Ok(self.mlp.loss(self.data, rows))
-    }
-
-    fn layers(&self) -> Result<Vec<DenseLayer>, PolicyError> {
-        Ok(self.mlp.layers().to_vec())
-    }
-
-    fn set_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError> {
-        self.mlp.set_layers(layers);
-        Ok(())
-    }
-}
-
-impl GlobalPolicy for PolicySnapshot {
-    fn action_dim(&self) -> usize {
-        self.action_dim
-    }
-
-    fn mean_action(&self, state: &[f64], action: &mut [f64]) {
-        PolicySnapshot::mean_action(self, state, action);
-    }
-
-    fn action_variance(&self) -> &[f64] {
-        &self.action_variance
     }
 }
 
@@ -792,9 +333,12 @@ impl PolicyLearner for PolicyNetwork {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(feature = "libtorch")]
+    use gps::EarlyStopping;
 
     /// A linear target u = A x + b with identity precisions: training must fit it, and the
     /// snapshot's plain-Rust forward pass must agree with libtorch's.
+    #[cfg(feature = "libtorch")]
     #[test]
     fn learns_a_linear_map_and_snapshot_matches_network() {
         let (dx, du, n) = (3, 2, 200);
@@ -841,7 +385,7 @@ mod tests {
         // Restoring the snapshot gives a network with the same weights.
         let restored = PolicyNetwork::from_snapshot(&snap, "cpu", true).unwrap();
         assert_eq!(restored.snapshot(), &snap);
-        assert_eq!(restored.read_layers().unwrap(), snap.layers);
+        assert_eq!(restored.torch.read_layers().unwrap(), snap.layers);
     }
 
     #[test]
@@ -883,6 +427,7 @@ mod tests {
     /// With early stopping an update trains on part of the rows and ends with its best
     /// held-out epoch's weights: a different network from the full update's, as
     /// deterministic, and still fitting the linear target.
+    #[cfg(feature = "libtorch")]
     #[test]
     fn early_stopping_ends_an_update_when_the_held_out_loss_stalls() {
         let n = 400;
@@ -931,6 +476,7 @@ mod tests {
 
     /// A batch with the structure of BADMM's: random inputs and targets, symmetric positive
     /// definite precisions that differ by row, and uneven weights.
+    #[cfg(feature = "libtorch")]
     fn random_batch(n: usize, dx: usize, du: usize, seed: u64) -> RegressionBatch {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -965,6 +511,7 @@ mod tests {
     /// The native trainer computes libtorch's loss, gradient and Adam steps: from the same
     /// initial weights, on the same minibatches, both end at the same weights and losses up
     /// to f32 rounding (libtorch's autograd and `torch::optim::Adam` are the reference).
+    #[cfg(feature = "libtorch")]
     #[test]
     fn native_trainer_follows_libtorch_autograd_and_adam() {
         let (n, dx, du) = (96, 5, 3);
@@ -1025,6 +572,7 @@ mod tests {
 
     /// Early stopping keeps the best held-out epoch with either trainer, and both stop after
     /// the same number of epochs on a batch whose held-out loss stalls clearly.
+    #[cfg(feature = "libtorch")]
     #[test]
     fn native_trainer_early_stopping_matches_libtorch() {
         let batch = random_batch(200, 4, 2, 6);
@@ -1051,6 +599,7 @@ mod tests {
         assert_eq!(torch, native);
     }
 
+    #[cfg(feature = "libtorch")]
     #[test]
     fn training_is_deterministic() {
         let batch = RegressionBatch {

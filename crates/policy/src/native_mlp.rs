@@ -4,9 +4,10 @@
 //! Why: the valve network (29-64-64-7) at batch 64 costs about 2 MFLOP a step, which libtorch
 //! spends about a hundred dispatched calls on; here a step of a two-hidden-layer network is
 //! eight `sgemm` calls (`matrixmultiply`, single-threaded, so a step is a function of its
-//! inputs and the CPU kind) and a few loops. It computes what [`crate::policy`]'s libtorch path
-//! computes, in the same order of steps; the sums are ordered differently, so the two agree to
-//! rounding, not to the bit (checked in the tests against libtorch's autograd and Adam).
+//! inputs and the CPU kind) and a few loops. It computes what the libtorch trainer
+//! (`libtorch.rs`) computes, in the same order of steps; the sums are ordered differently, so
+//! the two agree to rounding, not to the bit (checked in [`crate::network`]'s tests against
+//! libtorch's autograd and Adam).
 //!
 //! For a minibatch B of rows n with normalised input z_n, network output y_n = MLP(z_n),
 //! action μ_n = o + s ⊙ y_n, target u_n, precision P_n and weight w_n:
@@ -20,27 +21,16 @@
 //!   g ← g + λθ,  m ← β₁m + (1-β₁)g,  v ← β₂v + (1-β₂)g²,
 //!   θ ← θ - (α / (1-β₁ᵗ)) m / (√v / √(1-β₂ᵗ) + ε).
 
-use crate::policy::DenseLayer;
+use gps::FitSettings;
+
+use crate::epochs::{run_epochs, OptimiserSteps, RegressionRows};
+use crate::error::PolicyError;
+use crate::snapshot::DenseLayer;
 
 /// Adam's constants: libtorch's defaults, which tch's `nn::Adam` uses.
 const BETA1: f64 = 0.9;
 const BETA2: f64 = 0.999;
 const EPSILON: f32 = 1e-8;
-
-/// One policy update's rows in f32: normalised inputs z [N, dX], targets u [N, dU],
-/// precisions P [N, dU, dU], weights w [N] (averaging one), and the action normalisation
-/// (offset o and scale s, [dU]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RegressionRows {
-    pub state_dim: usize,
-    pub action_dim: usize,
-    pub inputs: Vec<f32>,
-    pub targets: Vec<f32>,
-    pub precisions: Vec<f32>,
-    pub weights: Vec<f32>,
-    pub offset: Vec<f32>,
-    pub scale: Vec<f32>,
-}
 
 /// Adam's moments of one parameter array.
 #[derive(Debug, Clone)]
@@ -262,6 +252,51 @@ impl NativeMlp {
                 &mut self.bias_moments[l],
             );
         }
+    }
+}
+
+/// Runs one update's epochs ([`run_epochs`]) with [`crate::Trainer::Native`], from `layers`
+/// with fresh Adam moments, and leaves the new weights in `layers`; returns the last epoch's
+/// mean loss and the epochs run.
+pub fn optimise(
+    layers: &mut Vec<DenseLayer>,
+    data: &RegressionRows,
+    settings: &FitSettings,
+) -> Result<(f64, usize), PolicyError> {
+    let n = data.weights.len();
+    let mlp = NativeMlp::new(
+        layers.clone(),
+        settings.learning_rate,
+        settings.weight_decay,
+    );
+    let mut backend = NativeSteps { mlp, data };
+    let result = run_epochs(&mut backend, n, settings)?;
+    *layers = backend.mlp.layers().to_vec();
+    Ok(result)
+}
+
+/// [`crate::Trainer::Native`]: the network's layers under [`NativeMlp`]'s Adam, and the batch.
+struct NativeSteps<'a> {
+    mlp: NativeMlp,
+    data: &'a RegressionRows,
+}
+
+impl OptimiserSteps for NativeSteps<'_> {
+    fn step(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
+        Ok(self.mlp.step(self.data, rows))
+    }
+
+    fn loss(&mut self, rows: &[i64]) -> Result<f64, PolicyError> {
+        Ok(self.mlp.loss(self.data, rows))
+    }
+
+    fn layers(&self) -> Result<Vec<DenseLayer>, PolicyError> {
+        Ok(self.mlp.layers().to_vec())
+    }
+
+    fn set_layers(&mut self, layers: &[DenseLayer]) -> Result<(), PolicyError> {
+        self.mlp.set_layers(layers);
+        Ok(())
     }
 }
 

@@ -1,0 +1,15 @@
+//! With the `libtorch` feature, embeds an rpath to libtorch's folder so that this crate's test
+//! binaries run without LD_LIBRARY_PATH (as gps-cli's build script does for the binary). The
+//! folder is the one tch's build script linked against: `$LIBTORCH/lib` (set for the workspace
+//! in `.cargo/config.toml`).
+
+fn main() {
+    println!("cargo:rerun-if-env-changed=LIBTORCH");
+    if std::env::var_os("CARGO_FEATURE_LIBTORCH").is_none() {
+        return;
+    }
+    if let Ok(libtorch) = std::env::var("LIBTORCH") {
+        let lib = std::path::Path::new(&libtorch).join("lib");
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib.display());
+    }
+}
