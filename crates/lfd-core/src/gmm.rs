@@ -53,7 +53,20 @@ pub enum EmStop {
 }
 
 /// A fitted mixture of K Gaussians in dimension D, with each covariance's Cholesky factor.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+///
+/// Serialised compactly, and read back bit for bit:
+/// - without the Cholesky factors and normalisers: they are a function of the covariances
+///   (`factor`, run after every change of them), so deserialising recomputes them, the same
+///   bits (same code, same input). Stored, they were as large as the covariances.
+/// - the covariances, when every one is exactly symmetric (EM symmetrises them, and the
+///   initial ones are sums of outer products), as `covariances_upper`: per cluster the upper
+///   triangle with the diagonal, row by row (Σ₀₀, Σ₀₁, .., Σ₀,D-1, Σ₁₁, ..), K·D(D+1)/2
+///   numbers instead of K·D²; otherwise in full as `covariances` [K, D, D].
+///
+/// A serialised mixture of the earlier layout (`covariances` in full, with `chol_upper` and
+/// `log_normaliser`: checkpoints of format 4) reads the same; its stored factors are ignored.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(try_from = "GmmParameters")]
 pub struct Gmm {
     dim: usize,
     clusters: usize,
@@ -68,6 +81,145 @@ pub struct Gmm {
     log_normaliser: Vec<f64>,
     em_updates: usize,
     stop: EmStop,
+}
+
+impl Gmm {
+    /// Whether every covariance equals its transpose bit for bit.
+    fn covariances_symmetric(&self) -> bool {
+        let d = self.dim;
+        self.covariances.chunks_exact(d * d).all(|c| {
+            (0..d).all(|i| (0..i).all(|j| c[i * d + j].to_bits() == c[j * d + i].to_bits()))
+        })
+    }
+}
+
+impl serde::Serialize for Gmm {
+    fn serialize<S: serde::Serializer>(
+        &self,
+        serializer: S,
+    ) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let d = self.dim;
+        let mut out = serializer.serialize_struct("Gmm", 9)?;
+        out.serialize_field("dim", &self.dim)?;
+        out.serialize_field("clusters", &self.clusters)?;
+        out.serialize_field("point_count", &self.point_count)?;
+        out.serialize_field("means", &self.means)?;
+        if self.covariances_symmetric() {
+            let upper: Vec<f64> = self
+                .covariances
+                .chunks_exact(d * d)
+                .flat_map(|c| (0..d).flat_map(move |i| c[i * d + i..(i + 1) * d].iter().copied()))
+                .collect();
+            out.serialize_field("covariances_upper", &upper)?;
+        } else {
+            out.serialize_field("covariances", &self.covariances)?;
+        }
+        out.serialize_field("log_mass", &self.log_mass)?;
+        out.serialize_field("mass", &self.mass)?;
+        out.serialize_field("em_updates", &self.em_updates)?;
+        out.serialize_field("stop", &self.stop)?;
+        out.end()
+    }
+}
+
+/// What a serialised [`Gmm`] holds: everything but the Cholesky factors and normalisers,
+/// the covariances in full or as upper triangles.
+#[derive(serde::Deserialize)]
+struct GmmParameters {
+    dim: usize,
+    clusters: usize,
+    point_count: usize,
+    means: Vec<f64>,
+    covariances: Option<Vec<f64>>,
+    covariances_upper: Option<Vec<f64>>,
+    log_mass: Vec<f64>,
+    mass: Vec<f64>,
+    em_updates: usize,
+    stop: EmStop,
+}
+
+impl TryFrom<GmmParameters> for Gmm {
+    type Error = LfdError;
+
+    /// Checks the lengths (means [K, D], covariances [K, D, D], K masses and ln masses) and
+    /// recomputes the factors; a covariance that is not positive definite is an error.
+    fn try_from(p: GmmParameters) -> Result<Gmm> {
+        let (k, d) = (p.clusters, p.dim);
+        let sizes = (
+            k.checked_mul(d),
+            d.checked_mul(d).and_then(|dd| k.checked_mul(dd)),
+        );
+        let (Some(kd), Some(kdd)) = sizes else {
+            return Err(LfdError::shape(
+                "mixture dimensions",
+                "K·D² that fits in memory",
+                format!("K={k}, D={d}"),
+            ));
+        };
+        let packed = d * (d + 1) / 2;
+        let covariances = match (p.covariances, p.covariances_upper) {
+            (Some(full), None) => full,
+            (None, Some(upper)) => {
+                if upper.len() != k * packed {
+                    return Err(LfdError::shape(
+                        "mixture covariances_upper",
+                        format!("{} numbers (K={k}, D={d})", k * packed),
+                        upper.len(),
+                    ));
+                }
+                let mut full = vec![0.0; kdd];
+                for (c, tri) in full.chunks_exact_mut(d * d).zip(upper.chunks_exact(packed)) {
+                    let mut next = tri.iter();
+                    for i in 0..d {
+                        for j in i..d {
+                            let v = *next.next().expect("D(D+1)/2 numbers per cluster");
+                            c[i * d + j] = v;
+                            c[j * d + i] = v;
+                        }
+                    }
+                }
+                full
+            }
+            _ => {
+                return Err(LfdError::shape(
+                    "mixture covariances",
+                    "one of `covariances` and `covariances_upper`",
+                    "both or neither",
+                ))
+            }
+        };
+        let lengths = [
+            ("mixture means", p.means.len(), kd),
+            ("mixture covariances", covariances.len(), kdd),
+            ("mixture ln masses", p.log_mass.len(), k),
+            ("mixture masses", p.mass.len(), k),
+        ];
+        for (what, got, want) in lengths {
+            if got != want {
+                return Err(LfdError::shape(
+                    what,
+                    format!("{want} numbers (K={k}, D={d})"),
+                    format!("{got}"),
+                ));
+            }
+        }
+        let mut gmm = Gmm {
+            dim: d,
+            clusters: k,
+            point_count: p.point_count,
+            means: p.means,
+            covariances,
+            log_mass: p.log_mass,
+            mass: p.mass,
+            chol_upper: vec![0.0; kdd],
+            log_normaliser: vec![0.0; k],
+            em_updates: p.em_updates,
+            stop: p.stop,
+        };
+        gmm.factor()?;
+        Ok(gmm)
+    }
 }
 
 /// What evaluating the prior of the module doc at many subsets of one set of query points
@@ -573,4 +725,90 @@ pub(crate) fn log_sum_exp(values: &[f64]) -> f64 {
         return f64::NEG_INFINITY;
     }
     max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
+}
+
+#[cfg(test)]
+mod serde_tests {
+    use super::*;
+
+    /// Two clusters in 3-D fitted to a spread of points.
+    fn fitted() -> Gmm {
+        let points: Vec<f64> = (0..60)
+            .flat_map(|i| {
+                let t = i as f64;
+                [t.sin(), (0.3 * t).cos() + 0.01 * t, (t * t).sin() * 0.5]
+            })
+            .collect();
+        Gmm::fit(&points, 3, 2, GmmInit::Seeded(7), 20).unwrap()
+    }
+
+    #[test]
+    fn serialised_mixture_omits_the_factors_and_reads_back_equal() {
+        let gmm = fitted();
+        let value = serde_json::to_value(&gmm).unwrap();
+        let map = value.as_object().unwrap();
+        assert!(!map.contains_key("chol_upper") && !map.contains_key("log_normaliser"));
+        // The symmetric covariances as upper triangles: 2 clusters x 6 numbers.
+        assert!(!map.contains_key("covariances"));
+        let upper = map["covariances_upper"].as_array().unwrap();
+        assert_eq!(upper.len(), 12);
+        assert_eq!(upper[1], serde_json::json!(gmm.covariances[1]));
+        assert_eq!(upper[3], serde_json::json!(gmm.covariances[4]));
+        let back: Gmm = serde_json::from_value(value.clone()).unwrap();
+        // Bit for bit, the recomputed factors included.
+        assert_eq!(back, gmm);
+        assert!(back
+            .chol_upper
+            .iter()
+            .zip(&gmm.chol_upper)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+        // A mixture serialised with its factors and full covariances (checkpoint format 4)
+        // reads the same.
+        let mut with_factors = value;
+        let map = with_factors.as_object_mut().unwrap();
+        map.remove("covariances_upper");
+        map.insert("covariances".into(), serde_json::json!(gmm.covariances));
+        map.insert("chol_upper".into(), serde_json::json!(vec![0.0; 18]));
+        map.insert("log_normaliser".into(), serde_json::json!([0.0, 0.0]));
+        assert_eq!(serde_json::from_value::<Gmm>(with_factors).unwrap(), gmm);
+    }
+
+    #[test]
+    fn a_mixture_with_an_asymmetric_covariance_is_serialised_in_full() {
+        let mut gmm = fitted();
+        gmm.covariances[1] += 1e-12;
+        gmm.factor().unwrap();
+        let value = serde_json::to_value(&gmm).unwrap();
+        assert!(value.get("covariances_upper").is_none());
+        assert_eq!(serde_json::from_value::<Gmm>(value).unwrap(), gmm);
+    }
+
+    #[test]
+    fn serialised_mixture_of_wrong_lengths_or_not_positive_definite_is_an_error() {
+        let value = serde_json::to_value(fitted()).unwrap();
+        let mut short = value.clone();
+        short["means"].as_array_mut().unwrap().pop();
+        let error = serde_json::from_value::<Gmm>(short)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("mixture means"), "{error}");
+        let mut short = value.clone();
+        short["covariances_upper"].as_array_mut().unwrap().pop();
+        let error = serde_json::from_value::<Gmm>(short)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("covariances_upper"), "{error}");
+        let mut neither = value.clone();
+        neither.as_object_mut().unwrap().remove("covariances_upper");
+        let error = serde_json::from_value::<Gmm>(neither)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("both or neither"), "{error}");
+        let mut indefinite = value;
+        indefinite["covariances_upper"][0] = serde_json::json!(-1.0);
+        let error = serde_json::from_value::<Gmm>(indefinite)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("cluster 0"), "{error}");
+    }
 }
