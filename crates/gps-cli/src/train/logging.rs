@@ -3,6 +3,15 @@
 //!
 //! Times: iteration k occupies [k·(episode + 1 s), k·(episode + 1 s) + episode) of simulated
 //! time; rollout messages are stamped with their simulated time within it.
+//!
+//! The rollout messages (`/samples/<c>`, `/scene/<c>`: most of the log) carry their numbers
+//! at f32 precision, the simulator's own (rapier steps in f32): each is written as the
+//! shortest decimal that reads back as the same f32 ([`f32_precision`]), at most 9
+//! significant digits instead of f64's 17. For a pose the simulator computed this loses
+//! nothing; elsewhere it is a relative change below 6·10⁻⁸. It makes the compressed log about
+//! 40% smaller. The metrics and correspondence weights keep f64's full precision (the plots
+//! and `summary.json` agree with them exactly); the exact samples are in the checkpoint's
+//! priors.
 
 use hand_sim::{BodyShape, RolloutRecording};
 use lfd_core::{BlockKind, Environment};
@@ -16,10 +25,27 @@ use crate::runlog::{log_line, timestamp, LogRecord, Schema};
 
 const NS: f64 = 1e9;
 
+/// `x` rounded to f32 precision, as the f64 nearest the shortest decimal of `x as f32`, so
+/// that JSON prints that decimal (serde_json prints an f64's shortest round-trip decimal).
+/// A value outside f32's range is kept as it is.
+fn f32_precision(x: f64) -> f64 {
+    let single = x as f32;
+    if !single.is_finite() {
+        return x;
+    }
+    single.to_string().parse().unwrap_or(x)
+}
+
+/// [`f32_precision`] of every number.
+fn f32_precision_all(values: &[f64]) -> Vec<f64> {
+    values.iter().map(|&x| f32_precision(x)).collect()
+}
+
 /// What one iteration on the simulated hand produced.
 pub type IterationOutcome = gps::IterationOutcome<EpisodeReport>;
 
-fn iteration_start_ns(scene: &Scene, k: usize) -> u64 {
+/// When iteration `k`'s messages start: k·(episode + 1 s), in nanoseconds.
+pub(super) fn iteration_start_ns(scene: &Scene, k: usize) -> u64 {
     let episode = scene.horizon() as f64 / scene.control_rate_hz();
     ((episode + 1.0) * NS) as u64 * k as u64
 }
@@ -70,12 +96,13 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
         };
         let o = rotate(offset);
         let p = pose.translation_m;
+        let r = f32_precision;
         let primitive = json!({
             "pose": {
-                "position": {"x": p[0] + o[0], "y": p[1] + o[1], "z": p[2] + o[2]},
-                "orientation": {"x": x, "y": y, "z": z, "w": w},
+                "position": {"x": r(p[0] + o[0]), "y": r(p[1] + o[1]), "z": r(p[2] + o[2])},
+                "orientation": {"x": r(x), "y": r(y), "z": r(z), "w": r(w)},
             },
-            "size": {"x": size[0], "y": size[1], "z": size[2]},
+            "size": {"x": r(size[0]), "y": r(size[1]), "z": r(size[2])},
             "color": if body.name.starts_with("object") || body.name.contains("lever") || body.name.contains("bead") || body.name.contains("bottle") {
                 json!({"r": 0.9, "g": 0.6, "b": 0.1, "a": 1.0})
             } else {
@@ -194,7 +221,7 @@ pub fn iteration_records(
                 let mut marker_map = serde_json::Map::new();
                 for (m, name) in markers.iter().enumerate() {
                     let p = &x[pos.start + 3 * m..pos.start + 3 * m + 3];
-                    marker_map.insert(name.clone(), json!(p));
+                    marker_map.insert(name.clone(), json!(f32_precision_all(p)));
                 }
                 records.push(LogRecord {
                     topic: format!("/samples/{}", cond.name),
@@ -207,8 +234,8 @@ pub fn iteration_records(
                         "seed": s.seed,
                         "step": step,
                         "markers": marker_map,
-                        "pressures": &x[pressures.clone()],
-                        "action": s.action(step),
+                        "pressures": f32_precision_all(&x[pressures.clone()]),
+                        "action": f32_precision_all(s.action(step)),
                     }),
                 });
             }
@@ -336,7 +363,30 @@ pub fn summary_line(
 
 #[cfg(test)]
 mod tests {
-    use super::rejection_warnings;
+    use super::{f32_precision, rejection_warnings};
+
+    #[test]
+    fn f32_precision_prints_the_shortest_decimal_of_the_f32() {
+        let text = |x: f64| serde_json::to_string(&f32_precision(x)).unwrap();
+        // An f32 widened to f64 prints as its f32 decimal, not the f64's 17 digits.
+        assert_eq!(
+            serde_json::to_string(&f64::from(0.1f32)).unwrap(),
+            "0.10000000149011612"
+        );
+        assert_eq!(text(f64::from(0.1f32)), "0.1");
+        assert_eq!(text(0.024677652694982975), "0.024677653");
+        assert_eq!(text(-0.00036539041025712953), "-0.0003653904");
+        assert_eq!(text(0.0), "0.0");
+        // It reads back as the same f32, within f32's relative precision of the f64.
+        for x in [0.024677652694982975, -3.2e-9, 123456.789, 1.0 / 3.0] {
+            let y = f32_precision(x);
+            assert_eq!(y as f32, x as f32);
+            assert!(((y - x) / x).abs() < 6e-8, "{x} -> {y}");
+        }
+        // Outside f32's range, kept.
+        assert_eq!(f32_precision(1e300), 1e300);
+    }
+
     use gps::{within_trust_region, UpdateRejection};
 
     #[test]
