@@ -351,7 +351,7 @@ fn corrupted_newest_checkpoint_on_resume() {
             |_| br#"{"format_version": 2, "completed_iterations": 1, "conditions": []}"#.to_vec(),
             &[
                 "format_version",
-                "expected 4, got 2",
+                "expected 5 (or 4), got 2",
                 "older version",
                 "--force",
             ],
@@ -466,4 +466,61 @@ fn corrupted_newest_checkpoint_on_resume() {
             && !out.join("checkpoints").join(tensors).exists(),
         "the older checkpoint was removed"
     );
+}
+
+/// `run.mcap` is the run's only log, which `--resume` reads back: a truncated, altered,
+/// missing or empty one is refused, naming it, and the folder is left as it was.
+#[test]
+fn corrupted_run_log_on_resume() {
+    type Corruption = fn(&Path);
+    let cases: [(&str, Corruption, &[&str]); 4] = [
+        (
+            "truncated",
+            |p| {
+                let b = std::fs::read(p).unwrap();
+                std::fs::write(p, &b[..b.len() / 2]).unwrap();
+            },
+            &["corrupted run log"],
+        ),
+        (
+            "a flipped byte in a chunk",
+            |p| {
+                let b = std::fs::read(p).unwrap();
+                let summary = mcap::Summary::read(&b).unwrap().unwrap();
+                let chunk = &summary.chunk_indexes[0];
+                let at = chunk.chunk_start_offset + chunk.chunk_length / 2;
+                std::fs::write(p, flip_byte(&b, at as f64 / b.len() as f64)).unwrap();
+            },
+            &["corrupted run log"],
+        ),
+        (
+            "missing",
+            |p| std::fs::remove_file(p).unwrap(),
+            &["cannot resume", "missing"],
+        ),
+        (
+            "empty",
+            |p| std::fs::write(p, b"").unwrap(),
+            &["corrupted run log"],
+        ),
+    ];
+    for (what, corrupt, needles) in cases {
+        let (dir, out) = copy_of_base_run();
+        assert!(
+            !out.join("log").exists(),
+            "no log segments besides run.mcap"
+        );
+        corrupt(&out.join("run.mcap"));
+        let before = snapshot(&out);
+        let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+        train_valve(
+            &out,
+            &["--config", &config, "--iterations", "2", "--resume"],
+        )
+        .expect_error(what, &[&["run.mcap"][..], needles].concat());
+        assert!(
+            snapshot(&out) == before,
+            "{what}: the run folder was changed"
+        );
+    }
 }

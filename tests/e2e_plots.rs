@@ -117,7 +117,7 @@ fn plot_of_a_folder_without_a_training_log_fails_naming_it() {
     let folder = dir.path().display().to_string();
     gps_cli(["plot", folder.as_str()]).expect_error(
         "plot of an empty folder",
-        &[&folder, "not a training run", "log/iteration-0000.json"],
+        &[&folder, "not a training run", "run.mcap"],
     );
     assert!(!dir.path().join("plots").exists(), "nothing written");
 }

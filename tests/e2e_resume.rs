@@ -318,3 +318,95 @@ fn resume_with_a_different_config_is_refused() {
     .expect_error("resume with another seed", &["config.toml", "differs"]);
     assert!(snapshot(&out) == before, "the run folder is left as it was");
 }
+
+/// A run folder of the previous version, stopped after two of four iterations: its log also
+/// kept as per-iteration segments `log/iteration-NNNN.json.zst`, its `run.mcap` written after
+/// the checkpoint (here one iteration behind, as a kill between the two left it) and its
+/// checkpoint of format 4. It resumes and ends as the uninterrupted run, its log rebuilt
+/// from the segments and `log/` removed.
+#[test]
+fn a_run_folder_of_the_previous_version_resumes_like_an_uninterrupted_run() {
+    use sha2::Digest;
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    let out = dir.path().join("run");
+    let args = ["--config", &config, "--iterations", ITERATIONS];
+    train_valve(&out, &[&args[..], &["--stop-after", "2"]].concat()).expect_success("first half");
+    let log = read_log(&out.join("run.mcap"));
+    let starts: Vec<u64> = log
+        .iter()
+        .filter(|m| m.topic == "/metrics")
+        .map(|m| m.log_time)
+        .collect();
+    assert_eq!(starts.len(), 2, "two iterations logged");
+    // The segments, as the previous version wrote them (LogRecord JSON, zstd).
+    std::fs::create_dir_all(out.join("log")).unwrap();
+    for k in 0..2 {
+        let records: Vec<serde_json::Value> = log
+            .iter()
+            .filter(|m| m.log_time >= starts[k] && (k == 1 || m.log_time < starts[1]))
+            .map(|m| {
+                let schema = match m.schema_name.as_str() {
+                    "gps.IterationMetrics" => "Metrics",
+                    "gps.CorrespondenceWeights" => "Correspondence",
+                    "gps.SampleTrajectory" => "SampleTrajectory",
+                    "foxglove.SceneUpdate" => "SceneUpdate",
+                    "foxglove.Log" => "Log",
+                    other => panic!("schema {other}"),
+                };
+                serde_json::json!({"topic": m.topic, "schema": schema,
+                    "log_time_ns": m.log_time, "message": m.body})
+            })
+            .collect();
+        let json = serde_json::to_vec(&records).unwrap();
+        let path = out.join(format!("log/iteration-{k:04}.json.zst"));
+        std::fs::write(path, zstd::encode_all(&json[..], 3).unwrap()).unwrap();
+    }
+    // run.mcap with iteration 0 only.
+    {
+        let file = std::fs::File::create(out.join("run.mcap")).unwrap();
+        let mut writer = mcap::Writer::new(std::io::BufWriter::new(file)).unwrap();
+        let mut channels = std::collections::BTreeMap::new();
+        for m in log.iter().filter(|m| m.log_time < starts[1]) {
+            let channel = *channels.entry(m.topic.clone()).or_insert_with(|| {
+                let schema = writer
+                    .add_schema(&m.schema_name, "jsonschema", b"{}")
+                    .unwrap();
+                writer
+                    .add_channel(schema, &m.topic, "json", &Default::default())
+                    .unwrap()
+            });
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            };
+            let data = serde_json::to_vec(&m.body).unwrap();
+            writer.write_to_known_channel(&header, &data).unwrap();
+        }
+        writer.finish().unwrap();
+    }
+    // A format-4 checkpoint (its checksum made to match).
+    let path = out.join("checkpoints/iteration-0001.json");
+    let mut doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let map = doc.as_object_mut().unwrap();
+    let mut integrity = map.remove("integrity").unwrap();
+    map.insert("format_version".into(), serde_json::json!(4));
+    let compact = serde_json::to_vec(&doc).unwrap();
+    let sha: String = sha2::Sha256::digest(&compact)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    integrity["json_sha256"] = serde_json::json!(sha);
+    doc.as_object_mut()
+        .unwrap()
+        .insert("integrity".into(), integrity);
+    std::fs::write(&path, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
+
+    train_valve(&out, &[&args[..], &["--resume"]].concat())
+        .expect_success("resumed run of the previous version");
+    assert!(!out.join("log").exists(), "the segments were removed");
+    assert_same_as_reference(&out, NEWEST);
+}

@@ -1,5 +1,5 @@
-//! `gps-cli plot RUN`: the figures of one training run, read from its log segments
-//! (`RUN/log/iteration-*.json.zst`, the records `run.mcap` is built from) into `RUN/plots/`:
+//! `gps-cli plot RUN`: the figures of one training run, read from its log (`RUN/run.mcap`)
+//! into `RUN/plots/`:
 //!
 //! - `learning_curves.svg`: per condition and iteration the samples' mean LfD cost, the
 //!   trajectory update's KL against its budget ε, the dual η, the policy loss, and every task
@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use crate::atomic::write_atomic;
 use crate::error::CliError;
 use crate::plots::series_color;
-use crate::runlog::{read_segment, LogRecord};
+use crate::runlog::{mcap_path, McapLog};
 
 /// One condition's row of a `/metrics` message.
 #[derive(Debug, Clone, Deserialize)]
@@ -59,39 +59,42 @@ pub struct RunHistory {
     pub correspondence: Vec<(String, Vec<Correspondence>)>,
 }
 
-fn parse<T: for<'de> Deserialize<'de>>(path: &Path, record: &LogRecord) -> Result<T, CliError> {
-    serde_json::from_value(record.message.clone()).map_err(|e| {
-        CliError::file(
-            path,
-            format!("topic {}: unexpected message: {e}", record.topic),
-        )
-    })
+fn parse<T: for<'de> Deserialize<'de>>(
+    path: &Path,
+    topic: &str,
+    data: &[u8],
+) -> Result<T, CliError> {
+    serde_json::from_slice(data)
+        .map_err(|e| CliError::file(path, format!("topic {topic}: unexpected message: {e}")))
 }
 
-/// Reads the log segments of `run`, iteration 0 up to the first missing one.
+/// Reads the metrics and correspondence weights of every iteration in `run`'s log.
 pub fn read_history(run: &Path) -> Result<RunHistory, CliError> {
+    let path = mcap_path(run);
+    if !path.exists() {
+        return Err(CliError::file(
+            &path,
+            "not a training run with a log: no such file",
+        ));
+    }
+    let log = McapLog::read(&path)?;
     let mut metrics = Vec::new();
     let mut correspondence: Vec<(String, Vec<Correspondence>)> = Vec::new();
-    for k in 0.. {
-        let Some((path, records)) = read_segment(run, k)? else {
-            break;
-        };
-        for r in &records {
-            if r.topic == "/metrics" {
-                metrics.push(parse::<IterationMetrics>(&path, r)?);
-            } else if r.topic.starts_with("/correspondence/") {
-                let c: Correspondence = parse(&path, r)?;
-                match correspondence.iter_mut().find(|(n, _)| *n == c.condition) {
-                    Some((_, list)) => list.push(c),
-                    None => correspondence.push((c.condition.clone(), vec![c])),
-                }
+    for (topic, _, data) in log.messages() {
+        if topic == "/metrics" {
+            metrics.push(parse::<IterationMetrics>(&path, topic, data)?);
+        } else if topic.starts_with("/correspondence/") {
+            let c: Correspondence = parse(&path, topic, data)?;
+            match correspondence.iter_mut().find(|(n, _)| *n == c.condition) {
+                Some((_, list)) => list.push(c),
+                None => correspondence.push((c.condition.clone(), vec![c])),
             }
         }
     }
     if metrics.is_empty() {
         return Err(CliError::file(
-            run,
-            "not a training run with a log: no log/iteration-0000.json.zst",
+            &path,
+            "not a training run with a log: no /metrics message",
         ));
     }
     Ok(RunHistory {

@@ -1,14 +1,21 @@
 //! The run log: JSON messages with JSON Schemas, written to `run.mcap` for any MCAP reader and
 //! Foxglove.
 //!
-//! Each iteration's messages are kept as a segment file in the run folder
-//! (`log/iteration-NNNN.json.zst`: the records as one JSON array, zstd-compressed, which any
-//! zstd tool or Python's `zstandard` opens; compressed because as text the segments of a valve
-//! run took 24 MB, four times its `run.mcap`); `run.mcap` is rebuilt from all segments after
-//! every iteration (atomically). A resumed run therefore writes exactly the log an
-//! uninterrupted one writes. Segments of earlier versions (`log/iteration-NNNN.json`,
-//! uncompressed) are still read.
-//! Message times are simulated or iteration-based, never wall-clock, so logs are deterministic.
+//! `run.mcap` is the log's only copy. Training rewrites it (atomically, zstd-compressed
+//! chunks) after every iteration, before that iteration's checkpoint, so it always holds at
+//! least the iterations of the newest checkpoint, and at most one more (a run killed between
+//! the two). `--resume` reads its messages back ([`McapLog::resume`]), drops those of the
+//! iterations after the checkpoint and goes on appending: a resumed run writes exactly the
+//! log an uninterrupted one writes. Message times are simulated or iteration-based, never
+//! wall-clock, so logs are deterministic, and iteration k's messages lie in
+//! [k·(episode + 1 s), (k + 1)·(episode + 1 s)), which is how the iterations after a checkpoint
+//! are found.
+//!
+//! Versions before this one also kept every iteration's messages a second time, as segment
+//! files `log/iteration-NNNN.json.zst` (the records as one JSON array, zstd-compressed; before
+//! that, `log/iteration-NNNN.json` uncompressed), and wrote `run.mcap` after the checkpoint.
+//! Such a folder still resumes: its log is rebuilt from the segments, `run.mcap` written from
+//! them, and `log/` removed ([`McapLog::resume`]).
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -45,6 +52,11 @@ impl Schema {
             Schema::SceneUpdate => "foxglove.SceneUpdate",
             Schema::Log => "foxglove.Log",
         }
+    }
+
+    /// The message type of a schema name ([`Schema::name`]).
+    pub fn from_name(name: &str) -> Option<Schema> {
+        Schema::ALL.into_iter().find(|s| s.name() == name)
     }
 
     /// The JSON Schema document.
@@ -90,11 +102,7 @@ pub fn log_line(log_time_ns: u64, message: String) -> LogRecord {
     }
 }
 
-/// The zstd level of the segments (zstd's default: about a quarter of the JSON's size, in
-/// a few milliseconds per iteration).
-const SEGMENT_ZSTD_LEVEL: i32 = 3;
-
-/// The segment file of one iteration.
+/// The segment file of one iteration, as versions before this one wrote it.
 pub fn segment_path(run_dir: &Path, iteration: usize) -> PathBuf {
     run_dir
         .join("log")
@@ -108,22 +116,9 @@ fn uncompressed_segment_path(run_dir: &Path, iteration: usize) -> PathBuf {
         .join(format!("iteration-{iteration:04}.json"))
 }
 
-/// Saves one iteration's records as its segment (atomically).
-pub fn write_segment(
-    run_dir: &Path,
-    iteration: usize,
-    records: &[LogRecord],
-) -> Result<(), CliError> {
-    let path = segment_path(run_dir, iteration);
-    std::fs::create_dir_all(run_dir.join("log")).map_err(|e| CliError::file(&path, e))?;
-    let json = serde_json::to_vec(records).map_err(|e| CliError::file(&path, e))?;
-    let bytes = zstd::encode_all(&json[..], SEGMENT_ZSTD_LEVEL)
-        .map_err(|e| CliError::file(&path, format!("cannot compress: {e}")))?;
-    write_atomic(&path, &bytes)
-}
-
-/// Reads one iteration's segment, from its compressed file or else from the plain JSON an
-/// earlier version wrote; `None` if there is neither. Returns the file read with the records.
+/// Reads one iteration's segment (a run folder of an earlier version), from its compressed
+/// file or else from the plain JSON; `None` if there is neither. Returns the file read with
+/// the records.
 pub fn read_segment(
     run_dir: &Path,
     iteration: usize,
@@ -163,6 +158,32 @@ pub fn read_segments(run_dir: &Path, iterations: usize) -> Result<Vec<LogRecord>
     Ok(all)
 }
 
+/// The run log's file in a run folder.
+pub fn mcap_path(run_dir: &Path) -> PathBuf {
+    run_dir.join("run.mcap")
+}
+
+/// How hard `run.mcap`'s chunks are compressed. The whole file is rewritten after every
+/// iteration, so the writes during a run use zstd's fast default; the run's last iteration
+/// writes the file that stays at level 9: about 11% smaller, at about a fifth of the speed,
+/// paid once per run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// zstd level 3, after every iteration but the last.
+    DuringRun,
+    /// zstd level 9, after the last iteration.
+    Final,
+}
+
+impl Level {
+    fn zstd(self) -> u32 {
+        match self {
+            Level::DuringRun => 3,
+            Level::Final => 9,
+        }
+    }
+}
+
 /// One log record with its message already encoded as JSON.
 struct EncodedRecord {
     topic: String,
@@ -180,11 +201,102 @@ pub struct McapLog {
 }
 
 impl McapLog {
-    /// The log of a run folder's first `iterations` iterations, from their segments.
-    pub fn from_segments(run_dir: &Path, iterations: usize) -> Result<McapLog, CliError> {
+    /// Every message of an MCAP file this module wrote ([`McapLog::write`]), in file order.
+    /// The file must be complete (its end magic) with intact chunks (their CRCs); anything
+    /// else, or a message on a schema this version does not know, is an error naming the file.
+    pub fn read(path: &Path) -> Result<McapLog, CliError> {
+        let bytes = std::fs::read(path).map_err(|e| CliError::file(path, e))?;
+        let corrupted = |what: String| CliError::file(path, format!("corrupted run log: {what}"));
+        let stream = mcap::MessageStream::new_with_options(
+            &bytes,
+            mcap::read::Options::ValidateChunkCrcs.into(),
+        )
+        .map_err(|e| corrupted(format!("not an MCAP file ({e})")))?;
         let mut log = McapLog::default();
-        log.extend(&read_segments(run_dir, iterations)?)?;
+        for message in stream {
+            let message = message.map_err(|e| corrupted(format!("MCAP: {e}")))?;
+            let name = message.channel.schema.as_ref().map(|s| s.name.as_str());
+            let schema = name.and_then(Schema::from_name).ok_or_else(|| {
+                corrupted(format!(
+                    "topic {}: expected a schema of gps-cli's ({}), got {}",
+                    message.channel.topic,
+                    Schema::ALL.map(Schema::name).join(", "),
+                    name.unwrap_or("none")
+                ))
+            })?;
+            log.records.push(EncodedRecord {
+                topic: message.channel.topic.clone(),
+                schema,
+                log_time_ns: message.log_time,
+                data: message.data.into_owned(),
+            });
+        }
         Ok(log)
+    }
+
+    /// The log a resumed run continues: that of the first `completed` iterations of the run
+    /// in `run_dir`, whose iteration `completed` would start at `end_ns`.
+    ///
+    /// From `run.mcap`, without its messages at or after `end_ns` (the iteration a run killed
+    /// before its checkpoint had logged). A folder of an earlier version (module doc), which
+    /// has `log/iteration-0000.json.zst` (or `.json`), is read from its segments instead;
+    /// `run.mcap` is then rewritten from them and `log/` removed, so that the folder is one of
+    /// this version. With no iteration completed the log is empty whatever is on disk.
+    ///
+    /// Errors name the file: a missing, truncated or corrupted `run.mcap`, or one holding
+    /// fewer iterations than the checkpoint.
+    pub fn resume(run_dir: &Path, completed: usize, end_ns: u64) -> Result<McapLog, CliError> {
+        if completed == 0 {
+            return Ok(McapLog::default());
+        }
+        let path = mcap_path(run_dir);
+        if segment_path(run_dir, 0).exists() || uncompressed_segment_path(run_dir, 0).exists() {
+            let mut log = McapLog::default();
+            log.extend(&read_segments(run_dir, completed)?)?;
+            log.write(&path, Level::DuringRun)?;
+            let segments = run_dir.join("log");
+            std::fs::remove_dir_all(&segments).map_err(|e| {
+                CliError::file(
+                    &segments,
+                    format!("cannot remove the folded-in log segments: {e}"),
+                )
+            })?;
+            return Ok(log);
+        }
+        if !path.exists() {
+            return Err(CliError::file(
+                &path,
+                format!("cannot resume: the file is missing (the log of {completed} iterations)"),
+            ));
+        }
+        let mut log = McapLog::read(&path)?;
+        log.records.retain(|r| r.log_time_ns < end_ns);
+        let held = log.iterations();
+        if held != completed {
+            return Err(CliError::file(
+                &path,
+                format!(
+                    "cannot resume: expected the log of the checkpoint's {completed} iterations, \
+                     the file holds {held} (train again with --force)"
+                ),
+            ));
+        }
+        Ok(log)
+    }
+
+    /// The number of iterations logged (of `/metrics` messages).
+    pub fn iterations(&self) -> usize {
+        self.records
+            .iter()
+            .filter(|r| r.topic == "/metrics")
+            .count()
+    }
+
+    /// Every message as (topic, log time, JSON bytes), in order.
+    pub fn messages(&self) -> impl Iterator<Item = (&str, u64, &[u8])> {
+        self.records
+            .iter()
+            .map(|r| (r.topic.as_str(), r.log_time_ns, r.data.as_slice()))
     }
 
     /// Appends `records`, encoding their messages.
@@ -204,14 +316,15 @@ impl McapLog {
 
     /// Writes the log as an MCAP file at `path` (atomically): one schema per message type
     /// used, one channel per topic in order of first use, JSON message encoding,
-    /// zstd-compressed chunks.
-    pub fn write(&self, path: &Path) -> Result<(), CliError> {
+    /// zstd-compressed chunks at `level` ([`Level`]).
+    pub fn write(&self, path: &Path, level: Level) -> Result<(), CliError> {
         let err = |e: mcap::McapError| CliError::file(path, format!("MCAP: {e}"));
         let mut buffer = std::io::Cursor::new(Vec::new());
         {
             let mut writer = mcap::WriteOptions::new()
                 .profile("")
                 .library("gps-cli")
+                .compression_level(level.zstd())
                 .create(&mut buffer)
                 .map_err(err)?;
             let mut schema_ids = BTreeMap::new();
@@ -276,7 +389,7 @@ mod tests {
         ];
         let mut log = McapLog::default();
         log.extend(&records).unwrap();
-        log.write(&path).unwrap();
+        log.write(&path, Level::Final).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let messages: Vec<_> = mcap::MessageStream::new(&bytes)
             .unwrap()
@@ -293,14 +406,144 @@ mod tests {
         assert_eq!(messages[1].sequence, 1);
     }
 
+    /// Writes a segment as versions before this one did (zstd level 3 of the records' JSON).
+    fn write_segment_of_an_earlier_version(
+        run_dir: &Path,
+        iteration: usize,
+        records: &[LogRecord],
+    ) {
+        std::fs::create_dir_all(run_dir.join("log")).unwrap();
+        let json = serde_json::to_vec(records).unwrap();
+        let bytes = zstd::encode_all(&json[..], 3).unwrap();
+        std::fs::write(segment_path(run_dir, iteration), bytes).unwrap();
+    }
+
+    /// The records of `iterations` iterations 10 ns apart: per iteration a /metrics message
+    /// at its start, then a log line at +3 and a sample message at +5.
+    fn iterations(iterations: usize) -> Vec<LogRecord> {
+        (0..iterations as u64)
+            .flat_map(|k| {
+                let start = 10 * k;
+                [
+                    LogRecord {
+                        topic: "/metrics".into(),
+                        schema: Schema::Metrics,
+                        log_time_ns: start,
+                        message: serde_json::json!({"iteration": k}),
+                    },
+                    log_line(start + 3, format!("iteration {k}")),
+                    LogRecord {
+                        topic: "/samples/a".into(),
+                        schema: Schema::SampleTrajectory,
+                        log_time_ns: start + 5,
+                        message: serde_json::json!({"x": [0.1, 2.5e-7]}),
+                    },
+                ]
+            })
+            .collect()
+    }
+
+    fn log_of(records: &[LogRecord]) -> McapLog {
+        let mut log = McapLog::default();
+        log.extend(records).unwrap();
+        log
+    }
+
+    fn mcap_bytes(log: &McapLog) -> Vec<u8> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        log.write(&path, Level::DuringRun).unwrap();
+        std::fs::read(path).unwrap()
+    }
+
     #[test]
-    fn segments_are_compressed_and_read_back_and_plain_ones_of_earlier_versions_are_read() {
+    fn a_written_log_reads_back_as_the_same_messages_and_rewrites_to_the_same_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = mcap_path(dir.path());
+        let log = log_of(&iterations(3));
+        log.write(&path, Level::DuringRun).unwrap();
+        let back = McapLog::read(&path).unwrap();
+        assert_eq!(
+            back.messages().collect::<Vec<_>>(),
+            log.messages().collect::<Vec<_>>()
+        );
+        assert_eq!(back.iterations(), 3);
+        assert_eq!(mcap_bytes(&back), std::fs::read(&path).unwrap());
+    }
+
+    #[test]
+    fn resume_keeps_the_checkpoints_iterations_and_refuses_a_log_that_lacks_some() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path();
+        // Nothing completed: an empty log, whatever the folder holds.
+        assert_eq!(McapLog::resume(run, 0, 0).unwrap().iterations(), 0);
+        // Killed after logging iteration 2 but before its checkpoint: 2 completed.
+        log_of(&iterations(3))
+            .write(&mcap_path(run), Level::DuringRun)
+            .unwrap();
+        let resumed = McapLog::resume(run, 2, 20).unwrap();
+        assert_eq!(mcap_bytes(&resumed), mcap_bytes(&log_of(&iterations(2))));
+        assert_eq!(McapLog::resume(run, 3, 30).unwrap().iterations(), 3);
+        // A log with fewer iterations than the checkpoint.
+        let error = McapLog::resume(run, 4, 40).unwrap_err().to_string();
+        assert!(
+            error.contains("run.mcap") && error.contains("4 iterations, the file holds 3"),
+            "{error}"
+        );
+        // Truncated, altered in a chunk, or missing: errors naming the file.
+        let bytes = std::fs::read(mcap_path(run)).unwrap();
+        std::fs::write(mcap_path(run), &bytes[..bytes.len() - 10]).unwrap();
+        let error = McapLog::resume(run, 2, 20).unwrap_err().to_string();
+        assert!(
+            error.contains("run.mcap") && error.contains("corrupted run log"),
+            "{error}"
+        );
+        let mut altered = bytes.clone();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let chunk = &summary.chunk_indexes[0];
+        altered[(chunk.chunk_start_offset + chunk.chunk_length / 2) as usize] ^= 0x55;
+        std::fs::write(mcap_path(run), &altered).unwrap();
+        let error = McapLog::resume(run, 2, 20).unwrap_err().to_string();
+        assert!(error.contains("corrupted run log"), "{error}");
+        std::fs::remove_file(mcap_path(run)).unwrap();
+        let error = McapLog::resume(run, 2, 20).unwrap_err().to_string();
+        assert!(
+            error.contains("run.mcap") && error.contains("missing"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_folder_of_an_earlier_version_resumes_from_its_segments_which_are_then_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path();
+        let records = iterations(3);
+        for k in 0..3 {
+            write_segment_of_an_earlier_version(run, k, &records[3 * k..3 * k + 3]);
+        }
+        // The earlier version's run.mcap, one iteration behind (killed after the checkpoint).
+        log_of(&records[..6])
+            .write(&mcap_path(run), Level::DuringRun)
+            .unwrap();
+        let resumed = McapLog::resume(run, 3, 30).unwrap();
+        assert_eq!(mcap_bytes(&resumed), mcap_bytes(&log_of(&records)));
+        assert_eq!(
+            std::fs::read(mcap_path(run)).unwrap(),
+            mcap_bytes(&log_of(&records)),
+            "run.mcap rewritten from the segments"
+        );
+        assert!(!run.join("log").exists(), "log/ removed");
+        // The folder is now one of this version.
+        assert_eq!(McapLog::resume(run, 3, 30).unwrap().iterations(), 3);
+    }
+
+    #[test]
+    fn segments_of_earlier_versions_are_read_compressed_or_plain() {
         let dir = tempfile::tempdir().unwrap();
         let records = vec![log_line(5, "hello".into()), log_line(7, "again".into())];
         let json = |r: &[LogRecord]| serde_json::to_value(r).unwrap();
-        write_segment(dir.path(), 0, &records).unwrap();
+        write_segment_of_an_earlier_version(dir.path(), 0, &records);
         let written = std::fs::read(dir.path().join("log/iteration-0000.json.zst")).unwrap();
-        assert_eq!(&written[..4], &[0x28, 0xb5, 0x2f, 0xfd], "a zstd frame");
         let (path, read) = read_segment(dir.path(), 0).unwrap().unwrap();
         assert!(path.ends_with("log/iteration-0000.json.zst"));
         assert_eq!(json(&read), json(&records));

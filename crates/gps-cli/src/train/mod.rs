@@ -332,6 +332,16 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
             "cannot resume: the checkpoint was written with a different config",
         ));
     }
+    // The log of the completed iterations, read before anything is written, so that a
+    // corrupted run.mcap leaves the folder as it was. (A folder of an earlier version, with
+    // log segments, is converted here: `runlog::McapLog::resume`.)
+    let completed = state.completed_iterations;
+    let mut log = if args.resume {
+        let end = logging::iteration_start_ns(&scene, completed);
+        runlog::McapLog::resume(&args.out, completed, end)?
+    } else {
+        runlog::McapLog::default()
+    };
     prepare_output(args, &config.to_toml())?;
     if let Some(lock) = &lock {
         lock.record_holder(&args.out)?;
@@ -357,7 +367,6 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
     let bar = progress_bar(args.quiet, config.iterations, state.completed_iterations);
     let mut summaries = Vec::new();
     let mut ran = 0;
-    let mut log = runlog::McapLog::from_segments(&args.out, state.completed_iterations)?;
     while state.completed_iterations < config.iterations {
         if args.stop_after.is_some_and(|s| ran >= s) {
             break;
@@ -374,14 +383,20 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         state.policy = network.snapshot().clone();
         state.policy_normalised = network.is_normalised();
         state.completed_iterations = k + 1;
+        // The log first, then the checkpoint: run.mcap always holds the newest checkpoint's
+        // iterations (and one more if the run is killed between the two; resume drops it).
         let records = logging::iteration_records(&scene, &state, &outcome, k, &demo_names);
-        runlog::write_segment(&args.out, k, &records)?;
+        log.extend(&records)?;
+        let level = if k + 1 == config.iterations {
+            runlog::Level::Final
+        } else {
+            runlog::Level::DuringRun
+        };
+        log.write(&runlog::mcap_path(&args.out), level)?;
         state.save(&args.out)?;
         if !args.keep_checkpoints {
             state::remove_older_checkpoints(&args.out, k)?;
         }
-        log.extend(&records)?;
-        log.write(&args.out.join("run.mcap"))?;
         let policy_text =
             serde_json::to_vec_pretty(&state.policy).map_err(CliError::json("the policy"))?;
         write_atomic(&args.out.join("policy.json"), &policy_text)?;

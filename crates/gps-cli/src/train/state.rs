@@ -1,7 +1,7 @@
 //! Everything a training run carries from one outer iteration to the next: the checkpoint
 //! written after every iteration, from which `--resume` continues bit for bit.
 //!
-//! # Format (version 3)
+//! # Format (version 5)
 //!
 //! A checkpoint is two files in `RUN/checkpoints/`:
 //!
@@ -29,8 +29,11 @@
 //! checkpoints a run keeps is the caller's choice: [`remove_older_checkpoints`] leaves only
 //! the newest (the default of `train`; `--keep-checkpoints` keeps every iteration's).
 //!
-//! Checkpoints of format 2 (one JSON file with every array as text, written before this
-//! format) are refused with an error saying so; such a run can be evaluated but not resumed.
+//! The mixtures of the priors (`lfd_core::gmm::Gmm`) are stored without their Cholesky
+//! factors, which are recomputed from the covariances when read (format 5; format 4 stored
+//! them, a third of a valve checkpoint, and is read the same way). Checkpoints of formats 2
+//! (one JSON file with every array as text) and 3 (no physics recorded) are refused with an
+//! error saying so; such a run can be evaluated but not resumed.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -46,9 +49,16 @@ use crate::config::TrainConfig;
 use crate::error::CliError;
 use crate::policy::PolicySnapshot;
 
-/// The checkpoint format version: 4 records the simulator's physics (3 did not, and was
-/// written with two solver iterations per step).
-pub const CHECKPOINT_FORMAT_VERSION: u32 = 4;
+/// The checkpoint format version: 5 leaves out the mixtures' Cholesky factors and
+/// normalisers, which `lfd_core::gmm::Gmm` recomputes from the covariances when it is read;
+/// 4 stored them (and records the simulator's physics, which 3 did not: it was written with
+/// two solver iterations per step).
+pub const CHECKPOINT_FORMAT_VERSION: u32 = 5;
+
+/// The oldest format this version resumes: a format-4 checkpoint reads as a format-5 one
+/// (its stored factors are ignored and recomputed, to the same bits), and the resumed run
+/// writes format 5.
+const OLDEST_RESUMABLE_FORMAT_VERSION: u32 = 4;
 
 /// The key of the object that stands for an array moved into the tensors file.
 const TENSOR_KEY: &str = "$tensor";
@@ -333,7 +343,10 @@ impl TrainState {
         // The version first, so that an older run's checkpoint is named as such.
         let version = map.get("format_version");
         match version.and_then(Value::as_u64) {
-            Some(v) if v == u64::from(CHECKPOINT_FORMAT_VERSION) => {}
+            Some(v)
+                if (u64::from(OLDEST_RESUMABLE_FORMAT_VERSION)
+                    ..=u64::from(CHECKPOINT_FORMAT_VERSION))
+                    .contains(&v) => {}
             Some(v) => {
                 let by = if v < u64::from(CHECKPOINT_FORMAT_VERSION) {
                     "an older"
@@ -343,7 +356,8 @@ impl TrainState {
                 return Err(CliError::file(
                     &path,
                     format!(
-                        "field `format_version`: expected {CHECKPOINT_FORMAT_VERSION}, got {v}: \
+                        "field `format_version`: expected {CHECKPOINT_FORMAT_VERSION} (or \
+                         {OLDEST_RESUMABLE_FORMAT_VERSION}), got {v}: \
                          the checkpoint was written by {by} version of gps-cli, whose runs this \
                          version cannot resume (train again with --force; `eval` still reads the \
                          run's policy.json)"
@@ -425,6 +439,7 @@ impl TrainState {
         let mut state: TrainState = serde_path_to_error::deserialize(doc)
             .map_err(|e| corrupted(format!("field `{}`: {}", e.path(), e.inner())))?;
         state.config.fill_default_conditions();
+        state.format_version = CHECKPOINT_FORMAT_VERSION;
         if state.completed_iterations != k + 1 {
             return Err(corrupted(format!(
                 "field `completed_iterations` is {}, the file name says {}",
