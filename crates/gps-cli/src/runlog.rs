@@ -185,6 +185,7 @@ impl Level {
 }
 
 /// One log record with its message already encoded as JSON.
+#[derive(Debug)]
 struct EncodedRecord {
     topic: String,
     schema: Schema,
@@ -195,7 +196,7 @@ struct EncodedRecord {
 /// A run's whole log with every message encoded once. Training rewrites `run.mcap` from it
 /// after every iteration (so a killed run leaves a valid log of its complete iterations)
 /// without re-reading or re-encoding the earlier iterations' segments.
-#[derive(Default)]
+#[derive(Debug, Default)]
 pub struct McapLog {
     records: Vec<EncodedRecord>,
 }
