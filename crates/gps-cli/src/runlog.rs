@@ -201,6 +201,55 @@ pub struct McapLog {
     records: Vec<EncodedRecord>,
 }
 
+/// The largest uncompressed chunk [`check_chunks`] accepts (this module writes chunks of a
+/// few megabytes).
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// Proves every chunk of the MCAP file `bytes` intact before its messages are read: zstd or
+/// uncompressed, a claimed uncompressed size of at most [`MAX_CHUNK_BYTES`], data that
+/// decompresses to exactly that size, and the CRC-32 of the result equal to the one the chunk
+/// records. The mcap crate's message reader trusts the record lengths inside a decompressed
+/// chunk, so a flipped byte that zstd does not catch can make it reserve exabytes and abort
+/// the process; checked first, a corrupted chunk is an error instead.
+fn check_chunks(bytes: &[u8]) -> Result<(), String> {
+    let reader =
+        mcap::read::LinearReader::new(bytes).map_err(|e| format!("not an MCAP file ({e})"))?;
+    for (k, record) in reader.enumerate() {
+        let record = record.map_err(|e| format!("MCAP: {e}"))?;
+        let mcap::records::Record::Chunk { header, data } = record else {
+            continue;
+        };
+        let size = usize::try_from(header.uncompressed_size)
+            .ok()
+            .filter(|_| header.uncompressed_size <= MAX_CHUNK_BYTES)
+            .ok_or_else(|| {
+                format!(
+                    "record {k}: a chunk of {} bytes uncompressed, expected at most {MAX_CHUNK_BYTES}",
+                    header.uncompressed_size
+                )
+            })?;
+        let raw = match header.compression.as_str() {
+            "zstd" => zstd::bulk::decompress(&data, size)
+                .map_err(|e| format!("record {k}: the chunk does not decompress ({e})"))?,
+            "" => data.into_owned(),
+            other => {
+                return Err(format!(
+                    "record {k}: a chunk compressed with `{other}`, expected zstd or none"
+                ))
+            }
+        };
+        if raw.len() != size || crc32fast::hash(&raw) != header.uncompressed_crc {
+            return Err(format!(
+                "record {k}: chunk CRC failed (expected {:08X} over {size} bytes, got {:08X} over {})",
+                header.uncompressed_crc,
+                crc32fast::hash(&raw),
+                raw.len()
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl McapLog {
     /// Every message of an MCAP file this module wrote ([`McapLog::write`]), in file order.
     /// The file must be complete (its end magic) with intact chunks (their CRCs); anything
@@ -208,6 +257,7 @@ impl McapLog {
     pub fn read(path: &Path) -> Result<McapLog, CliError> {
         let bytes = std::fs::read(path).map_err(|e| CliError::file(path, e))?;
         let corrupted = |what: String| CliError::file(path, format!("corrupted run log: {what}"));
+        check_chunks(&bytes).map_err(corrupted)?;
         let stream = mcap::MessageStream::new_with_options(
             &bytes,
             mcap::read::Options::ValidateChunkCrcs.into(),
@@ -455,6 +505,36 @@ mod tests {
         let path = dir.path().join("run.mcap");
         log.write(&path, Level::DuringRun).unwrap();
         std::fs::read(path).unwrap()
+    }
+
+    /// A flipped bit anywhere in a chunk's records is an error naming the file, never a panic
+    /// or an abort (the reader would otherwise trust a garbled record length inside the chunk).
+    #[test]
+    fn a_flipped_bit_anywhere_in_a_chunks_records_is_refused() {
+        let bytes = mcap_bytes(&log_of(&iterations(2)));
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let chunk = &summary.chunk_indexes[0];
+        // The chunk's compressed records: after its opcode, length, start and end times,
+        // uncompressed size and CRC, compression name ("zstd") and records length (the times
+        // are not covered by the CRC; they do not change a message).
+        let header = 1 + 8 + 8 + 8 + 8 + 4 + 4 + "zstd".len() + 8;
+        let (start, end) = (
+            chunk.chunk_start_offset as usize + header,
+            (chunk.chunk_start_offset + chunk.chunk_length) as usize,
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.mcap");
+        let step = ((end - start) / 400).max(1);
+        for at in (start..end).step_by(step) {
+            let mut b = bytes.clone();
+            b[at] ^= 1 << (at % 8);
+            std::fs::write(&path, &b).unwrap();
+            let err = McapLog::read(&path).map(|_| ()).unwrap_err().to_string();
+            assert!(
+                err.contains("run.mcap") && err.contains("corrupted run log"),
+                "byte {at}: {err}"
+            );
+        }
     }
 
     #[test]
