@@ -95,8 +95,10 @@ fn smoothed_noise_reaches_the_samples_and_zero_sigma_changes_nothing() {
     assert!(white_lag1.abs() < 0.2, "{white_lag1}");
     assert!(smooth_lag1 > 0.6, "{smooth_lag1}");
     // Renormalised (the default): each chamber's noise has unit variance over the episode,
-    // so its action has the controller's variance exactly.
-    assert!(smooth_variance < 1e-9, "{smooth_variance}");
+    // so its action has the controller's variance exactly, up to the log's precision: the
+    // `/samples` topic carries actions as f32 (relative rounding 2^-24 ≈ 6e-8 per value), so
+    // the variance read back deviates by up to a few 1e-7 (without renormalisation by ~0.1).
+    assert!(smooth_variance < 1e-6, "{smooth_variance}");
 }
 
 #[test]
