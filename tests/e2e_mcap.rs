@@ -124,7 +124,7 @@ fn independent_reader_rejects_schema_violations() {
     let dir = tempfile::tempdir().unwrap();
     let log = read_log(&run().join("run.mcap"));
     let schema_text = |name: &str| {
-        std::fs::read(project_root().join(format!("crates/gps-cli/schemas/{name}.json"))).unwrap()
+        std::fs::read(project_root().join(format!("crates/run/schemas/{name}.json"))).unwrap()
     };
     // Rewrites the run's log with `edit` applied to each message (None drops it).
     let rewrite = |file: &str, edit: &dyn Fn(&LogMessage) -> Option<LogMessage>| -> PathBuf {

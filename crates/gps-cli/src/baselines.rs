@@ -19,52 +19,52 @@ const VARIANTS: [(Task, Method, &str); 10] = [
     (
         Task::Valve,
         Method::OursMdgps,
-        include_str!("../presets/variants/valve_ours_mdgps.toml"),
+        include_str!("../../run/presets/variants/valve_ours_mdgps.toml"),
     ),
     (
         Task::Valve,
         Method::SingleDemo(1),
-        include_str!("../presets/variants/valve_single_demo_1.toml"),
+        include_str!("../../run/presets/variants/valve_single_demo_1.toml"),
     ),
     (
         Task::Valve,
         Method::SingleDemo(2),
-        include_str!("../presets/variants/valve_single_demo_2.toml"),
+        include_str!("../../run/presets/variants/valve_single_demo_2.toml"),
     ),
     (
         Task::Valve,
         Method::Oracle,
-        include_str!("../presets/variants/valve_oracle.toml"),
+        include_str!("../../run/presets/variants/valve_oracle.toml"),
     ),
     (
         Task::Valve,
         Method::OursDense,
-        include_str!("../presets/variants/valve_ours_dense.toml"),
+        include_str!("../../run/presets/variants/valve_ours_dense.toml"),
     ),
     (
         Task::Abacus,
         Method::OursMdgps,
-        include_str!("../presets/variants/abacus_ours_mdgps.toml"),
+        include_str!("../../run/presets/variants/abacus_ours_mdgps.toml"),
     ),
     (
         Task::Abacus,
         Method::SingleDemo(1),
-        include_str!("../presets/variants/abacus_single_demo_1.toml"),
+        include_str!("../../run/presets/variants/abacus_single_demo_1.toml"),
     ),
     (
         Task::Abacus,
         Method::SingleDemo(2),
-        include_str!("../presets/variants/abacus_single_demo_2.toml"),
+        include_str!("../../run/presets/variants/abacus_single_demo_2.toml"),
     ),
     (
         Task::Abacus,
         Method::Oracle,
-        include_str!("../presets/variants/abacus_oracle.toml"),
+        include_str!("../../run/presets/variants/abacus_oracle.toml"),
     ),
     (
         Task::Bottle,
         Method::OursMdgps,
-        include_str!("../presets/variants/bottle_ours_mdgps.toml"),
+        include_str!("../../run/presets/variants/bottle_ours_mdgps.toml"),
     ),
 ];
 
@@ -186,7 +186,7 @@ pub fn run_hand_designed(args: &HandDesignedArgs) -> Result<EvalReport, CliError
     let task = args.task;
     let (method, sequence) = resolve_hand_designed(task, args.method, args.sequence.as_deref())?;
     let ghosts = if args.settings.trace {
-        let preset = crate::config::TrainConfig::load(task, None)?;
+        let preset = gps_run::config::TrainConfig::load(task, None)?;
         crate::eval::ghost_demos(task, &preset.demos.files)?
     } else {
         Vec::new()
@@ -267,9 +267,9 @@ mod tests {
                 let dir = tempfile::tempdir().unwrap();
                 let path = dir.path().join(format!("{t}_{method}.toml"));
                 std::fs::write(&path, toml_text).unwrap();
-                let config = crate::config::TrainConfig::load(*t, Some(&path)).unwrap();
+                let config = gps_run::config::TrainConfig::load(*t, Some(&path)).unwrap();
                 assert_eq!(crate::eval::method_of(&config), *method);
-                if let crate::config::Selection::Single { demo } = config.demos.selection {
+                if let gps_run::config::Selection::Single { demo } = config.demos.selection {
                     singles.push(demo);
                     // The paper's single-demo baseline: one controller, at the placement
                     // where its demonstration was recorded (the demo's provenance).

@@ -6,12 +6,16 @@ use std::path::PathBuf;
 use thiserror::Error;
 
 use gps_policy::PolicyError;
+use gps_run::RunError;
 
 /// A boxed cause: an I/O, JSON or TOML error, or a message of our own.
 pub type Cause = Box<dyn std::error::Error + Send + Sync>;
 
 #[derive(Debug, Error)]
 pub enum CliError {
+    /// A training run's error (config, run folder, checkpoint, log, figures), as it is.
+    #[error(transparent)]
+    Run(#[from] RunError),
     #[error("{file}: {message}")]
     Config { file: String, message: String },
     #[error("{}: {source}", path.display())]
@@ -74,6 +78,16 @@ impl CliError {
     /// to [`exit_code`]s, so that scripts can tell input to fix from a run that broke down.
     pub fn exit_code(&self) -> u8 {
         match self {
+            CliError::Run(e) => match e {
+                RunError::Config { .. } | RunError::File { .. } | RunError::Demo(_) => {
+                    exit_code::BAD_INPUT
+                }
+                RunError::Numerics { .. }
+                | RunError::Simulator { .. }
+                | RunError::Policy(_)
+                | RunError::Json { .. }
+                | RunError::Figure(_) => exit_code::RUNTIME,
+            },
             CliError::Config { .. }
             | CliError::File { .. }
             | CliError::Usage(_)

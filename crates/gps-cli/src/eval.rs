@@ -7,13 +7,13 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::atomic::write_atomic;
-use crate::config::Selection;
 use crate::error::CliError;
 pub use crate::generalization::Offsets;
 use crate::method::Method;
 use gps::seeds::{derive, Stream};
 use gps_policy::{MeanPolicy, PolicySnapshot};
+use gps_run::atomic::write_atomic;
+use gps_run::config::Selection;
 
 /// Which of a scene's own placements to evaluate: a set of its fixed splits, written
 /// `train`, `extra_train`, `validation`, `test`, `all` or a comma list of them
@@ -262,7 +262,7 @@ pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<St
 /// The method of a training run, from its config's demonstration selection and, for the
 /// paper's selection, its algorithm (MDGPS: `ours_mdgps`) and whether it trains at any extra
 /// training placement (`ours_dense`); the baselines keep their names under either algorithm.
-pub fn method_of(config: &crate::config::TrainConfig) -> Method {
+pub fn method_of(config: &gps_run::config::TrainConfig) -> Method {
     let mdgps = !config.algorithm.is_default();
     let extra = hand_sim::scene::placements(config.task)
         .into_iter()
@@ -281,7 +281,7 @@ pub fn method_of(config: &crate::config::TrainConfig) -> Method {
 pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
     // The ghosts first: a missing demonstration fails before the rollouts, not after.
     let ghosts = if args.settings.trace {
-        let config = crate::train::saved_config(&args.run)?;
+        let config = gps_run::train::saved_config(&args.run)?;
         ghost_demos(args.task, &config.demos.files)?
     } else {
         Vec::new()
@@ -307,7 +307,12 @@ pub fn ghost_demos(
 ) -> Result<Vec<lfd_core::Demo>, CliError> {
     let scene =
         hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
-    crate::demos::load_demos(files, task, scene.layout(), scene.horizon())
+    Ok(gps_run::demos::load_demos(
+        files,
+        task,
+        scene.layout(),
+        scene.horizon(),
+    )?)
 }
 
 /// The report of a trained run's `policy.json` (method name from its saved config).
@@ -329,8 +334,8 @@ pub fn load_run_policy(
     task: hand_sim::Task,
     run: &Path,
     scene: &hand_sim::Scene,
-) -> Result<(crate::config::TrainConfig, PolicySnapshot), CliError> {
-    let config = crate::train::saved_config(run)?;
+) -> Result<(gps_run::config::TrainConfig, PolicySnapshot), CliError> {
+    let config = gps_run::train::saved_config(run)?;
     if config.task != task {
         return Err(CliError::file(
             run.join("config.toml"),
@@ -593,7 +598,10 @@ pub fn write_report(
     let json =
         serde_json::to_vec_pretty(report).map_err(CliError::json("the evaluation report"))?;
     write_atomic(&out.join("report.json"), &json)?;
-    write_atomic(&out.join("report.md"), markdown(report).as_bytes())
+    Ok(write_atomic(
+        &out.join("report.md"),
+        markdown(report).as_bytes(),
+    )?)
 }
 
 /// Writes each trace's JSON file and, when it holds its recording, its HTML page into `dir`.

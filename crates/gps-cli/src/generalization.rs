@@ -12,10 +12,10 @@
 use plotters::prelude::*;
 use std::path::Path;
 
-use crate::atomic::write_atomic;
 use crate::error::CliError;
 use crate::eval::EvalReport;
 use crate::stats::{seed_sample_bootstrap, Interval};
+use gps_run::atomic::write_atomic;
 use hand_sim::{Measure, Task};
 use lfd_core::Split;
 
@@ -314,7 +314,7 @@ pub fn curve_svg(
             ))
             .map_err(|e| err(e.to_string()))?;
         for (k, s) in series.iter().enumerate() {
-            let color = crate::plots::series_color(k);
+            let color = gps_run::plots::series_color(k);
             let band: Vec<(f64, f64)> = s
                 .points
                 .iter()
@@ -338,7 +338,7 @@ pub fn curve_svg(
                 .draw_series(means.into_iter().map(|p| Circle::new(p, 3, color.filled())))
                 .map_err(|e| err(e.to_string()))?;
         }
-        crate::plots::draw_series_legend(&mut chart).map_err(err)?;
+        gps_run::plots::draw_series_legend(&mut chart).map_err(err)?;
         for (i, split) in Split::FIXED.into_iter().enumerate() {
             let (color, text) = mark_style(split);
             root.draw(&Text::new(
@@ -361,7 +361,7 @@ pub fn write_curve(
     series: &[CurveSeries],
 ) -> Result<(), CliError> {
     let svg = curve_svg(task, title, series, &marks(task))?;
-    write_atomic(path, svg.as_bytes())
+    Ok(write_atomic(path, svg.as_bytes())?)
 }
 
 #[cfg(test)]

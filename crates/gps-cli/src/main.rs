@@ -4,31 +4,20 @@
 //! The binary is thin: arguments are parsed once into typed settings here, and each
 //! subcommand's module does the work on top of lfd-core, gps, gps-policy, hand-sim and mocap.
 
-mod algorithm;
-mod atomic;
 mod baselines;
 mod claims;
 mod cli_values;
-mod conditions;
-mod config;
-mod demo_selection;
-mod demos;
 mod error;
 mod eval;
 mod generalization;
 mod import_demo;
 mod method;
-mod plots;
 mod reproduce;
-mod run_lock;
-mod run_plots;
-mod runlog;
 mod stats;
 mod stdout;
 mod trace_html;
-mod train;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -48,43 +37,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Learn a neural-network policy for a task from its demonstrations, on the simulator.
-    Train {
-        #[arg(long, value_parser = cli_values::task())]
-        task: hand_sim::Task,
-        /// A TOML file overriding any field of the task's preset.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Number of outer iterations (overrides the config).
-        #[arg(long)]
-        iterations: Option<usize>,
-        /// Output folder.
-        #[arg(long, default_value = "runs/latest")]
-        out: PathBuf,
-        /// Continue from the output folder's last complete checkpoint.
-        #[arg(long, conflicts_with = "force")]
-        resume: bool,
-        /// Overwrite an existing output folder.
-        #[arg(long)]
-        force: bool,
-        /// No progress bar and no per-iteration lines.
-        #[arg(long)]
-        quiet: bool,
-        /// Print the run's summary (timings, peak memory) as JSON at the end.
-        #[arg(long)]
-        json: bool,
-        /// Print the full effective configuration as TOML and exit.
-        #[arg(long)]
-        print_config: bool,
-        /// Stop after this many iterations of this invocation; the run can be resumed.
-        #[arg(long)]
-        stop_after: Option<usize>,
-        /// Keep every iteration's checkpoint (by default only the newest one stays, about
-        /// 9 MB for the valve).
-        #[arg(long)]
-        keep_checkpoints: bool,
-    },
+    Train(TrainCli),
     /// Evaluate a trained policy (--run) or a hand-designed baseline (--method) from the
     /// task's placements and write a report.
     Eval {
@@ -145,46 +98,81 @@ enum Command {
     ImportDemo(import_demo::ImportArgs),
 }
 
+// `gps-cli train`'s arguments: the `gps_run::TrainRequest` they make (`TrainCli::request`),
+// and what to print. (A plain comment: clap would take a doc comment for the command's help.)
+#[derive(Args)]
+struct TrainCli {
+    #[arg(long, value_parser = cli_values::task())]
+    task: hand_sim::Task,
+    /// A TOML file overriding any field of the task's preset.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Number of outer iterations (overrides the config).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "runs/latest")]
+    out: PathBuf,
+    /// Continue from the output folder's last complete checkpoint.
+    #[arg(long, conflicts_with = "force")]
+    resume: bool,
+    /// Overwrite an existing output folder.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar and no per-iteration lines.
+    #[arg(long)]
+    quiet: bool,
+    /// Print the run's summary (timings, peak memory) as JSON at the end.
+    #[arg(long)]
+    json: bool,
+    /// Print the full effective configuration as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// Stop after this many iterations of this invocation; the run can be resumed.
+    #[arg(long)]
+    stop_after: Option<usize>,
+    /// Keep every iteration's checkpoint (by default only the newest one stays, about
+    /// 9 MB for the valve).
+    #[arg(long)]
+    keep_checkpoints: bool,
+}
+
+impl TrainCli {
+    /// The training run these arguments ask for.
+    fn request(&self) -> gps_run::TrainRequest {
+        gps_run::TrainRequest {
+            task: self.task,
+            config_file: self.config.clone(),
+            seed: self.seed,
+            iterations: self.iterations,
+            out: self.out.clone(),
+            resume: self.resume,
+            force: self.force,
+            quiet: self.quiet,
+            stop_after: self.stop_after,
+            keep_checkpoints: self.keep_checkpoints,
+        }
+    }
+}
+
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
-        Command::Train {
-            task,
-            config,
-            seed,
-            iterations,
-            out,
-            resume,
-            force,
-            quiet,
-            json,
-            print_config,
-            stop_after,
-            keep_checkpoints,
-        } => {
-            let args = train::TrainArgs {
-                task,
-                config_file: config,
-                seed,
-                iterations,
-                out,
-                resume,
-                force,
-                quiet,
-                stop_after,
-                keep_checkpoints,
-            };
-            if print_config {
-                stdout::write(&train::effective_config(&args)?.to_toml())?;
+        Command::Train(train) => {
+            let args = train.request();
+            if train.print_config {
+                stdout::write(&gps_run::train::effective_config(&args)?.to_toml())?;
                 return Ok(());
             }
-            let summary = train::run(&args)?;
-            if json {
+            let summary = gps_run::train::run(&args)?;
+            if train.json {
                 stdout::write(&format!(
                     "{}\n",
                     serde_json::to_string(&summary)
                         .map_err(CliError::json("the training summary"))?
                 ))?;
-            } else if !quiet {
+            } else if !train.quiet {
                 stdout::write(&format!(
                     "trained {} iterations in {:.1} s; policy at {}\n",
                     summary.completed_iterations,
@@ -250,7 +238,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         }
         Command::Reproduce(args) => reproduce::cli::run(args),
         Command::Plot { run } => {
-            for path in run_plots::write_plots(&run)? {
+            for path in gps_run::run_plots::write_plots(&run)? {
                 stdout::write(&format!("{}\n", path.display()))?;
             }
             Ok(())

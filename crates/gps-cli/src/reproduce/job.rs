@@ -7,10 +7,10 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use super::plan::{evaluation_placements, Job, Layout, Plan};
-use crate::atomic::write_atomic;
 use crate::baselines::{evaluate_hand_designed, MethodKind};
 use crate::error::CliError;
 use crate::eval::{evaluate_run, EvalArgs, EvalReport, EvalSettings};
+use gps_run::atomic::write_atomic;
 
 /// What a finished job leaves in `OUT/jobs/<name>.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -70,7 +70,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             let run_dir = layout.run(job);
             // A run folder with a saved config was started by an earlier worker: continue it.
             let resume = run_dir.join("config.toml").exists();
-            crate::train::run(&crate::train::TrainArgs {
+            gps_run::train::run(&gps_run::TrainRequest {
                 task: job.task,
                 config_file: layout.job_config(job, variant, plan.quick_iterations.is_some()),
                 seed: Some(job.seed),

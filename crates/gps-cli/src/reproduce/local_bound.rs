@@ -56,11 +56,11 @@ pub fn points(
         }
         for placement in held_out {
             let conditions = format!("local_bound = true\nconditions = [\"{placement}\"]\n");
-            let mut config = crate::config::parse_table(&conditions, "the local-bound overlay")?;
+            let mut config = gps_run::config::parse_table(&conditions, "the local-bound overlay")?;
             if let Some(quick) = quick_overlay {
-                crate::config::merge(
+                gps_run::config::merge(
                     &mut config,
-                    crate::config::parse_table(quick, "the quick overlay")?,
+                    gps_run::config::parse_table(quick, "the quick overlay")?,
                 );
             }
             let config = toml::to_string(&config).map_err(|e| CliError::Config {
@@ -99,7 +99,7 @@ pub fn evaluate(
     placement: &str,
     settings: &EvalSettings,
 ) -> Result<BoundReports, CliError> {
-    let state = crate::train::state::TrainState::load_latest(run_dir)?.ok_or_else(|| {
+    let state = gps_run::train::state::TrainState::load_latest(run_dir)?.ok_or_else(|| {
         CliError::file(
             run_dir,
             "holds no training checkpoint to take the controller from",
@@ -111,7 +111,7 @@ pub fn evaluate(
         .find(|c| c.name == placement)
         .ok_or_else(|| {
             CliError::file(
-                crate::train::state::checkpoint_path(run_dir, state.completed_iterations),
+                gps_run::train::state::checkpoint_path(run_dir, state.completed_iterations),
                 format!("has no controller trained at placement `{placement}`"),
             )
         })?;

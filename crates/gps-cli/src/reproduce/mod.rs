@@ -27,9 +27,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::atomic::write_atomic;
 use crate::baselines::MethodKind;
 use crate::error::CliError;
+use gps_run::atomic::write_atomic;
 pub use on_slurm::{collect, resubmit_failed, SlurmRun};
 use plan::{Layout, Plan};
 use pool::Ended;
@@ -367,10 +367,10 @@ pub fn job_config(
         return Ok(variant.map(str::to_string));
     }
     let source = format!("the {} {method} variant", task.name());
-    let mut table = crate::config::parse_table(variant.unwrap_or(""), &source)?;
-    crate::config::merge(
+    let mut table = gps_run::config::parse_table(variant.unwrap_or(""), &source)?;
+    gps_run::config::merge(
         &mut table,
-        crate::config::parse_table(QUICK_OVERLAY, "the quick overlay")?,
+        gps_run::config::parse_table(QUICK_OVERLAY, "the quick overlay")?,
     );
     toml::to_string(&table)
         .map(Some)
@@ -670,17 +670,17 @@ fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Re
     )?;
     if local_bound::is_local_bound(plan) {
         write_atomic(&out.join("results.json"), &to_json(summary)?)?;
-        return write_atomic(
+        return Ok(write_atomic(
             &out.join("local_bound.md"),
             local_bound::markdown(summary).as_bytes(),
-        );
+        )?);
     }
     if !plan.points.is_empty() {
         write_atomic(&out.join("results.json"), &to_json(summary)?)?;
-        return write_atomic(
+        return Ok(write_atomic(
             &out.join("sweep.md"),
             sweep_report::markdown(summary).as_bytes(),
-        );
+        )?);
     }
     if summary
         .reports
@@ -698,5 +698,8 @@ fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Re
         crate::generalization::write_curve(&out.join(file), curves.task, &title, &curves.series)?;
     }
     write_atomic(&out.join("results.json"), &to_json(summary)?)?;
-    write_atomic(&out.join("report.md"), report::markdown(summary).as_bytes())
+    Ok(write_atomic(
+        &out.join("report.md"),
+        report::markdown(summary).as_bytes(),
+    )?)
 }

@@ -8,11 +8,11 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use super::sweep::GridPoint;
-use crate::atomic::write_atomic;
 use crate::baselines::{methods, MethodKind, MethodSpec};
 use crate::error::CliError;
 use crate::eval::PlacementSet;
 use crate::method::Method;
+use gps_run::atomic::write_atomic;
 
 /// Bumped when the plan's meaning changes, so an old folder is not resumed as if it were new.
 pub const PLAN_FORMAT_VERSION: u32 = 1;
@@ -284,7 +284,7 @@ pub fn load(path: &Path) -> Result<Plan, CliError> {
 /// Saves `plan` to `path` atomically.
 pub fn save(path: &Path, plan: &Plan) -> Result<(), CliError> {
     let text = serde_json::to_vec_pretty(plan).map_err(|e| CliError::Failed(e.to_string()))?;
-    write_atomic(path, &text)
+    Ok(write_atomic(path, &text)?)
 }
 
 #[cfg(test)]

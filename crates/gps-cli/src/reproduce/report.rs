@@ -12,8 +12,8 @@ use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use crate::error::CliError;
 use crate::eval::{EvalReport, PlacementReport};
 use crate::method::Method;
-use crate::plots::{series_color, write_grouped_box_plot, BoxSeries};
 use crate::stats::{seed_sample_bootstrap, Interval};
+use gps_run::plots::{series_color, write_grouped_box_plot, BoxSeries};
 
 /// The abacus target: the yellow bead pushed 8.4 cm, the others left in place (cm).
 pub const ABACUS_TARGET_CM: [f64; 3] = [8.4, 0.0, 0.0];
@@ -156,14 +156,14 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Cli
                 .collect(),
         })
         .collect();
-    write_grouped_box_plot(
+    Ok(write_grouped_box_plot(
         path,
         "Valve: rotation from centre per placement, all seeds",
         "rotation (degrees)",
         &placements,
         &series,
         0.0,
-    )
+    )?)
 }
 
 fn cell(p: &PlacementReport, measure: Measure) -> String {

@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use super::plan::{Layout, Plan};
-use crate::atomic::write_atomic;
 use crate::error::CliError;
+use gps_run::atomic::write_atomic;
 
 /// The resources asked for each array task (`--partition`, `--cpus-per-task`, `--mem`,
 /// `--time`); what is not given is left to the cluster's defaults.

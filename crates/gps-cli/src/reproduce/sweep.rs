@@ -83,7 +83,7 @@ fn error(file: &Path, message: impl Into<String>) -> CliError {
 pub fn load(path: &Path) -> Result<Plan, CliError> {
     let text =
         std::fs::read_to_string(path).map_err(|e| error(path, format!("cannot read: {e}")))?;
-    let table = crate::config::parse_table(&text, &path.display().to_string())?;
+    let table = gps_run::config::parse_table(&text, &path.display().to_string())?;
     let file: SweepFile = serde_path_to_error::deserialize(toml::Value::Table(table))
         .map_err(|e| error(path, format!("key `{}`: {}", e.path(), e.inner())))?;
     check(path, &file)?;
@@ -224,8 +224,8 @@ fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, CliError> {
                 unreachable!("checked: trained methods only")
             };
             for (i, combo) in combos.iter().enumerate() {
-                let mut table = crate::config::parse_table(variant.unwrap_or(""), m)?;
-                crate::config::merge(&mut table, f.config.clone());
+                let mut table = gps_run::config::parse_table(variant.unwrap_or(""), m)?;
+                gps_run::config::merge(&mut table, f.config.clone());
                 if let Some(n) = f.iterations {
                     table.insert("iterations".into(), toml::Value::Integer(n as i64));
                 }
@@ -258,11 +258,11 @@ fn validate(path: &Path, task: hand_sim::Task, point: &str, config: &str) -> Res
     let dir = tempfile_dir()?;
     let file = dir.join(format!("{point}.toml"));
     std::fs::write(&file, config).map_err(|e| CliError::file(&file, e))?;
-    let result = crate::config::TrainConfig::load(task, Some(&file));
+    let result = gps_run::config::TrainConfig::load(task, Some(&file));
     let _ = std::fs::remove_dir_all(&dir);
     result.map(|_| ()).map_err(|e| {
         let message = match e {
-            CliError::Config { message, .. } => message,
+            gps_run::RunError::Config { message, .. } => message,
             other => other.to_string(),
         };
         error(

@@ -5,7 +5,7 @@ use lfd_core::exploration_noise::NoiseSmoothing;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-use crate::error::CliError;
+use crate::error::RunError;
 
 use gps_policy::Trainer;
 use hand_sim::Task;
@@ -348,7 +348,7 @@ pub fn preset_text(task: Task) -> &'static str {
 }
 
 /// Overlays `overlay` onto `base` key by key (tables merge recursively, other values replace).
-pub(crate) fn merge(base: &mut toml::Table, overlay: toml::Table) {
+pub fn merge(base: &mut toml::Table, overlay: toml::Table) {
     for (key, value) in overlay {
         match (base.get_mut(&key), value) {
             (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
@@ -359,8 +359,9 @@ pub(crate) fn merge(base: &mut toml::Table, overlay: toml::Table) {
     }
 }
 
-pub(crate) fn parse_table(text: &str, file: &str) -> Result<toml::Table, CliError> {
-    text.parse::<toml::Table>().map_err(|e| CliError::Config {
+/// Parses TOML `text` as a table; an error names `file`.
+pub fn parse_table(text: &str, file: &str) -> Result<toml::Table, RunError> {
+    text.parse::<toml::Table>().map_err(|e| RunError::Config {
         file: file.into(),
         message: e.to_string(),
     })
@@ -378,19 +379,19 @@ fn key_error(path: &str, message: &str) -> String {
 
 impl TrainConfig {
     /// The effective configuration: the task's preset, overridden by `user_file` if given.
-    pub fn load(task: Task, user_file: Option<&Path>) -> Result<TrainConfig, CliError> {
+    pub fn load(task: Task, user_file: Option<&Path>) -> Result<TrainConfig, RunError> {
         let mut table = parse_table(preset_text(task), &format!("preset {task}"))?;
         let mut source = format!("preset {task}");
         if let Some(path) = user_file {
             source = path.display().to_string();
-            let text = std::fs::read_to_string(path).map_err(|e| CliError::Config {
+            let text = std::fs::read_to_string(path).map_err(|e| RunError::Config {
                 file: source.clone(),
                 message: format!("cannot read: {e}"),
             })?;
             let overlay = parse_table(&text, &source)?;
             if let Some(t) = overlay.get("task") {
                 if t.as_str() != Some(task.name()) {
-                    return Err(CliError::Config {
+                    return Err(RunError::Config {
                         file: source,
                         message: format!("key `task` is {t}, but --task is `{task}`"),
                     });
@@ -400,11 +401,11 @@ impl TrainConfig {
         }
         crate::conditions::insert_default(&mut table);
         let config: TrainConfig = serde_path_to_error::deserialize(toml::Value::Table(table))
-            .map_err(|e| CliError::Config {
+            .map_err(|e| RunError::Config {
                 file: source.clone(),
                 message: key_error(&e.path().to_string(), &e.inner().to_string()),
             })?;
-        config.validate().map_err(|message| CliError::Config {
+        config.validate().map_err(|message| RunError::Config {
             file: source,
             message,
         })?;

@@ -13,7 +13,7 @@ use std::fs::{File, TryLockError};
 use std::path::Path;
 
 use crate::atomic::write_atomic;
-use crate::error::CliError;
+use crate::error::RunError;
 
 /// The holder's description inside a run folder; a folder holding only it counts as empty.
 pub const LOCK_FILE: &str = ".lock";
@@ -27,9 +27,9 @@ pub struct RunLock {
 impl RunLock {
     /// Locks `folder` (which must exist) for this process, or fails naming the process that
     /// holds it.
-    pub fn acquire(folder: &Path) -> Result<RunLock, CliError> {
+    pub fn acquire(folder: &Path) -> Result<RunLock, RunError> {
         let dir = File::open(folder)
-            .map_err(|e| CliError::file(folder, format!("cannot open the run folder: {e}")))?;
+            .map_err(|e| RunError::file(folder, format!("cannot open the run folder: {e}")))?;
         match dir.try_lock() {
             Ok(()) => Ok(RunLock { _folder: dir }),
             Err(TryLockError::WouldBlock) => {
@@ -40,12 +40,12 @@ impl RunLock {
                     "" => "another process".to_string(),
                     h => format!("another process ({h})"),
                 };
-                Err(CliError::file(
+                Err(RunError::file(
                     folder,
                     format!("{holder} is writing this run folder; wait for it to finish or stop it, or train into another folder"),
                 ))
             }
-            Err(TryLockError::Error(e)) => Err(CliError::file(
+            Err(TryLockError::Error(e)) => Err(RunError::file(
                 folder,
                 format!("cannot lock the run folder: {e}"),
             )),
@@ -53,7 +53,7 @@ impl RunLock {
     }
 
     /// Records this process (pid and command line) as the folder's holder in `RUN/.lock`.
-    pub fn record_holder(&self, folder: &Path) -> Result<(), CliError> {
+    pub fn record_holder(&self, folder: &Path) -> Result<(), RunError> {
         let me = format!(
             "pid {}: {}",
             std::process::id(),

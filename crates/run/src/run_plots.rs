@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::atomic::write_atomic;
-use crate::error::CliError;
+use crate::error::RunError;
 use crate::plots::series_color;
 use crate::runlog::{mcap_path, McapLog};
 
@@ -65,16 +65,16 @@ fn parse<T: for<'de> Deserialize<'de>>(
     path: &Path,
     topic: &str,
     data: &[u8],
-) -> Result<T, CliError> {
+) -> Result<T, RunError> {
     serde_json::from_slice(data)
-        .map_err(|e| CliError::file(path, format!("topic {topic}: unexpected message: {e}")))
+        .map_err(|e| RunError::file(path, format!("topic {topic}: unexpected message: {e}")))
 }
 
 /// Reads the metrics and correspondence weights of every iteration in `run`'s log.
-pub fn read_history(run: &Path) -> Result<RunHistory, CliError> {
+pub fn read_history(run: &Path) -> Result<RunHistory, RunError> {
     let path = mcap_path(run);
     if !path.exists() {
-        return Err(CliError::file(
+        return Err(RunError::file(
             &path,
             "not a training run with a log: no such file",
         ));
@@ -94,7 +94,7 @@ pub fn read_history(run: &Path) -> Result<RunHistory, CliError> {
         }
     }
     if metrics.is_empty() {
-        return Err(CliError::file(
+        return Err(RunError::file(
             &path,
             "not a training run with a log: no /metrics message",
         ));
@@ -373,14 +373,14 @@ fn measure_unit(measure: &str) -> String {
 }
 
 /// The SVG of the learning curves.
-pub fn learning_curves_svg(history: &RunHistory) -> Result<String, CliError> {
+pub fn learning_curves_svg(history: &RunHistory) -> Result<String, RunError> {
     let panels = learning_panels(history);
     let rows = panels.len().div_ceil(2);
     let iterations = history.metrics.len();
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (1200, 330 * rows as u32)).into_drawing_area();
-        let err = |e: String| CliError::Failed(format!("plotting learning curves: {e}"));
+        let err = |e: String| RunError::Figure(format!("plotting learning curves: {e}"));
         root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
         let areas = root.split_evenly((rows, 2));
         for ((title, y_desc, lines, log_y), area) in panels.iter().zip(&areas) {
@@ -402,8 +402,8 @@ fn weight_color(w: f64) -> RGBColor {
 pub fn correspondence_svg(
     condition: &str,
     messages: &[Correspondence],
-) -> Result<String, CliError> {
-    let err = |e: String| CliError::Failed(format!("plotting correspondence of {condition}: {e}"));
+) -> Result<String, RunError> {
+    let err = |e: String| RunError::Figure(format!("plotting correspondence of {condition}: {e}"));
     let last = messages.last().ok_or_else(|| err("no messages".into()))?;
     let (steps, demos) = (last.weights.len(), last.demos.len());
     let mut svg = String::new();
@@ -475,11 +475,11 @@ pub fn correspondence_svg(
 }
 
 /// Writes every figure of `run` into `run/plots/` and returns their paths.
-pub fn write_plots(run: &Path) -> Result<Vec<PathBuf>, CliError> {
+pub fn write_plots(run: &Path) -> Result<Vec<PathBuf>, RunError> {
     let history = read_history(run)?;
     let dir = run.join("plots");
     std::fs::create_dir_all(&dir)
-        .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
+        .map_err(|e| RunError::file(&dir, format!("cannot create: {e}")))?;
     let mut written = Vec::new();
     let path = dir.join("learning_curves.svg");
     write_atomic(&path, learning_curves_svg(&history)?.as_bytes())?;

@@ -5,7 +5,7 @@
 
 use lfd_core::{Environment, Split};
 
-use crate::error::CliError;
+use crate::error::RunError;
 
 /// The key's name, as errors and the TOML file spell it.
 pub const KEY: &str = "conditions";
@@ -119,7 +119,7 @@ pub fn scene_indices(
     scene: &hand_sim::Scene,
     names: &[String],
     local_bound: bool,
-) -> Result<Vec<usize>, CliError> {
+) -> Result<Vec<usize>, RunError> {
     names
         .iter()
         .map(|name| {
@@ -127,7 +127,7 @@ pub fn scene_indices(
                 .conditions()
                 .iter()
                 .position(|c| c.name == *name && trainable(c.split, local_bound))
-                .ok_or_else(|| CliError::Config {
+                .ok_or_else(|| RunError::Config {
                     file: "the run's configuration".into(),
                     message: format!(
                         "key `{KEY}`: `{name}` is not a training placement of task `{}`",

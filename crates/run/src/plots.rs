@@ -7,7 +7,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 use crate::atomic::write_atomic;
-use crate::error::CliError;
+use crate::error::RunError;
 
 /// Tukey box-plot statistics of a set of values.
 #[derive(Debug, Clone, PartialEq)]
@@ -113,8 +113,8 @@ pub fn grouped_box_plot_svg(
     groups: &[String],
     series: &[BoxSeries],
     y_floor: f64,
-) -> Result<String, CliError> {
-    let err = |e: String| CliError::Failed(format!("plotting `{title}`: {e}"));
+) -> Result<String, RunError> {
+    let err = |e: String| RunError::Figure(format!("plotting `{title}`: {e}"));
     if groups.is_empty() || series.is_empty() {
         return Err(err("no groups or no series to plot".into()));
     }
@@ -238,7 +238,7 @@ pub fn write_grouped_box_plot(
     groups: &[String],
     series: &[BoxSeries],
     y_floor: f64,
-) -> Result<(), CliError> {
+) -> Result<(), RunError> {
     let svg = grouped_box_plot_svg(title, y_label, groups, series, y_floor)?;
     write_atomic(path, svg.as_bytes())
 }

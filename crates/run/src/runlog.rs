@@ -22,7 +22,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::atomic::write_atomic;
-use crate::error::CliError;
+use crate::error::RunError;
 
 /// The message types of the log, each with its JSON Schema.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -122,36 +122,36 @@ fn uncompressed_segment_path(run_dir: &Path, iteration: usize) -> PathBuf {
 pub fn read_segment(
     run_dir: &Path,
     iteration: usize,
-) -> Result<Option<(PathBuf, Vec<LogRecord>)>, CliError> {
+) -> Result<Option<(PathBuf, Vec<LogRecord>)>, RunError> {
     let path = segment_path(run_dir, iteration);
     let json = match std::fs::read(&path) {
         Ok(bytes) => zstd::decode_all(&bytes[..])
-            .map_err(|e| CliError::file(&path, format!("corrupted log segment: {e}")))?,
+            .map_err(|e| RunError::file(&path, format!("corrupted log segment: {e}")))?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             let plain = uncompressed_segment_path(run_dir, iteration);
             match std::fs::read(&plain) {
                 Ok(bytes) => return parse_segment(&plain, &bytes).map(|r| Some((plain, r))),
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-                Err(e) => return Err(CliError::file(&plain, e)),
+                Err(e) => return Err(RunError::file(&plain, e)),
             }
         }
-        Err(e) => return Err(CliError::file(&path, e)),
+        Err(e) => return Err(RunError::file(&path, e)),
     };
     parse_segment(&path, &json).map(|r| Some((path, r)))
 }
 
-fn parse_segment(path: &Path, json: &[u8]) -> Result<Vec<LogRecord>, CliError> {
+fn parse_segment(path: &Path, json: &[u8]) -> Result<Vec<LogRecord>, RunError> {
     serde_json::from_slice(json)
-        .map_err(|e| CliError::file(path, format!("corrupted log segment: {e}")))
+        .map_err(|e| RunError::file(path, format!("corrupted log segment: {e}")))
 }
 
 /// Reads the segments of iterations 0..iterations in order.
-pub fn read_segments(run_dir: &Path, iterations: usize) -> Result<Vec<LogRecord>, CliError> {
+pub fn read_segments(run_dir: &Path, iterations: usize) -> Result<Vec<LogRecord>, RunError> {
     let mut all = Vec::new();
     for k in 0..iterations {
         let Some((_, records)) = read_segment(run_dir, k)? else {
             let path = segment_path(run_dir, k);
-            return Err(CliError::file(&path, "missing log segment"));
+            return Err(RunError::file(&path, "missing log segment"));
         };
         all.extend(records);
     }
@@ -254,9 +254,9 @@ impl McapLog {
     /// Every message of an MCAP file this module wrote ([`McapLog::write`]), in file order.
     /// The file must be complete (its end magic) with intact chunks (their CRCs); anything
     /// else, or a message on a schema this version does not know, is an error naming the file.
-    pub fn read(path: &Path) -> Result<McapLog, CliError> {
-        let bytes = std::fs::read(path).map_err(|e| CliError::file(path, e))?;
-        let corrupted = |what: String| CliError::file(path, format!("corrupted run log: {what}"));
+    pub fn read(path: &Path) -> Result<McapLog, RunError> {
+        let bytes = std::fs::read(path).map_err(|e| RunError::file(path, e))?;
+        let corrupted = |what: String| RunError::file(path, format!("corrupted run log: {what}"));
         check_chunks(&bytes).map_err(corrupted)?;
         let stream = mcap::MessageStream::new_with_options(
             &bytes,
@@ -296,7 +296,7 @@ impl McapLog {
     ///
     /// Errors name the file: a missing, truncated or corrupted `run.mcap`, or one holding
     /// fewer iterations than the checkpoint.
-    pub fn resume(run_dir: &Path, completed: usize, end_ns: u64) -> Result<McapLog, CliError> {
+    pub fn resume(run_dir: &Path, completed: usize, end_ns: u64) -> Result<McapLog, RunError> {
         if completed == 0 {
             return Ok(McapLog::default());
         }
@@ -307,7 +307,7 @@ impl McapLog {
             log.write(&path, Level::DuringRun)?;
             let segments = run_dir.join("log");
             std::fs::remove_dir_all(&segments).map_err(|e| {
-                CliError::file(
+                RunError::file(
                     &segments,
                     format!("cannot remove the folded-in log segments: {e}"),
                 )
@@ -315,7 +315,7 @@ impl McapLog {
             return Ok(log);
         }
         if !path.exists() {
-            return Err(CliError::file(
+            return Err(RunError::file(
                 &path,
                 format!("cannot resume: the file is missing (the log of {completed} iterations)"),
             ));
@@ -324,7 +324,7 @@ impl McapLog {
         log.records.retain(|r| r.log_time_ns < end_ns);
         let held = log.iterations();
         if held != completed {
-            return Err(CliError::file(
+            return Err(RunError::file(
                 &path,
                 format!(
                     "cannot resume: expected the log of the checkpoint's {completed} iterations, \
@@ -351,10 +351,10 @@ impl McapLog {
     }
 
     /// Appends `records`, encoding their messages.
-    pub fn extend(&mut self, records: &[LogRecord]) -> Result<(), CliError> {
+    pub fn extend(&mut self, records: &[LogRecord]) -> Result<(), RunError> {
         for record in records {
             let data =
-                serde_json::to_vec(&record.message).map_err(CliError::json("a log message"))?;
+                serde_json::to_vec(&record.message).map_err(RunError::json("a log message"))?;
             self.records.push(EncodedRecord {
                 topic: record.topic.clone(),
                 schema: record.schema,
@@ -368,8 +368,8 @@ impl McapLog {
     /// Writes the log as an MCAP file at `path` (atomically): one schema per message type
     /// used, one channel per topic in order of first use, JSON message encoding,
     /// zstd-compressed chunks at `level` ([`Level`]).
-    pub fn write(&self, path: &Path, level: Level) -> Result<(), CliError> {
-        let err = |e: mcap::McapError| CliError::file(path, format!("MCAP: {e}"));
+    pub fn write(&self, path: &Path, level: Level) -> Result<(), RunError> {
+        let err = |e: mcap::McapError| RunError::file(path, format!("MCAP: {e}"));
         let mut buffer = std::io::Cursor::new(Vec::new());
         {
             let mut writer = mcap::WriteOptions::new()

@@ -4,7 +4,7 @@
 use lfd_core::{Demo, StateLayout};
 use std::path::{Path, PathBuf};
 
-use crate::error::CliError;
+use crate::error::RunError;
 
 /// The project root (where the shipped `demos/` live), for paths not found from the
 /// working directory.
@@ -32,14 +32,14 @@ pub fn load_demos(
     task: hand_sim::Task,
     layout: &StateLayout,
     horizon: usize,
-) -> Result<Vec<Demo>, CliError> {
+) -> Result<Vec<Demo>, RunError> {
     files
         .iter()
         .map(|file| {
             let path = resolve(file);
             let demo = mocap::read_demo(&path)?;
             if demo.task != task.name() {
-                return Err(CliError::file(
+                return Err(RunError::file(
                     &path,
                     format!(
                         "field `task`: the demonstration is for task `{}`, training is for `{task}`",
@@ -48,9 +48,9 @@ pub fn load_demos(
                 ));
             }
             demo.validate(Some(layout))
-                .map_err(|e| CliError::file(&path, e))?;
+                .map_err(|e| RunError::file(&path, e))?;
             if demo.horizon() != horizon {
-                return Err(CliError::file(
+                return Err(RunError::file(
                     &path,
                     format!(
                         "field `positions`: {} steps, but task `{task}` has horizon {horizon}",

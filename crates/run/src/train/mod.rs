@@ -18,13 +18,13 @@ use serde::Serialize;
 use crate::atomic::write_atomic;
 use crate::config::{Observation, Selection, TrainConfig};
 use crate::demos::load_demos;
-use crate::error::CliError;
+use crate::error::RunError;
 use crate::run_lock::RunLock;
 use crate::runlog;
 use state::{TrainState, CHECKPOINT_FORMAT_VERSION};
 
 /// The parsed `train` arguments.
-pub struct TrainArgs {
+pub struct TrainRequest {
     pub task: hand_sim::Task,
     pub config_file: Option<PathBuf>,
     pub seed: Option<u64>,
@@ -63,7 +63,7 @@ pub struct IterationSummary {
 }
 
 /// The effective configuration of a `train` invocation.
-pub fn effective_config(args: &TrainArgs) -> Result<TrainConfig, CliError> {
+pub fn effective_config(args: &TrainRequest) -> Result<TrainConfig, RunError> {
     let mut config = TrainConfig::load(args.task, args.config_file.as_deref())?;
     if let Some(seed) = args.seed {
         config.seed = seed;
@@ -71,7 +71,7 @@ pub fn effective_config(args: &TrainArgs) -> Result<TrainConfig, CliError> {
     if let Some(k) = args.iterations {
         config.iterations = k;
     }
-    config.validate().map_err(|message| CliError::Config {
+    config.validate().map_err(|message| RunError::Config {
         file: "command line".into(),
         message,
     })?;
@@ -90,12 +90,12 @@ fn initial_state(
     config: &TrainConfig,
     scene: &hand_sim::Scene,
     train_conditions: &[usize],
-) -> Result<TrainState, CliError> {
+) -> Result<TrainState, RunError> {
     let layout = scene.layout();
     let (horizon, dx, du) = (scene.horizon(), layout.state_dim(), layout.action_dim());
     let numerics = |context: &str| {
         let context = context.to_string();
-        move |source| CliError::Numerics { context, source }
+        move |source| RunError::Numerics { context, source }
     };
     let prior_config = GmmPriorConfig {
         min_samples_per_cluster: config.dynamics.min_samples_per_cluster,
@@ -107,7 +107,7 @@ fn initial_state(
     let (means, variances) = config
         .controller
         .schedule(horizon, scene.control_rate_hz(), du)
-        .map_err(|message| CliError::Config {
+        .map_err(|message| RunError::Config {
             file: "the run's configuration".into(),
             message,
         })?;
@@ -121,7 +121,7 @@ fn initial_state(
             ConditionState::new(c, name, controller, weight, &prior_config)
                 .map_err(numerics("initial condition state"))
         })
-        .collect::<Result<Vec<_>, CliError>>()?;
+        .collect::<Result<Vec<_>, RunError>>()?;
     let hand_relative = match config.policy.observation {
         Observation::State => None,
         Observation::HandRelative => {
@@ -134,7 +134,7 @@ fn initial_state(
                     mount_start: h.start,
                 }),
                 _ => {
-                    return Err(CliError::Config {
+                    return Err(RunError::Config {
                         file: "config".into(),
                         message: "key `policy.observation`: \"hand_relative\" needs marker positions and a 3-D mount in the state".into(),
                     })
@@ -173,10 +173,10 @@ fn same_apart_from_iterations(a: &TrainConfig, b: &TrainConfig) -> bool {
 /// Checks that a run can be resumed with `config`: the config saved in the folder must be the
 /// same apart from `iterations`, which may be raised to extend the run but not set below the
 /// `completed` iterations. Reads only.
-fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result<(), CliError> {
+fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result<(), RunError> {
     let config_path = out.join("config.toml");
     let saved = std::fs::read_to_string(&config_path).map_err(|e| {
-        CliError::file(
+        RunError::file(
             &config_path,
             format!("cannot resume: no saved config ({e})"),
         )
@@ -185,13 +185,13 @@ fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result
         return Ok(());
     }
     if !same_apart_from_iterations(&saved_config(out)?, config) {
-        return Err(CliError::file(
+        return Err(RunError::file(
             &config_path,
             "cannot resume: the effective config differs from the one this run was started with",
         ));
     }
     if config.iterations < completed {
-        return Err(CliError::file(
+        return Err(RunError::file(
             &config_path,
             format!(
                 "cannot resume with key `iterations` = {}: the run has completed {completed}",
@@ -208,12 +208,12 @@ fn check_same_physics(
     out: &Path,
     state: &TrainState,
     physics: &hand_sim::HandParams,
-) -> Result<(), CliError> {
+) -> Result<(), RunError> {
     let differences = state::physics_differences(&state.physics, physics);
     if differences.is_empty() {
         return Ok(());
     }
-    Err(CliError::file(
+    Err(RunError::file(
         state::checkpoint_path(out, state.completed_iterations.saturating_sub(1)),
         format!(
             "cannot resume: the checkpoint was sampled with other physics than this build's \
@@ -226,19 +226,19 @@ fn check_same_physics(
 /// Takes the output folder for this process ([`crate::run_lock`]) before anything in it is
 /// read or written; a fresh run creates the folder first. A resumed run whose folder does not
 /// exist takes no lock: it fails on the missing config without creating anything.
-fn lock_output(args: &TrainArgs) -> Result<Option<RunLock>, CliError> {
+fn lock_output(args: &TrainRequest) -> Result<Option<RunLock>, RunError> {
     let out = &args.out;
     if args.resume && !out.is_dir() {
         return Ok(None);
     }
-    std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(out).map_err(|e| RunError::file(out, format!("cannot create: {e}")))?;
     RunLock::acquire(out).map(Some)
 }
 
 /// Prepares the output folder: a new run needs an absent or empty folder (or `--force`); a
 /// resumed run (checked by [`check_resumable`]) keeps its folder and saves the config, whose
 /// `iterations` may have been raised.
-fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
+fn prepare_output(args: &TrainRequest, config_text: &str) -> Result<(), RunError> {
     let out = &args.out;
     let config_path = out.join("config.toml");
     if args.resume {
@@ -249,7 +249,7 @@ fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
         .unwrap_or(false);
     if non_empty {
         if !args.force {
-            return Err(CliError::file(
+            return Err(RunError::file(
                 out,
                 "output folder exists and is not empty (use --force to overwrite or --resume to continue)",
             ));
@@ -259,17 +259,17 @@ fn prepare_output(args: &TrainArgs, config_text: &str) -> Result<(), CliError> {
         for sub in ["checkpoints", "log", "eval", "plots"] {
             let p = out.join(sub);
             if p.exists() {
-                std::fs::remove_dir_all(&p).map_err(|e| CliError::file(&p, e))?;
+                std::fs::remove_dir_all(&p).map_err(|e| RunError::file(&p, e))?;
             }
         }
         for file in ["run.mcap", "policy.json", "summary.json", "config.toml"] {
             let p = out.join(file);
             if p.exists() {
-                std::fs::remove_file(&p).map_err(|e| CliError::file(&p, e))?;
+                std::fs::remove_file(&p).map_err(|e| RunError::file(&p, e))?;
             }
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(out).map_err(|e| RunError::file(out, format!("cannot create: {e}")))?;
     write_atomic(&config_path, config_text.as_bytes())
 }
 
@@ -290,11 +290,11 @@ fn progress_bar(quiet: bool, iterations: usize, done: usize) -> ProgressBar {
 }
 
 /// Runs `gps-cli train`.
-pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
+pub fn run(args: &TrainRequest) -> Result<TrainSummary, RunError> {
     let started = Instant::now();
     let config = effective_config(args)?;
     let scene = hand_sim::Scene::new(config.task, hand_sim::HandParams::default())
-        .map_err(CliError::simulator)?;
+        .map_err(RunError::simulator)?;
     let train_conditions =
         crate::conditions::scene_indices(&scene, &config.conditions, config.local_bound)?;
     let files: Vec<String> = match config.demos.selection {
@@ -309,7 +309,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
             }
         }
     }
-    let targets = DemoTargets::from_demos(&demos).map_err(|source| CliError::Numerics {
+    let targets = DemoTargets::from_demos(&demos).map_err(|source| RunError::Numerics {
         context: "demonstrations".into(),
         source,
     })?;
@@ -329,7 +329,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         check_same_physics(&args.out, &state, scene.params())?;
     }
     if !same_apart_from_iterations(&state.config, &config) {
-        return Err(CliError::file(
+        return Err(RunError::file(
             &args.out,
             "cannot resume: the checkpoint was written with a different config",
         ));
@@ -400,7 +400,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
             state::remove_older_checkpoints(&args.out, k)?;
         }
         let policy_text =
-            serde_json::to_vec_pretty(&state.policy).map_err(CliError::json("the policy"))?;
+            serde_json::to_vec_pretty(&state.policy).map_err(RunError::json("the policy"))?;
         write_atomic(&args.out.join("policy.json"), &policy_text)?;
         let line = logging::summary_line(&state, &outcome, k, config.iterations);
         bar.inc(1);
@@ -429,7 +429,7 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
         iterations: summaries,
     };
     let text =
-        serde_json::to_vec_pretty(&summary).map_err(CliError::json("the training summary"))?;
+        serde_json::to_vec_pretty(&summary).map_err(RunError::json("the training summary"))?;
     write_atomic(&args.out.join("summary.json"), &text)?;
     if state.completed_iterations > 0 {
         crate::run_plots::write_plots(&args.out)?;
@@ -438,15 +438,15 @@ pub fn run(args: &TrainArgs) -> Result<TrainSummary, CliError> {
 }
 
 /// Reads a run folder's saved config (for eval).
-pub fn saved_config(run: &Path) -> Result<TrainConfig, CliError> {
+pub fn saved_config(run: &Path) -> Result<TrainConfig, RunError> {
     let path = run.join("config.toml");
     let text = std::fs::read_to_string(&path)
-        .map_err(|e| CliError::file(&path, format!("not a training run: {e}")))?;
-    let mut table: toml::Table = text.parse().map_err(|e| CliError::file(&path, e))?;
+        .map_err(|e| RunError::file(&path, format!("not a training run: {e}")))?;
+    let mut table: toml::Table = text.parse().map_err(|e| RunError::file(&path, e))?;
     // A run saved before the key existed trained every training placement.
     crate::conditions::insert_default(&mut table);
     crate::demo_selection::upgrade_saved(&mut table);
     toml::Value::Table(table)
         .try_into()
-        .map_err(|e| CliError::file(&path, e))
+        .map_err(|e| RunError::file(&path, e))
 }

@@ -4,17 +4,17 @@
 use std::io::Write;
 use std::path::Path;
 
-use crate::error::CliError;
+use crate::error::RunError;
 
 /// Writes `bytes` to `path` atomically (temporary sibling file + rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
     let name = path
         .file_name()
-        .ok_or_else(|| CliError::file(path, "not a file path"))?;
+        .ok_or_else(|| RunError::file(path, "not a file path"))?;
     let tmp = dir.join(format!(".{}.tmp", name.to_string_lossy()));
     let result = (|| -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
@@ -24,6 +24,6 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
     })();
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        CliError::file(path, format!("cannot write: {e}"))
+        RunError::file(path, format!("cannot write: {e}"))
     })
 }

@@ -47,7 +47,7 @@ use sha2::{Digest, Sha256};
 
 use crate::atomic::write_atomic;
 use crate::config::TrainConfig;
-use crate::error::CliError;
+use crate::error::RunError;
 
 /// The checkpoint format version: 5 leaves out the mixtures' Cholesky factors and
 /// normalisers, which `lfd_core::gmm::Gmm` recomputes from the covariances when it is read;
@@ -285,29 +285,29 @@ fn restore(value: &mut Value, tensors: &SafeTensors<'_>, used: &mut usize) -> Re
 impl TrainState {
     /// Writes the checkpoint of the last completed iteration: the tensors file, then the JSON
     /// (each atomically; module doc).
-    pub fn save(&self, run_dir: &Path) -> Result<(), CliError> {
+    pub fn save(&self, run_dir: &Path) -> Result<(), RunError> {
         let k = self.completed_iterations.saturating_sub(1);
         let path = checkpoint_path(run_dir, k);
         let tensors_path = tensors_path(run_dir, k);
         std::fs::create_dir_all(run_dir.join("checkpoints"))
-            .map_err(|e| CliError::file(&path, e))?;
-        let mut doc = serde_json::to_value(self).map_err(|e| CliError::file(&path, e))?;
+            .map_err(|e| RunError::file(&path, e))?;
+        let mut doc = serde_json::to_value(self).map_err(|e| RunError::file(&path, e))?;
         let mut tensors = BTreeMap::new();
         if let Value::Object(map) = &mut doc {
             for (key, item) in map.iter_mut().filter(|(key, _)| *key != "config") {
                 extract(item, &mut vec![key.clone()], &mut tensors)
-                    .map_err(|e| CliError::file(&path, e))?;
+                    .map_err(|e| RunError::file(&path, e))?;
             }
         }
         let views = tensors
             .iter()
             .map(|(name, t)| TensorView::new(t.dtype, vec![t.len], &t.bytes).map(|v| (name, v)))
             .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| CliError::file(&tensors_path, format!("{e:?}")))?;
+            .map_err(|e| RunError::file(&tensors_path, format!("{e:?}")))?;
         let bytes = safetensors::serialize(views, &None)
-            .map_err(|e| CliError::file(&tensors_path, format!("{e:?}")))?;
+            .map_err(|e| RunError::file(&tensors_path, format!("{e:?}")))?;
         write_atomic(&tensors_path, &bytes)?;
-        let compact = serde_json::to_vec(&doc).map_err(|e| CliError::file(&path, e))?;
+        let compact = serde_json::to_vec(&doc).map_err(|e| RunError::file(&path, e))?;
         let integrity = Integrity {
             tensors_file: file_name(k, "safetensors"),
             tensors_bytes: bytes.len() as u64,
@@ -316,25 +316,25 @@ impl TrainState {
         };
         if let Value::Object(map) = &mut doc {
             let integrity =
-                serde_json::to_value(&integrity).map_err(|e| CliError::file(&path, e))?;
+                serde_json::to_value(&integrity).map_err(|e| RunError::file(&path, e))?;
             map.insert(INTEGRITY_KEY.into(), integrity);
         }
-        let text = serde_json::to_vec_pretty(&doc).map_err(|e| CliError::file(&path, e))?;
+        let text = serde_json::to_vec_pretty(&doc).map_err(|e| RunError::file(&path, e))?;
         write_atomic(&path, &text)
     }
 
     /// Reads the newest checkpoint of a run folder (the newest JSON file; module doc); an
     /// unreadable, corrupted or older-format newest checkpoint is an error naming the file
     /// and what is wrong (not silently skipped).
-    pub fn load_latest(run_dir: &Path) -> Result<Option<TrainState>, CliError> {
+    pub fn load_latest(run_dir: &Path) -> Result<Option<TrainState>, RunError> {
         let dir = run_dir.join("checkpoints");
         let Some(k) = checkpoint_iterations(&dir, "json").into_iter().max() else {
             return Ok(None);
         };
         let path = checkpoint_path(run_dir, k);
         let corrupted =
-            |what: String| CliError::file(&path, format!("corrupted checkpoint: {what}"));
-        let bytes = std::fs::read(&path).map_err(|e| CliError::file(&path, e))?;
+            |what: String| RunError::file(&path, format!("corrupted checkpoint: {what}"));
+        let bytes = std::fs::read(&path).map_err(|e| RunError::file(&path, e))?;
         let mut doc: Value = serde_json::from_slice(&bytes)
             .map_err(|e| corrupted(format!("not valid JSON ({e})")))?;
         let Value::Object(map) = &mut doc else {
@@ -353,7 +353,7 @@ impl TrainState {
                 } else {
                     "a newer"
                 };
-                return Err(CliError::file(
+                return Err(RunError::file(
                     &path,
                     format!(
                         "field `format_version`: expected {CHECKPOINT_FORMAT_VERSION} (or \
@@ -395,13 +395,13 @@ impl TrainState {
         let tensors_path = dir.join(&expected_name);
         let json_name = file_name(k, "json");
         let bad_tensors = |what: String| {
-            CliError::file(
+            RunError::file(
                 &tensors_path,
                 format!("corrupted checkpoint tensors: {what}"),
             )
         };
         let tensor_bytes = std::fs::read(&tensors_path).map_err(|e| {
-            CliError::file(
+            RunError::file(
                 &tensors_path,
                 format!("cannot read the tensors of {json_name}: {e}"),
             )
@@ -472,7 +472,7 @@ fn checkpoint_iterations(dir: &Path, extension: &str) -> Vec<usize> {
 
 /// Removes the checkpoints of the iterations before `newest` (each one's JSON first, so that
 /// no JSON is left without its tensors), so that a run folder holds one checkpoint.
-pub fn remove_older_checkpoints(run_dir: &Path, newest: usize) -> Result<(), CliError> {
+pub fn remove_older_checkpoints(run_dir: &Path, newest: usize) -> Result<(), RunError> {
     let dir = run_dir.join("checkpoints");
     for extension in ["json", "safetensors"] {
         let mut older = checkpoint_iterations(&dir, extension);
@@ -481,7 +481,7 @@ pub fn remove_older_checkpoints(run_dir: &Path, newest: usize) -> Result<(), Cli
         for k in older {
             let path = dir.join(file_name(k, extension));
             std::fs::remove_file(&path)
-                .map_err(|e| CliError::file(&path, format!("cannot remove: {e}")))?;
+                .map_err(|e| RunError::file(&path, format!("cannot remove: {e}")))?;
         }
     }
     Ok(())
