@@ -383,12 +383,45 @@ pub fn central_difference_velocities(
         .collect()
 }
 
-/// Resolves the mapping to (task name, label, recording index) in the task's order.
+/// A task marker resolved to the recording: (task name, recording label, recording index).
+type Resolved = (String, String, usize);
+
+/// One marker's samples per recording frame, in metres; `None` where it is missing.
+type Series = Vec<Option<[f64; 3]>>;
+
+/// Resolves the mapping to (task name, label, recording index) in the task's order (step 1).
 fn resolve_mapping(
     rec: &Recording,
     file: &Path,
     config: &ImportConfig,
-) -> Result<Vec<(String, String, usize)>, ImportError> {
+) -> Result<Vec<Resolved>, ImportError> {
+    let pairs = mapping_pairs(file, config)?;
+    let labels = rec.labels();
+    let mut out: Vec<Resolved> = Vec::new();
+    for name in &config.expected_markers {
+        let label = &pairs
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, l)| l.clone())
+            .unwrap_or_default();
+        let i = find_label(labels, name, label, config.strip_subject_prefix, file)?;
+        if let Some((other, _, _)) = out.iter().find(|(_, _, j)| *j == i) {
+            return Err(ImportError::Mapping {
+                file: file.to_path_buf(),
+                reason: format!(
+                    "task markers `{other}` and `{name}` both map to label `{}`",
+                    labels[i]
+                ),
+            });
+        }
+        out.push((name.clone(), labels[i].clone(), i));
+    }
+    Ok(out)
+}
+
+/// The (task name, label) pairs of the mapping, checked to name each of the task's markers
+/// exactly once; without a mapping, each task name is its own label.
+fn mapping_pairs(file: &Path, config: &ImportConfig) -> Result<Vec<(String, String)>, ImportError> {
     let layout_err = |reason: String| ImportError::Layout {
         file: file.to_path_buf(),
         reason,
@@ -426,63 +459,55 @@ fn resolve_mapping(
             config.task, config.expected_markers
         )));
     }
-    let labels = rec.labels();
-    let mut out = Vec::new();
-    for name in &config.expected_markers {
-        let label = &pairs
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, l)| l.clone())
-            .unwrap_or_default();
-        let exact: Vec<usize> = (0..labels.len()).filter(|&i| &labels[i] == label).collect();
-        let found: Vec<usize> = if exact.is_empty() && config.strip_subject_prefix {
-            (0..labels.len())
-                .filter(|&i| strip_subject_prefix(&labels[i]) == strip_subject_prefix(label))
-                .collect()
-        } else {
-            exact
-        };
-        match found.as_slice() {
-            [i] => {
-                if let Some((other, _, _)) = out.iter().find(|(_, _, j)| j == i) {
-                    return Err(ImportError::Mapping {
-                        file: file.to_path_buf(),
-                        reason: format!(
-                            "task markers `{other}` and `{name}` both map to label `{}`",
-                            labels[*i]
-                        ),
-                    });
-                }
-                out.push((name.clone(), labels[*i].clone(), *i));
-            }
-            [] => {
-                let shown: Vec<&str> = labels.iter().take(40).map(|s| s.as_str()).collect();
-                return Err(ImportError::Mapping {
-                    file: file.to_path_buf(),
-                    reason: format!(
-                        "label `{label}` (for task marker `{name}`) is not in the recording; its \
-                         {} labels are: {}{}",
-                        labels.len(),
-                        shown.join(", "),
-                        if labels.len() > 40 { ", ..." } else { "" }
-                    ),
-                });
-            }
-            many => {
-                let names: Vec<&str> = many.iter().map(|&i| labels[i].as_str()).collect();
-                return Err(ImportError::Mapping {
-                    file: file.to_path_buf(),
-                    reason: format!(
-                        "label `{label}` (for task marker `{name}`) matches {} labels: {}; give \
-                         the full label",
-                        many.len(),
-                        names.join(", ")
-                    ),
-                });
-            }
+    Ok(pairs)
+}
+
+/// The recording index of `label` (for task marker `name`): the one label equal to it, else,
+/// with `strip_prefix` and no exact match, the one equal to it after removing subject
+/// prefixes. None or several is an error.
+fn find_label(
+    labels: &[String],
+    name: &str,
+    label: &str,
+    strip_prefix: bool,
+    file: &Path,
+) -> Result<usize, ImportError> {
+    let exact: Vec<usize> = (0..labels.len()).filter(|&i| labels[i] == label).collect();
+    let found: Vec<usize> = if exact.is_empty() && strip_prefix {
+        (0..labels.len())
+            .filter(|&i| strip_subject_prefix(&labels[i]) == strip_subject_prefix(label))
+            .collect()
+    } else {
+        exact
+    };
+    match found.as_slice() {
+        [i] => Ok(*i),
+        [] => {
+            let shown: Vec<&str> = labels.iter().take(40).map(|s| s.as_str()).collect();
+            Err(ImportError::Mapping {
+                file: file.to_path_buf(),
+                reason: format!(
+                    "label `{label}` (for task marker `{name}`) is not in the recording; its \
+                     {} labels are: {}{}",
+                    labels.len(),
+                    shown.join(", "),
+                    if labels.len() > 40 { ", ..." } else { "" }
+                ),
+            })
+        }
+        many => {
+            let names: Vec<&str> = many.iter().map(|&i| labels[i].as_str()).collect();
+            Err(ImportError::Mapping {
+                file: file.to_path_buf(),
+                reason: format!(
+                    "label `{label}` (for task marker `{name}`) matches {} labels: {}; give \
+                     the full label",
+                    many.len(),
+                    names.join(", ")
+                ),
+            })
         }
     }
-    Ok(out)
 }
 
 fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -498,6 +523,7 @@ fn lerp(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
 }
 
 /// Imports an already-read recording (module docs); `file` names it in errors and provenance.
+/// Each numbered step of the module docs is one stage below.
 pub fn import_recording(
     rec: &Recording,
     file: &Path,
@@ -508,41 +534,127 @@ pub fn import_recording(
         reason,
     })?;
     let mapping = resolve_mapping(rec, file, config)?;
-    let units = match config.units.or_else(|| rec.units()) {
-        Some(u) => u,
-        None => {
-            return Err(ImportError::Units {
-                file: file.to_path_buf(),
-                reason: if rec.units_label().is_empty() {
-                    "the file does not state its units; give them (--units mm|cm|m|in)".into()
-                } else {
-                    format!(
-                        "the file's units `{}` are not recognised; give them (--units mm|cm|m|in)",
-                        rec.units_label()
-                    )
-                },
-            })
-        }
+    let units = resolve_units(rec, file, config)?;
+    let mut series = series_in_metres(rec, &mapping, units);
+    let span = common_span(&series, &mapping, rec.frame_count(), file)?;
+    let (w0, w1) = match config.trim {
+        Some(trim) => trim_to_motion(&series, span, trim, rec.rate_hz(), file)?,
+        None => span,
     };
+    let gaps = fill_gaps(&mut series, (w0, w1), &mapping, rec, config.max_gap, file)?;
+    let window = in_task_frame(&series, (w0, w1), &config.frame);
+    let times = rec.times();
+    let local: Vec<f64> = (w0..=w1).map(|f| times[f] - times[w0]).collect();
+    let mut positions = resample(&window, &local, config.rate_hz, file)?;
+    let span_s = local[local.len() - 1];
+    let steps_dropped = cut_to_horizon(&mut positions, span_s, config, file)?;
+    let velocities = central_difference_velocities(&positions, config.rate_hz);
+    let tracking_covariance = tracking_covariance(mapping.len(), config.tracking, config.rate_hz);
+
+    let first = rec.first_frame();
+    let window_frames = (first + w0 as u64, first + w1 as u64);
+    let name = config.demo_name.clone().unwrap_or_else(|| {
+        file.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "import".into())
+    });
+    let demo = Demo {
+        format_version: DEMO_FORMAT_VERSION,
+        task: config.task.clone(),
+        name,
+        marker_names: mapping.iter().map(|(n, _, _)| n.clone()).collect(),
+        rate_hz: config.rate_hz,
+        positions,
+        velocities,
+        tracking_covariance,
+        provenance: Provenance {
+            kind: "import".into(),
+            source: file.display().to_string(),
+            details: provenance_details(rec, units, &mapping, config, window_frames, &gaps),
+        },
+    };
+    demo.validate(None).map_err(|e| ImportError::InvalidDemo {
+        file: file.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+
+    let summary = ImportSummary {
+        file: file.to_path_buf(),
+        format: rec.format(),
+        recording_markers: rec.labels().len(),
+        source_rate_hz: rec.rate_hz(),
+        source_frames: rec.frame_count(),
+        source_units: units,
+        window_frames,
+        window_s: (times[w0], times[w1]),
+        rate_hz: config.rate_hz,
+        steps: demo.horizon(),
+        steps_dropped,
+        duration_s: (demo.horizon() - 1) as f64 / config.rate_hz,
+        markers: marker_summaries(&mapping, &demo.positions, &gaps),
+        warnings: rec.warnings().to_vec(),
+    };
+    Ok((demo, summary))
+}
+
+/// Step 2: the recording's length unit, the configured one before the file's; a file that
+/// states none, or one not recognised, needs it configured.
+fn resolve_units(
+    rec: &Recording,
+    file: &Path,
+    config: &ImportConfig,
+) -> Result<LengthUnit, ImportError> {
+    config
+        .units
+        .or_else(|| rec.units())
+        .ok_or_else(|| ImportError::Units {
+            file: file.to_path_buf(),
+            reason: if rec.units_label().is_empty() {
+                "the file does not state its units; give them (--units mm|cm|m|in)".into()
+            } else {
+                format!(
+                    "the file's units `{}` are not recognised; give them (--units mm|cm|m|in)",
+                    rec.units_label()
+                )
+            },
+        })
+}
+
+/// Step 2: each mapped marker's samples over every recording frame, scaled to metres
+/// (p_m = p × metres per unit).
+fn series_in_metres(rec: &Recording, mapping: &[Resolved], units: LengthUnit) -> Vec<Series> {
     let scale = units.metres_per_unit();
-    let frames = rec.frame_count();
-    let mut series: Vec<Vec<Option<[f64; 3]>>> = mapping
+    mapping
         .iter()
         .map(|(_, _, i)| {
-            (0..frames)
+            (0..rec.frame_count())
                 .map(|f| rec.sample(f, *i).map(|p| p.map(|v| v * scale)))
                 .collect()
         })
-        .collect();
+        .collect()
+}
+
+/// Whether every mapped marker has a sample in frame `f`.
+fn all_present(series: &[Series], f: usize) -> bool {
+    series.iter().all(|s| s[f].is_some())
+}
+
+/// Step 3: the first and last frames in which every mapped marker is present, within the
+/// range where each has been seen at least once; a marker never seen, or no frame with all of
+/// them, is an error.
+fn common_span(
+    series: &[Series],
+    mapping: &[Resolved],
+    frames: usize,
+    file: &Path,
+) -> Result<(usize, usize), ImportError> {
     let no_data = |reason: String| ImportError::NoData {
         file: file.to_path_buf(),
         reason,
     };
-
-    // 3. Common span.
     let mut lo = 0;
     let mut hi = usize::MAX;
-    for ((name, label, _), s) in mapping.iter().zip(&series) {
+    for ((name, label, _), s) in mapping.iter().zip(series) {
         let first = s.iter().position(|p| p.is_some());
         let last = s.iter().rposition(|p| p.is_some());
         match (first, last) {
@@ -557,52 +669,70 @@ pub fn import_recording(
             }
         }
     }
-    let all_present =
-        |f: usize, series: &[Vec<Option<[f64; 3]>>]| series.iter().all(|s| s[f].is_some());
     let span_ends = if lo <= hi {
-        let first = (lo..=hi).find(|&f| all_present(f, &series));
-        let last = (lo..=hi).rev().find(|&f| all_present(f, &series));
+        let first = (lo..=hi).find(|&f| all_present(series, f));
+        let last = (lo..=hi).rev().find(|&f| all_present(series, f));
         first.zip(last)
     } else {
         None
     };
-    let (lo, hi) = span_ends.ok_or_else(|| {
-        no_data("the mapped markers are never all visible in the same frame".into())
-    })?;
+    span_ends
+        .ok_or_else(|| no_data("the mapped markers are never all visible in the same frame".into()))
+}
 
-    // 4. Trim.
-    let (mut w0, mut w1) = (lo, hi);
-    if let Some(trim) = config.trim {
-        let moved = |f: usize, reference: usize| {
-            series.iter().any(|s| match (s[f], s[reference]) {
-                (Some(p), Some(r)) => distance(p, r) > trim.threshold_m,
-                _ => false,
+/// Step 4: the window of `span` around the motion. The motion runs from the first frame where
+/// some marker is farther than δ from its position at the span's start to the last frame
+/// where some marker is farther than δ from its position at the span's end; the window pads
+/// it by `padding_s` each side, clips it to the span, and moves each end outward to the
+/// nearest frame where every marker is present.
+fn trim_to_motion(
+    series: &[Series],
+    (lo, hi): (usize, usize),
+    trim: TrimConfig,
+    rate_hz: f64,
+    file: &Path,
+) -> Result<(usize, usize), ImportError> {
+    let moved = |f: usize, reference: usize| {
+        series.iter().any(|s| match (s[f], s[reference]) {
+            (Some(p), Some(r)) => distance(p, r) > trim.threshold_m,
+            _ => false,
+        })
+    };
+    let start = (lo..=hi).find(|&f| moved(f, lo));
+    let end = (lo..=hi).rev().find(|&f| moved(f, hi));
+    let (a, b) = match (start, end) {
+        (Some(a), Some(b)) => (a.min(b), a.max(b)),
+        _ => {
+            return Err(ImportError::NoMotion {
+                file: file.to_path_buf(),
+                threshold_m: trim.threshold_m,
             })
-        };
-        let start = (lo..=hi).find(|&f| moved(f, lo));
-        let end = (lo..=hi).rev().find(|&f| moved(f, hi));
-        let (a, b) = match (start, end) {
-            (Some(a), Some(b)) => (a.min(b), a.max(b)),
-            _ => {
-                return Err(ImportError::NoMotion {
-                    file: file.to_path_buf(),
-                    threshold_m: trim.threshold_m,
-                })
-            }
-        };
-        let pad = (trim.padding_s * rec.rate_hz()).round() as usize;
-        w0 = a.saturating_sub(pad).max(lo);
-        w1 = b.saturating_add(pad).min(hi);
-        while !all_present(w0, &series) {
-            w0 -= 1;
         }
-        while !all_present(w1, &series) {
-            w1 += 1;
-        }
+    };
+    let pad = (trim.padding_s * rate_hz).round() as usize;
+    let mut w0 = a.saturating_sub(pad).max(lo);
+    let mut w1 = b.saturating_add(pad).min(hi);
+    while !all_present(series, w0) {
+        w0 -= 1;
     }
+    while !all_present(series, w1) {
+        w1 += 1;
+    }
+    Ok((w0, w1))
+}
 
-    // 5. Gaps.
-    let limit = config.max_gap.frames(rec.rate_hz());
+/// Step 5: fills each run of missing frames inside the window by linear interpolation in
+/// time between its neighbours, p(t) = p0 + (t - t0) / (t1 - t0) (p1 - p0); a run longer than
+/// `max_gap` is an error. Returns the filled gaps per marker.
+fn fill_gaps(
+    series: &mut [Series],
+    (w0, w1): (usize, usize),
+    mapping: &[Resolved],
+    rec: &Recording,
+    max_gap: GapLimit,
+    file: &Path,
+) -> Result<Vec<Vec<FilledGap>>, ImportError> {
+    let limit = max_gap.frames(rec.rate_hz());
     let times = rec.times();
     let mut gaps: Vec<Vec<FilledGap>> = vec![Vec::new(); mapping.len()];
     for (m, s) in series.iter_mut().enumerate() {
@@ -632,7 +762,12 @@ pub fn import_recording(
             }
             let (p0, p1) = match (s[a - 1], s[b + 1]) {
                 (Some(p0), Some(p1)) => (p0, p1),
-                _ => return Err(no_data("internal: a gap without neighbours".into())),
+                _ => {
+                    return Err(ImportError::NoData {
+                        file: file.to_path_buf(),
+                        reason: "internal: a gap without neighbours".into(),
+                    })
+                }
             };
             let (t0, t1) = (times[a - 1], times[b + 1]);
             for (g, slot) in s.iter_mut().enumerate().take(b + 1).skip(a) {
@@ -644,38 +779,54 @@ pub fn import_recording(
             });
         }
     }
+    Ok(gaps)
+}
+
+/// Step 6: the window's frames, `[frame][marker]`, in the task frame p_task = R p + t (the
+/// centroid rule resolves R and t on the window's first frame).
+fn in_task_frame(
+    series: &[Series],
+    (w0, w1): (usize, usize),
+    frame: &FrameSpec,
+) -> Vec<Vec<[f64; 3]>> {
     let window: Vec<Vec<[f64; 3]>> = (w0..=w1)
         .map(|f| series.iter().map(|s| s[f].unwrap_or_default()).collect())
         .collect();
-
-    // 6. Frame.
-    let (rotation, translation) = config.frame.resolve(&window[0]);
-    let window: Vec<Vec<[f64; 3]>> = window
+    let (rotation, translation) = frame.resolve(&window[0]);
+    window
         .into_iter()
         .map(|row| {
             row.into_iter()
                 .map(|p| apply(&rotation, &translation, p))
                 .collect()
         })
-        .collect();
+        .collect()
+}
 
-    // 7. Resample.
-    let local: Vec<f64> = (w0..=w1).map(|f| times[f] - times[w0]).collect();
+/// Step 7: the window resampled at t_k = k / rate_hz, k = 0 .. floor(duration × rate_hz),
+/// by linear interpolation between the source frames around t_k (`local` holds their times
+/// from the window start); a source frame within 1e-9 of t_k is taken as it is. More than
+/// [`MAX_STEPS`] steps is an error.
+fn resample(
+    window: &[Vec<[f64; 3]>],
+    local: &[f64],
+    rate_hz: f64,
+    file: &Path,
+) -> Result<Vec<Vec<[f64; 3]>>, ImportError> {
     let span = local[local.len() - 1];
-    let available = (span * config.rate_hz + 1e-9).floor() + 1.0;
+    let available = (span * rate_hz + 1e-9).floor() + 1.0;
     if available > MAX_STEPS as f64 {
         return Err(ImportError::Config {
             file: file.to_path_buf(),
             reason: format!(
-                "{span} s at {} Hz would give {available} steps, more than {MAX_STEPS}",
-                config.rate_hz
+                "{span} s at {rate_hz} Hz would give {available} steps, more than {MAX_STEPS}"
             ),
         });
     }
     let available = available as usize;
     let mut positions: Vec<Vec<[f64; 3]>> = Vec::with_capacity(available);
     for k in 0..available {
-        let t = k as f64 / config.rate_hz;
+        let t = k as f64 / rate_hz;
         let j = local.partition_point(|&x| x <= t).saturating_sub(1);
         let row = if j + 1 >= local.len() {
             window[local.len() - 1].clone()
@@ -695,46 +846,64 @@ pub fn import_recording(
         };
         positions.push(row);
     }
+    Ok(positions)
+}
 
-    // 8. Horizon.
-    let mut steps_dropped = 0;
-    if let Some(horizon) = config.horizon {
-        if positions.len() < horizon {
-            return Err(ImportError::TooShort {
-                file: file.to_path_buf(),
-                steps: positions.len(),
-                rate_hz: config.rate_hz,
-                duration_s: span,
-                horizon,
-                needed_s: (horizon - 1) as f64 / config.rate_hz,
-            });
-        }
-        steps_dropped = positions.len() - horizon;
-        positions.truncate(horizon);
+/// Step 8: with a horizon T, fewer than T steps is an error and the steps past T are cut.
+/// Returns how many were cut; `span_s` is the window's duration, for the error.
+fn cut_to_horizon(
+    positions: &mut Vec<Vec<[f64; 3]>>,
+    span_s: f64,
+    config: &ImportConfig,
+    file: &Path,
+) -> Result<usize, ImportError> {
+    let Some(horizon) = config.horizon else {
+        return Ok(0);
+    };
+    if positions.len() < horizon {
+        return Err(ImportError::TooShort {
+            file: file.to_path_buf(),
+            steps: positions.len(),
+            rate_hz: config.rate_hz,
+            duration_s: span_s,
+            horizon,
+            needed_s: (horizon - 1) as f64 / config.rate_hz,
+        });
     }
+    let dropped = positions.len() - horizon;
+    positions.truncate(horizon);
+    Ok(dropped)
+}
 
-    // 9, 10. Velocities and Σ.
-    let velocities = central_difference_velocities(&positions, config.rate_hz);
-    let m = mapping.len();
-    let sp = config.tracking.position_m;
-    let sv = config
-        .tracking
-        .velocity_m_per_s
-        .unwrap_or(sp * config.rate_hz);
-    let d = 6 * m;
-    let tracking_covariance: Vec<Vec<f64>> = (0..d)
+/// Step 10: the diagonal tracking covariance Σ of `markers` markers' 6-number states,
+/// σ_p² on the 3 m positions and σ_v² on the 3 m velocities (σ_v = σ_p × rate by default).
+fn tracking_covariance(markers: usize, tracking: TrackingStd, rate_hz: f64) -> Vec<Vec<f64>> {
+    let sp = tracking.position_m;
+    let sv = tracking.velocity_m_per_s.unwrap_or(sp * rate_hz);
+    let d = 6 * markers;
+    (0..d)
         .map(|i| {
             let mut row = vec![0.0; d];
-            row[i] = if i < 3 * m { sp * sp } else { sv * sv };
+            row[i] = if i < 3 * markers { sp * sp } else { sv * sv };
             row
         })
-        .collect();
+        .collect()
+}
 
-    let first = rec.first_frame();
+/// The provenance details written into the demo: the source's format, rate, frames and
+/// units, the mapping, the frame, the imported window and how many gaps were filled.
+fn provenance_details(
+    rec: &Recording,
+    units: LengthUnit,
+    mapping: &[Resolved],
+    config: &ImportConfig,
+    window_frames: (u64, u64),
+    gaps: &[Vec<FilledGap>],
+) -> serde_json::Map<String, serde_json::Value> {
     let mut details = serde_json::Map::new();
     details.insert("source_format".into(), json!(rec.format().to_string()));
     details.insert("source_rate_hz".into(), json!(rec.rate_hz()));
-    details.insert("source_frames".into(), json!(frames));
+    details.insert("source_frames".into(), json!(rec.frame_count()));
     details.insert("source_units".into(), json!(units.symbol()));
     details.insert(
         "marker_map".into(),
@@ -748,51 +917,36 @@ pub fn import_recording(
     details.insert("frame".into(), json!(config.frame.to_string()));
     details.insert(
         "window_frames".into(),
-        json!([first + w0 as u64, first + w1 as u64]),
+        json!([window_frames.0, window_frames.1]),
     );
     details.insert(
         "gaps_filled".into(),
         json!(gaps.iter().map(Vec::len).sum::<usize>()),
     );
-    let name = config.demo_name.clone().unwrap_or_else(|| {
-        file.file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "import".into())
-    });
-    let demo = Demo {
-        format_version: DEMO_FORMAT_VERSION,
-        task: config.task.clone(),
-        name,
-        marker_names: mapping.iter().map(|(n, _, _)| n.clone()).collect(),
-        rate_hz: config.rate_hz,
-        positions,
-        velocities,
-        tracking_covariance,
-        provenance: Provenance {
-            kind: "import".into(),
-            source: file.display().to_string(),
-            details,
-        },
-    };
-    demo.validate(None).map_err(|e| ImportError::InvalidDemo {
-        file: file.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    details
+}
 
-    let markers = mapping
+/// Per task marker, for the summary: its label, its filled gaps, its range of motion
+/// (max - min per coordinate) and its largest displacement max_t |p_t - p_0|.
+fn marker_summaries(
+    mapping: &[Resolved],
+    positions: &[Vec<[f64; 3]>],
+    gaps: &[Vec<FilledGap>],
+) -> Vec<MarkerSummary> {
+    mapping
         .iter()
         .enumerate()
         .map(|(k, (name, label, _))| {
             let mut lo = [f64::INFINITY; 3];
             let mut hi = [f64::NEG_INFINITY; 3];
             let mut max_displacement: f64 = 0.0;
-            for row in &demo.positions {
+            for row in positions {
                 let p = row[k];
                 for a in 0..3 {
                     lo[a] = lo[a].min(p[a]);
                     hi[a] = hi[a].max(p[a]);
                 }
-                max_displacement = max_displacement.max(distance(p, demo.positions[0][k]));
+                max_displacement = max_displacement.max(distance(p, positions[0][k]));
             }
             MarkerSummary {
                 name: name.clone(),
@@ -802,22 +956,5 @@ pub fn import_recording(
                 max_displacement_m: max_displacement,
             }
         })
-        .collect();
-    let summary = ImportSummary {
-        file: file.to_path_buf(),
-        format: rec.format(),
-        recording_markers: rec.labels().len(),
-        source_rate_hz: rec.rate_hz(),
-        source_frames: frames,
-        source_units: units,
-        window_frames: (first + w0 as u64, first + w1 as u64),
-        window_s: (times[w0], times[w1]),
-        rate_hz: config.rate_hz,
-        steps: demo.horizon(),
-        steps_dropped,
-        duration_s: (demo.horizon() - 1) as f64 / config.rate_hz,
-        markers,
-        warnings: rec.warnings().to_vec(),
-    };
-    Ok((demo, summary))
+        .collect()
 }
