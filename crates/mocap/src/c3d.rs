@@ -257,48 +257,8 @@ fn parse_parameters(r: &Reader, start: usize, data_start: usize) -> Result<Param
         if id < 0 {
             groups.insert(id.unsigned_abs(), name);
         } else if id > 0 {
-            let what = format!("parameter {name}");
-            let data_type = r.u8_at(body, &what)? as i8;
-            let ndims = r.u8_at(body + 1, &what)? as usize;
-            let dims: Vec<usize> = r
-                .slice(body + 2, ndims, &what)?
-                .iter()
-                .map(|&d| d as usize)
-                .collect();
-            let elem = match data_type {
-                -1 | 1 => 1,
-                2 => 2,
-                4 => 4,
-                other => {
-                    return Err(C3dError::Invalid(format!(
-                        "parameter {name} has data type {other} (expected -1, 1, 2 or 4)"
-                    )))
-                }
-            };
-            let bytes = dims
-                .iter()
-                .try_fold(elem, |acc: usize, &d| acc.checked_mul(d))
-                .ok_or_else(|| {
-                    C3dError::Invalid(format!(
-                        "parameter {name} has dimensions {dims:?} too large"
-                    ))
-                })?;
-            let data = r
-                .slice(
-                    body + 2 + ndims,
-                    bytes,
-                    &format!("data of parameter {name}"),
-                )?
-                .to_vec();
-            raw.push((
-                id as u8,
-                name,
-                Parameter {
-                    data_type,
-                    dims,
-                    data,
-                },
-            ));
+            let parameter = parse_parameter(r, body, &name)?;
+            raw.push((id as u8, name, parameter));
         }
         if next == 0 {
             break;
@@ -314,8 +274,171 @@ fn parse_parameters(r: &Reader, start: usize, data_start: usize) -> Result<Param
     Ok(Parameters { map })
 }
 
-/// Reads a whole C3D file from its bytes.
+/// One parameter's body at `body`: its data type (-1 char, 1 byte, 2 int16, 4 float), its
+/// dimension count and dimensions, then element size × the product of the dimensions bytes of
+/// data.
+fn parse_parameter(r: &Reader, body: usize, name: &str) -> Result<Parameter, C3dError> {
+    let what = format!("parameter {name}");
+    let data_type = r.u8_at(body, &what)? as i8;
+    let ndims = r.u8_at(body + 1, &what)? as usize;
+    let dims: Vec<usize> = r
+        .slice(body + 2, ndims, &what)?
+        .iter()
+        .map(|&d| d as usize)
+        .collect();
+    let elem = match data_type {
+        -1 | 1 => 1,
+        2 => 2,
+        4 => 4,
+        other => {
+            return Err(C3dError::Invalid(format!(
+                "parameter {name} has data type {other} (expected -1, 1, 2 or 4)"
+            )))
+        }
+    };
+    let bytes = dims
+        .iter()
+        .try_fold(elem, |acc: usize, &d| acc.checked_mul(d))
+        .ok_or_else(|| {
+            C3dError::Invalid(format!(
+                "parameter {name} has dimensions {dims:?} too large"
+            ))
+        })?;
+    let data = r
+        .slice(
+            body + 2 + ndims,
+            bytes,
+            &format!("data of parameter {name}"),
+        )?
+        .to_vec();
+    Ok(Parameter {
+        data_type,
+        dims,
+        data,
+    })
+}
+
+/// The numbers of the 512-byte header (block 1) that the parameters may override.
+struct Header {
+    points: usize,
+    analog_per_frame: usize,
+    first_frame: u64,
+    last_frame: u64,
+    scale: f64,
+    data_start_block: usize,
+    rate_hz: f64,
+}
+
+impl Header {
+    /// Reads the header words: points (word 2), analog values per frame (3), first and last
+    /// frame (4, 5), scale (float at byte 12), data start block (word 9), rate (float at 20).
+    fn read(r: &Reader) -> Result<Header, C3dError> {
+        Ok(Header {
+            points: r.u16_at(2, "header")? as usize,
+            analog_per_frame: r.u16_at(4, "header")? as usize,
+            first_frame: r.u16_at(6, "header")? as u64,
+            last_frame: r.u16_at(8, "header")? as u64,
+            scale: r.f32_at(12, "header")?,
+            data_start_block: r.u16_at(16, "header")? as usize,
+            rate_hz: r.f32_at(20, "header")?,
+        })
+    }
+}
+
+/// How the point data is stored: the parameters' values, else the header's.
+struct PointData {
+    /// `POINT:USED`.
+    points: usize,
+    /// `POINT:SCALE`: coordinate = int16 × scale if positive; negative means float data.
+    scale: f64,
+    /// `POINT:RATE`, frames per second.
+    rate_hz: f64,
+    /// `POINT:DATA_START`, the 512-byte block (from 1) where the data section starts.
+    data_start_block: usize,
+}
+
+impl PointData {
+    fn float_data(&self) -> bool {
+        self.scale < 0.0
+    }
+
+    /// Bytes per stored number: 4 for float data, 2 for int16.
+    fn word(&self) -> usize {
+        if self.float_data() {
+            4
+        } else {
+            2
+        }
+    }
+}
+
+/// Reads a whole C3D file from its bytes, in stages: the parameter section's place and
+/// processor type, the header, the parameters, how points are stored, the frame range, the
+/// analog values per frame, labels and units, then the data section.
 pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
+    let (r, param_start) = parameter_reader(bytes)?;
+    let header = Header::read(&r)?;
+    let params = parse_parameters(
+        &r,
+        param_start,
+        header.data_start_block.saturating_sub(1) * BLOCK,
+    )?;
+    let point = point_data(&r, &params, &header)?;
+    let resolved = frame_sources(&r, &params, &header).resolve();
+    let first_frame = resolved.first_frame;
+    let analog_per_frame = analog_per_frame(&r, &params, point.rate_hz, header.analog_per_frame);
+    let labels = point_labels(&params, point.points);
+    let units = params
+        .strings("POINT", "UNITS")
+        .and_then(|v| v.into_iter().next())
+        .unwrap_or_default();
+
+    let points = point.points;
+    // The frame count stated before the data section is measured (the error names it).
+    let stated_frames = resolved.frames;
+    let too_large = || {
+        C3dError::Invalid(format!(
+            "{stated_frames} frames of {points} points and {analog_per_frame} analog values do \
+             not fit in memory"
+        ))
+    };
+    let frame_bytes = (4 * points)
+        .checked_add(analog_per_frame)
+        .and_then(|v| v.checked_mul(point.word()))
+        .ok_or_else(too_large)?;
+    let data_offset = (point.data_start_block - 1) * BLOCK;
+    // The data section's length is the last check: fewer whole frames than stated are read
+    // (with a warning), a partial last frame means the file was cut off (the slice below fails).
+    let resolved = resolved
+        .clone()
+        .fit_to_data(frame_bytes, bytes.len().saturating_sub(data_offset))
+        .unwrap_or(resolved);
+    let frames = resolved.frames;
+    let total = frame_bytes.checked_mul(frames).ok_or_else(too_large)?;
+    let data = r.slice(
+        data_offset,
+        total,
+        &format!("the data section ({frames} frames of {points} points and {analog_per_frame} analog values)"),
+    )?;
+    let samples = read_samples(&r, &point, data, frames, frame_bytes);
+    let times = (0..frames).map(|f| f as f64 / point.rate_hz).collect();
+    Recording::new(
+        SourceFormat::C3d,
+        labels,
+        point.rate_hz,
+        first_frame,
+        times,
+        samples,
+        units,
+    )
+    .map(|rec| rec.with_warnings(resolved.warnings))
+    .map_err(C3dError::Invalid)
+}
+
+/// Checks the header's key (0x50 in byte 2) and parameter section pointer (byte 1, a block
+/// number from 1), and returns a reader set to the processor type in the section's 4th byte
+/// (84 Intel, 85 DEC, 86 MIPS), with the section's byte offset.
+fn parameter_reader(bytes: &[u8]) -> Result<(Reader<'_>, usize), C3dError> {
     if bytes.len() < BLOCK {
         return Err(C3dError::NotC3d(format!(
             "the file is {} bytes, shorter than the 512-byte C3D header",
@@ -350,83 +473,92 @@ pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
             )))
         }
     };
-    let header_points = r.u16_at(2, "header")? as usize;
-    let header_analog = r.u16_at(4, "header")? as usize;
-    let header_first = r.u16_at(6, "header")? as u64;
-    let header_last = r.u16_at(8, "header")? as u64;
-    let header_scale = r.f32_at(12, "header")?;
-    let header_data_start = r.u16_at(16, "header")? as usize;
-    let header_rate = r.f32_at(20, "header")?;
+    Ok((r, param_start))
+}
 
-    let params = parse_parameters(&r, param_start, header_data_start.saturating_sub(1) * BLOCK)?;
-
+/// The point count, scale, rate and data start: each from its `POINT` parameter, else the
+/// header. A zero or non-finite scale, a rate that is not positive, or a data section at block
+/// 0 is an error.
+fn point_data(r: &Reader, params: &Parameters, header: &Header) -> Result<PointData, C3dError> {
     let points = params
-        .unsigned(&r, "POINT", "USED")
+        .unsigned(r, "POINT", "USED")
         .and_then(|v| v.first().copied())
-        .map_or(header_points, |v| v as usize);
+        .map_or(header.points, |v| v as usize);
     let scale = params
-        .first_number(&r, "POINT", "SCALE")
-        .unwrap_or(header_scale);
+        .first_number(r, "POINT", "SCALE")
+        .unwrap_or(header.scale);
     if !scale.is_finite() || scale == 0.0 {
         return Err(C3dError::Invalid(format!(
             "POINT:SCALE is {scale}: expected a non-zero number (negative = float data)"
         )));
     }
-    let float_data = scale < 0.0;
-    let rate = params
-        .first_number(&r, "POINT", "RATE")
+    let rate_hz = params
+        .first_number(r, "POINT", "RATE")
         .filter(|v| v.is_finite() && *v > 0.0)
-        .unwrap_or(header_rate);
-    if !(rate.is_finite() && rate > 0.0) {
+        .unwrap_or(header.rate_hz);
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
         return Err(C3dError::Invalid(format!(
-            "the frame rate (POINT:RATE / header) is {rate}: expected a positive number"
+            "the frame rate (POINT:RATE / header) is {rate_hz}: expected a positive number"
         )));
     }
-    let data_start = params
-        .unsigned(&r, "POINT", "DATA_START")
+    let data_start_block = params
+        .unsigned(r, "POINT", "DATA_START")
         .and_then(|v| v.first().copied())
         .filter(|&v| v > 0)
-        .map_or(header_data_start, |v| v as usize);
-    if data_start == 0 {
+        .map_or(header.data_start_block, |v| v as usize);
+    if data_start_block == 0 {
         return Err(C3dError::Invalid(
             "the data section starts at block 0".into(),
         ));
     }
+    Ok(PointData {
+        points,
+        scale,
+        rate_hz,
+        data_start_block,
+    })
+}
 
-    // Frames: POINT:FRAMES over the header's range, as ezc3d resolves them, with the TRIAL
-    // fields for recordings past 65535 frames (see `c3d_frames`); the data section's length is
-    // checked below.
+/// The frame range's sources: POINT:FRAMES over the header's range, as ezc3d resolves them,
+/// with the TRIAL fields (low word + high word × 2^16) for recordings past 65535 frames (see
+/// `c3d_frames`); the data section's length is checked later.
+fn frame_sources(r: &Reader, params: &Parameters, header: &Header) -> FrameSources {
     let field = |name: &str| {
         params
-            .unsigned(&r, "TRIAL", name)
+            .unsigned(r, "TRIAL", name)
             .filter(|v| v.len() >= 2)
             .map(|v| v[0] + (v[1] << 16))
     };
-    let resolved = FrameSources {
-        header_first,
-        header_last,
+    FrameSources {
+        header_first: header.first_frame,
+        header_last: header.last_frame,
         point_frames: params
-            .unsigned(&r, "POINT", "FRAMES")
+            .unsigned(r, "POINT", "FRAMES")
             .and_then(|v| v.first().copied()),
         trial: field("ACTUAL_START_FIELD").zip(field("ACTUAL_END_FIELD")),
     }
-    .resolve();
-    let (first_frame, frames) = (resolved.first_frame, resolved.frames);
+}
 
-    // Analog values per frame: ANALOG:USED × (ANALOG:RATE / POINT:RATE), else the header word.
-    let analog_per_frame = match (
-        params.first_number(&r, "ANALOG", "USED"),
-        params.first_number(&r, "ANALOG", "RATE"),
+/// Analog values per frame: ANALOG:USED × round(ANALOG:RATE / POINT:RATE), else the header
+/// word.
+fn analog_per_frame(r: &Reader, params: &Parameters, rate_hz: f64, header_analog: usize) -> usize {
+    match (
+        params.first_number(r, "ANALOG", "USED"),
+        params.first_number(r, "ANALOG", "RATE"),
     ) {
         (Some(used), Some(arate)) if used.is_finite() && arate.is_finite() && arate > 0.0 => {
             let used = (used.max(0.0) as usize) & 0xffff;
-            // Saturating float-to-int cast; an absurd ratio fails the size checks below.
-            let per = (arate / rate).round().max(0.0) as u32 as usize;
+            // Saturating float-to-int cast; an absurd ratio fails the size checks later.
+            let per = (arate / rate_hz).round().max(0.0) as u32 as usize;
             used * per
         }
         _ => header_analog,
-    };
+    }
+}
 
+/// The point labels: `POINT:LABELS`, then `LABELS2`, `LABELS3`, ... appended, cut to `points`
+/// and padded with `point_N` names.
+fn point_labels(params: &Parameters, points: usize) -> Vec<String> {
     let mut labels: Vec<String> = params.strings("POINT", "LABELS").unwrap_or_default();
     for k in 2.. {
         match params.strings("POINT", &format!("LABELS{k}")) {
@@ -438,43 +570,27 @@ pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
     for i in labels.len()..points {
         labels.push(format!("point_{}", i + 1));
     }
-    let units = params
-        .strings("POINT", "UNITS")
-        .and_then(|v| v.into_iter().next())
-        .unwrap_or_default();
+    labels
+}
 
-    let word = if float_data { 4 } else { 2 };
-    let too_large = || {
-        C3dError::Invalid(format!(
-            "{frames} frames of {points} points and {analog_per_frame} analog values do not fit \
-             in memory"
-        ))
-    };
-    let frame_bytes = (4 * points)
-        .checked_add(analog_per_frame)
-        .and_then(|v| v.checked_mul(word))
-        .ok_or_else(too_large)?;
-    let data_offset = (data_start - 1) * BLOCK;
-    // The data section's length is the last check: fewer whole frames than stated are read
-    // (with a warning), a partial last frame means the file was cut off (the slice below fails).
-    let resolved = resolved
-        .clone()
-        .fit_to_data(frame_bytes, bytes.len().saturating_sub(data_offset))
-        .unwrap_or(resolved);
-    let frames = resolved.frames;
-    let total = frame_bytes.checked_mul(frames).ok_or_else(too_large)?;
-    let data = r.slice(
-        data_offset,
-        total,
-        &format!("the data section ({frames} frames of {points} points and {analog_per_frame} analog values)"),
-    )?;
+/// The samples `[frame][point]` of the data section: x, y, z and a residual word per point
+/// (int16 × scale, or floats); a negative residual or a non-finite coordinate is missing.
+/// The analog values after each frame's points are skipped.
+fn read_samples(
+    r: &Reader,
+    point: &PointData,
+    data: &[u8],
+    frames: usize,
+    frame_bytes: usize,
+) -> Vec<Vec<Option<[f64; 3]>>> {
+    let (points, word, scale) = (point.points, point.word(), point.scale);
     let mut samples = Vec::with_capacity(frames);
     for f in 0..frames {
         let frame = &data[f * frame_bytes..f * frame_bytes + 4 * points * word];
         let mut row = Vec::with_capacity(points);
         for p in 0..points {
             let at = p * 4 * word;
-            let (xyz, residual) = if float_data {
+            let (xyz, residual) = if point.float_data() {
                 let v = |k: usize| {
                     let b = &frame[at + 4 * k..at + 4 * k + 4];
                     r.f32_of([b[0], b[1], b[2], b[3]])
@@ -492,18 +608,7 @@ pub fn read_c3d(bytes: &[u8]) -> Result<Recording, C3dError> {
         }
         samples.push(row);
     }
-    let times = (0..frames).map(|f| f as f64 / rate).collect();
-    Recording::new(
-        SourceFormat::C3d,
-        labels,
-        rate,
-        first_frame,
-        times,
-        samples,
-        units,
-    )
-    .map(|rec| rec.with_warnings(resolved.warnings))
-    .map_err(C3dError::Invalid)
+    samples
 }
 
 #[cfg(test)]
