@@ -125,11 +125,54 @@ fn check_increasing(times: &[f64], lines: &[usize]) -> Result<(), CsvError> {
     Ok(())
 }
 
-/// The plain layout (module docs).
+/// The data rows of a recording, in file order: each row's time, 1-based line and samples.
+#[derive(Default)]
+struct DataRows {
+    times: Vec<f64>,
+    lines: Vec<usize>,
+    samples: Vec<Vec<Option<[f64; 3]>>>,
+}
+
+impl DataRows {
+    fn push(&mut self, time: f64, line: usize, row: Vec<Option<[f64; 3]>>) {
+        self.times.push(time);
+        self.lines.push(line);
+        self.samples.push(row);
+    }
+}
+
+/// The plain layout (module docs): the comment lines and header, the marker names from the
+/// header, then the data rows.
 pub fn read_plain_csv(text: &str) -> Result<Recording, CsvError> {
-    let mut units = String::new();
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
-    let (header_line, header) = loop {
+    let (header_line, header, units) = plain_header(&mut lines)?;
+    let labels = plain_marker_names(&header, header_line)?;
+    let rows = plain_rows(lines, header.len(), &labels)?;
+    check_increasing(&rows.times, &rows.lines)?;
+    let last_line = rows.lines.last().copied().unwrap_or(header_line);
+    let rate = times_to_rate(&rows.times, last_line)?;
+    let t0 = rows.times[0];
+    let times = rows.times.iter().map(|t| t - t0).collect();
+    Recording::new(
+        SourceFormat::PlainCsv,
+        labels,
+        rate,
+        0,
+        times,
+        rows.samples,
+        units,
+    )
+    .map_err(|reason| err(last_line, reason))
+}
+
+/// Reads the plain layout up to its header row, skipping blank lines and `#` comments (of
+/// which `# units: <unit>` or `# units = <unit>` sets the units): the header's line, its
+/// cells and the units ("" unless stated).
+fn plain_header<'a>(
+    lines: &mut impl Iterator<Item = (usize, &'a str)>,
+) -> Result<(usize, Vec<String>, String), CsvError> {
+    let mut units = String::new();
+    loop {
         match lines.next() {
             None => return Err(err(1, "no header row `time,<m>_x,<m>_y,<m>_z,...`")),
             Some((_, l)) if l.trim().is_empty() => continue,
@@ -143,9 +186,14 @@ pub fn read_plain_csv(text: &str) -> Result<Recording, CsvError> {
                     }
                 }
             }
-            Some((n, l)) => break (n, split_cells(l)),
+            Some((n, l)) => return Ok((n, split_cells(l), units)),
         }
-    };
+    }
+}
+
+/// The marker names of a plain header: the first column must be the time, then each marker
+/// has `<m>_x`, `<m>_y`, `<m>_z` (or `<m>.x`, ...) in that order, each name once.
+fn plain_marker_names(header: &[String], header_line: usize) -> Result<Vec<String>, CsvError> {
     let time_name = header[0].trim().to_ascii_lowercase();
     if !["time", "t", "time_s", "time (s)"].contains(&time_name.as_str()) {
         return Err(err(
@@ -169,59 +217,74 @@ pub fn read_plain_csv(text: &str) -> Result<Recording, CsvError> {
     }
     let mut labels: Vec<String> = Vec::new();
     for (k, triple) in coords.chunks(3).enumerate() {
-        let mut name: Option<&str> = None;
-        for (cell, axis) in triple.iter().zip(["x", "y", "z"]) {
-            let c = cell.trim();
-            let split = c
-                .len()
-                .checked_sub(2)
-                .filter(|&i| c.is_char_boundary(i))
-                .map(|i| c.split_at(i));
-            let ok = match split {
-                Some((stem, suffix))
-                    if !stem.is_empty()
-                        && (suffix.eq_ignore_ascii_case(&format!("_{axis}"))
-                            || suffix.eq_ignore_ascii_case(&format!(".{axis}"))) =>
-                {
-                    match name {
-                        None => {
-                            name = Some(stem);
-                            true
-                        }
-                        Some(n) => n == stem,
-                    }
-                }
-                _ => false,
-            };
-            if !ok {
-                return Err(err(
-                    header_line,
-                    format!(
-                        "column {} is `{c}`: expected marker {}'s `<marker>_{axis}`",
-                        2 + 3 * k + ["x", "y", "z"].iter().position(|a| *a == axis).unwrap_or(0),
-                        k + 1
-                    ),
-                ));
-            }
-        }
-        let name = name.unwrap_or_default().to_string();
+        let name = plain_triple_name(triple, k, header_line)?;
         if labels.contains(&name) {
             return Err(err(header_line, format!("marker `{name}` appears twice")));
         }
         labels.push(name);
     }
-    let mut times = Vec::new();
-    let mut row_lines = Vec::new();
-    let mut samples = Vec::new();
+    Ok(labels)
+}
+
+/// The marker name of the `k`-th (from 0) coordinate triple of a plain header: the common
+/// stem of its `<stem>_x`, `<stem>_y`, `<stem>_z` cells (the separator `_` or `.`, the axis
+/// letter in any case).
+fn plain_triple_name(triple: &[String], k: usize, header_line: usize) -> Result<String, CsvError> {
+    let mut name: Option<&str> = None;
+    for (cell, axis) in triple.iter().zip(["x", "y", "z"]) {
+        let c = cell.trim();
+        let split = c
+            .len()
+            .checked_sub(2)
+            .filter(|&i| c.is_char_boundary(i))
+            .map(|i| c.split_at(i));
+        let ok = match split {
+            Some((stem, suffix))
+                if !stem.is_empty()
+                    && (suffix.eq_ignore_ascii_case(&format!("_{axis}"))
+                        || suffix.eq_ignore_ascii_case(&format!(".{axis}"))) =>
+            {
+                match name {
+                    None => {
+                        name = Some(stem);
+                        true
+                    }
+                    Some(n) => n == stem,
+                }
+            }
+            _ => false,
+        };
+        if !ok {
+            return Err(err(
+                header_line,
+                format!(
+                    "column {} is `{c}`: expected marker {}'s `<marker>_{axis}`",
+                    2 + 3 * k + ["x", "y", "z"].iter().position(|a| *a == axis).unwrap_or(0),
+                    k + 1
+                ),
+            ));
+        }
+    }
+    Ok(name.unwrap_or_default().to_string())
+}
+
+/// The data rows after a plain header of `width` cells: blank and `#` lines are skipped;
+/// each row has a time and, per marker, three numbers or three blank cells (missing).
+fn plain_rows<'a>(
+    lines: impl Iterator<Item = (usize, &'a str)>,
+    width: usize,
+    labels: &[String],
+) -> Result<DataRows, CsvError> {
+    let mut rows = DataRows::default();
     for (n, l) in lines {
         if l.trim().is_empty() || l.trim_start().starts_with('#') {
             continue;
         }
         let cells = split_cells(l);
-        if cells.len() != header.len() {
+        if cells.len() != width {
             return Err(err(
                 n,
-                format!("{} cells, the header has {}", cells.len(), header.len()),
+                format!("{} cells, the header has {}", cells.len(), width),
             ));
         }
         let t = number(&cells[0], n, "time")?.ok_or_else(|| err(n, "the time cell is blank"))?;
@@ -249,28 +312,23 @@ pub fn read_plain_csv(text: &str) -> Result<Recording, CsvError> {
                 }
             });
         }
-        times.push(t);
-        row_lines.push(n);
-        samples.push(row);
+        rows.push(t, n, row);
     }
-    check_increasing(&times, &row_lines)?;
-    let last_line = row_lines.last().copied().unwrap_or(header_line);
-    let rate = times_to_rate(&times, last_line)?;
-    let t0 = times[0];
-    let times = times.iter().map(|t| t - t0).collect();
-    Recording::new(
-        SourceFormat::PlainCsv,
-        labels,
-        rate,
-        0,
-        times,
-        samples,
-        units,
-    )
-    .map_err(|reason| err(last_line, reason))
+    Ok(rows)
 }
 
-/// The Motive layout (module docs).
+/// The header rows of a Motive export above its column row.
+struct MotiveHeader<'a> {
+    /// The `Frame,Time (Seconds),X,Y,Z,...` row.
+    axes: &'a [String],
+    /// The row just above it (`Rotation`, `Position`, ...).
+    property: &'a [String],
+    /// The `Name` row (labelled, else the second non-blank header row).
+    names: &'a [String],
+}
+
+/// The Motive layout (module docs): the metadata row, the header rows, the marker columns,
+/// the data rows, then the frame rate (stated, else from the times) and first frame.
 pub fn read_motive_csv(text: &str) -> Result<Recording, CsvError> {
     let rows: Vec<(usize, Vec<String>)> = text
         .lines()
@@ -301,6 +359,52 @@ pub fn read_motive_csv(text: &str) -> Result<Recording, CsvError> {
             )
         })?;
     let axis_line = rows[axis_idx].0;
+    let header = motive_header(&rows, axis_idx)?;
+    let (labels, columns) = motive_position_columns(&header, axis_line)?;
+    let (data, first_frame) = motive_rows(&rows[axis_idx + 1..], &labels, &columns)?;
+    check_increasing(&data.times, &data.lines)?;
+    let last_line = data.lines.last().copied().unwrap_or(axis_line);
+    let rate = match meta_value("Export Frame Rate").or_else(|| meta_value("Capture Frame Rate")) {
+        Some(v) => match v.parse::<f64>() {
+            Ok(r) if r.is_finite() && r > 0.0 => r,
+            _ => return Err(err(1, format!("frame rate `{v}` is not a positive number"))),
+        },
+        None => times_to_rate(&data.times, last_line)?,
+    };
+    if data.times.is_empty() {
+        return Err(err(axis_line, "no data rows after the column row"));
+    }
+    let first_frame = first_frame.unwrap_or(0.0);
+    let first_frame = if first_frame >= 0.0 && first_frame.fract() == 0.0 {
+        first_frame as u64
+    } else {
+        return Err(err(
+            data.lines[0],
+            format!("frame number {first_frame} is not a whole number >= 0"),
+        ));
+    };
+    let t0 = data.times[0];
+    let times = data.times.iter().map(|t| t - t0).collect();
+    let units = meta_value("Length Units").unwrap_or_default();
+    Recording::new(
+        SourceFormat::MotiveCsv,
+        labels,
+        rate,
+        first_frame,
+        times,
+        data.samples,
+        units,
+    )
+    .map_err(|reason| err(last_line, reason))
+}
+
+/// Finds the property and `Name` rows among the non-blank rows between the metadata row and
+/// the column row at `axis_idx`; a row is labelled in column 1, or column 2 when 1 is blank.
+fn motive_header(
+    rows: &[(usize, Vec<String>)],
+    axis_idx: usize,
+) -> Result<MotiveHeader<'_>, CsvError> {
+    let axis_line = rows[axis_idx].0;
     let header_rows: Vec<&Vec<String>> = rows[1..axis_idx]
         .iter()
         .map(|(_, r)| r)
@@ -326,10 +430,22 @@ pub fn read_motive_csv(text: &str) -> Result<Recording, CsvError> {
     let name_row = labelled("name")
         .or_else(|| (header_rows.len() >= 3).then(|| header_rows[1]))
         .ok_or_else(|| err(axis_line, "no `Name` row above the column row"))?;
-    let axes = &rows[axis_idx].1;
-    let cell =
-        |r: &Vec<String>, c: usize| r.get(c).map(|s| s.trim().to_string()).unwrap_or_default();
+    Ok(MotiveHeader {
+        axes: &rows[axis_idx].1,
+        property: property_row,
+        names: name_row,
+    })
+}
 
+/// The markers of a Motive export and the first column of each: every `Position` X, Y, Z
+/// column triple under one name, named by its `Name` cell (`column_N` when blank; a repeated
+/// name gets `#2`, `#3`, ...). None is an error.
+fn motive_position_columns(
+    header: &MotiveHeader,
+    axis_line: usize,
+) -> Result<(Vec<String>, Vec<usize>), CsvError> {
+    let cell = |r: &[String], c: usize| r.get(c).map(|s| s.trim().to_string()).unwrap_or_default();
+    let (axes, property_row, name_row) = (header.axes, header.property, header.names);
     let mut labels: Vec<String> = Vec::new();
     let mut columns: Vec<usize> = Vec::new();
     let mut c = 2;
@@ -366,11 +482,19 @@ pub fn read_motive_csv(text: &str) -> Result<Recording, CsvError> {
             "no Position X,Y,Z column triples: export markers with positions",
         ));
     }
-    let mut times = Vec::new();
-    let mut row_lines = Vec::new();
-    let mut samples = Vec::new();
+    Ok((labels, columns))
+}
+
+/// The data rows of a Motive export (blank rows skipped) and the first row's frame number: a
+/// marker is missing in a row where any of its three cells is blank.
+fn motive_rows(
+    rows: &[(usize, Vec<String>)],
+    labels: &[String],
+    columns: &[usize],
+) -> Result<(DataRows, Option<f64>), CsvError> {
+    let mut data = DataRows::default();
     let mut first_frame = None;
-    for (n, r) in &rows[axis_idx + 1..] {
+    for (n, r) in rows {
         if r.iter().all(|c| c.trim().is_empty()) {
             continue;
         }
@@ -383,7 +507,7 @@ pub fn read_motive_csv(text: &str) -> Result<Recording, CsvError> {
         }
         .ok_or_else(|| err(*n, "the Time cell is blank"))?;
         let mut row = Vec::with_capacity(labels.len());
-        for (label, &col) in labels.iter().zip(&columns) {
+        for (label, &col) in labels.iter().zip(columns) {
             let mut xyz = [0.0; 3];
             let mut present = 0;
             for a in 0..3 {
@@ -398,44 +522,9 @@ pub fn read_motive_csv(text: &str) -> Result<Recording, CsvError> {
             }
             row.push((present == 3).then_some(xyz));
         }
-        times.push(t);
-        row_lines.push(*n);
-        samples.push(row);
+        data.push(t, *n, row);
     }
-    check_increasing(&times, &row_lines)?;
-    let last_line = row_lines.last().copied().unwrap_or(axis_line);
-    let rate = match meta_value("Export Frame Rate").or_else(|| meta_value("Capture Frame Rate")) {
-        Some(v) => match v.parse::<f64>() {
-            Ok(r) if r.is_finite() && r > 0.0 => r,
-            _ => return Err(err(1, format!("frame rate `{v}` is not a positive number"))),
-        },
-        None => times_to_rate(&times, last_line)?,
-    };
-    if times.is_empty() {
-        return Err(err(axis_line, "no data rows after the column row"));
-    }
-    let first_frame = first_frame.unwrap_or(0.0);
-    let first_frame = if first_frame >= 0.0 && first_frame.fract() == 0.0 {
-        first_frame as u64
-    } else {
-        return Err(err(
-            row_lines[0],
-            format!("frame number {first_frame} is not a whole number >= 0"),
-        ));
-    };
-    let t0 = times[0];
-    let times = times.iter().map(|t| t - t0).collect();
-    let units = meta_value("Length Units").unwrap_or_default();
-    Recording::new(
-        SourceFormat::MotiveCsv,
-        labels,
-        rate,
-        first_frame,
-        times,
-        samples,
-        units,
-    )
-    .map_err(|reason| err(last_line, reason))
+    Ok((data, first_frame))
 }
 
 /// The plain layout of a demonstration's positions: `# units: m`, then
