@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rapier3d::prelude::*;
 
-use lfd_core::{ConditionInfo, Environment, Policy, Sample, Split, StateLayout};
+use lfd_core::{BlockKind, ConditionInfo, Environment, Policy, Sample, Split, StateLayout};
 
 use crate::error::SimError;
 use crate::hand::Hand;
@@ -139,207 +139,271 @@ fn bottle_placement(name: &str, split: Split, x: f64, y: f64, purpose: &'static 
 /// cm: half way between a validation and a test offset, so neither split gains a training
 /// placement. Only a method that lists them in `conditions` (`ours_dense`) trains there.
 pub fn placements(task: Task) -> Vec<Placement> {
-    use Split::{ExtraTrain, Test, Train, Validation};
     match task {
-        Task::Valve => vec![
-            valve_placement(
-                "train_cw",
-                Train,
-                0.0,
-                -0.045,
-                "valve at its standard place, fingers at x = -0.09..0 of its axis: the ring \
-                 finger (-0.03) turns it clockwise, the little finger presses on the axis, \
-                 index and middle miss; achievable demo: clockwise",
-            ),
-            valve_placement(
-                "train_ccw",
-                Train,
-                0.0,
-                0.045,
-                "valve at its standard place, fingers at x = 0..0.09: the middle finger (0.03) \
-                 turns it anticlockwise, the index presses on the axis; achievable demo: \
-                 anticlockwise at the standard place",
-            ),
-            valve_placement(
-                "train_elsewhere",
-                Train,
-                0.04,
-                0.015,
-                "valve moved 4 cm along +x, fingers at x = -0.03..0.06 of its axis: index \
-                 clockwise, ring anticlockwise, middle on the axis, little misses; achievable \
-                 demo: anticlockwise elsewhere, with the ring finger",
-            ),
-            valve_placement(
-                "test_a",
-                Test,
-                0.0,
-                -0.03,
-                "fingers at x = -0.075..0.015: ring (-0.015) clockwise, little (0.015) \
-                 anticlockwise; index and middle miss",
-            ),
-            valve_placement(
-                "test_b",
-                Test,
-                0.0,
-                -0.015,
-                "fingers at x = -0.06..0.03: middle (-0.03) clockwise, little (0.03) \
-                 anticlockwise, ring on the axis, index misses",
-            ),
-            valve_placement(
-                "test_c",
-                Test,
-                0.0,
-                0.0,
-                "fingers at x = -0.045..0.045: middle (-0.015) clockwise, ring (0.015) \
-                 anticlockwise; index and little miss",
-            ),
-            valve_placement(
-                "test_d",
-                Test,
-                0.0,
-                0.03,
-                "fingers at x = -0.015..0.075: index (-0.015) clockwise, middle (0.015) \
-                 anticlockwise; ring and little miss",
-            ),
-            valve_placement(
-                "val_a",
-                Validation,
-                0.0,
-                -0.0375,
-                "fingers at x = -0.0825..0.0075: ring (-0.0225) clockwise, little (0.0075) \
-                 near the axis; index and middle miss",
-            ),
-            valve_placement(
-                "val_b",
-                Validation,
-                0.0,
-                -0.0225,
-                "fingers at x = -0.0675..0.0225: middle (-0.0375) at the lever's end, ring \
-                 (-0.0075) near the axis, little (0.0225) anticlockwise; index misses",
-            ),
-            valve_placement(
-                "val_c",
-                Validation,
-                0.0,
-                -0.0075,
-                "fingers at x = -0.0525..0.0375: middle (-0.0225) clockwise, ring (0.0075) \
-                 near the axis, little (0.0375) at the lever's end; index misses",
-            ),
-            valve_placement(
-                "val_d",
-                Validation,
-                0.0,
-                0.0075,
-                "fingers at x = -0.0375..0.0525: index (-0.0375) at the lever's end, middle \
-                 (-0.0075) near the axis, ring (0.0225) anticlockwise; little misses",
-            ),
-            valve_placement(
-                "val_e",
-                Validation,
-                0.0,
-                0.0225,
-                "fingers at x = -0.0225..0.0675: index (-0.0225) clockwise, middle (0.0075) \
-                 near the axis, ring (0.0375) at the lever's end; little misses",
-            ),
-            valve_placement(
-                "val_f",
-                Validation,
-                0.0,
-                0.0375,
-                "fingers at x = -0.0075..0.0825: index (-0.0075) near the axis, middle \
-                 (0.0225) anticlockwise; ring and little miss",
-            ),
-            valve_placement(
-                "extra_a",
-                ExtraTrain,
-                0.0,
-                -0.03375,
-                "fingers at x = -0.07875..0.01125: ring (-0.01875) clockwise, little \
-                 (0.01125) anticlockwise; index and middle miss",
-            ),
-            valve_placement(
-                "extra_b",
-                ExtraTrain,
-                0.0,
-                -0.01875,
-                "fingers at x = -0.06375..0.02625: middle (-0.03375) clockwise at the lever's \
-                 end, ring (-0.00375) on the axis, little (0.02625) anticlockwise; index misses",
-            ),
-            valve_placement(
-                "extra_c",
-                ExtraTrain,
-                0.0,
-                -0.00375,
-                "fingers at x = -0.04875..0.04125: middle (-0.01875) clockwise, ring \
-                 (0.01125) anticlockwise; index and little miss",
-            ),
-            valve_placement(
-                "extra_d",
-                ExtraTrain,
-                0.0,
-                0.02625,
-                "fingers at x = -0.01875..0.07125: index (-0.01875) clockwise, middle \
-                 (0.01125) anticlockwise; ring and little miss",
-            ),
-        ],
-        Task::Abacus => vec![
-            abacus_placement(
-                "yellow_at_index",
-                0,
-                "abacus at x = -0.045: index faces the yellow bead, middle the red one",
-            ),
-            abacus_placement(
-                "yellow_at_middle",
-                1,
-                "abacus at x = -0.015: middle faces yellow, index orange, ring red",
-            ),
-            abacus_placement(
-                "yellow_at_ring",
-                2,
-                "abacus at x = 0.015: ring faces yellow, middle orange, little red",
-            ),
-        ],
-        Task::Bottle => vec![
-            bottle_placement(
-                "train_centre",
-                Train,
-                0.0,
-                0.0,
-                "bottle at its standard place, between the thumb and index and middle under the palm: \
-                 the scripted grasp holds it through the lift",
-            ),
-            bottle_placement(
-                "train_left",
-                Train,
-                0.015,
-                0.0,
-                "bottle 1.5 cm towards +x: the fingers press it past the thumb, and the scripted \
-                 grasp tips it over in most samples",
-            ),
-            bottle_placement(
-                "train_right",
-                Train,
-                -0.015,
-                0.0,
-                "bottle 1.5 cm towards -x",
-            ),
-            bottle_placement(
-                "train_offset",
-                Train,
-                0.06,
-                0.0,
-                "bottle 6 cm towards +x, beside the little finger: a closing hand misses it",
-            ),
-            bottle_placement("test_a", Test, 0.008, 0.0, "bottle 0.8 cm towards +x"),
-            bottle_placement("test_b", Test, -0.008, 0.0, "bottle 0.8 cm towards -x"),
-            bottle_placement("val_a", Validation, -0.025, 0.0, "bottle 2.5 cm towards -x"),
-            bottle_placement("val_b", Validation, -0.012, 0.0, "bottle 1.2 cm towards -x"),
-            bottle_placement("val_c", Validation, -0.004, 0.0, "bottle 0.4 cm towards -x"),
-            bottle_placement("val_d", Validation, 0.004, 0.0, "bottle 0.4 cm towards +x"),
-            bottle_placement("val_e", Validation, 0.012, 0.0, "bottle 1.2 cm towards +x"),
-        ],
+        Task::Valve => VALVE_PLACEMENTS
+            .iter()
+            .map(|&(name, split, x, offset, purpose)| {
+                valve_placement(name, split, x, offset, purpose)
+            })
+            .collect(),
+        Task::Abacus => ABACUS_PLACEMENTS
+            .iter()
+            .map(|&(name, finger, purpose)| abacus_placement(name, finger, purpose))
+            .collect(),
+        Task::Bottle => BOTTLE_PLACEMENTS
+            .iter()
+            .map(|&(name, split, x, y, purpose)| bottle_placement(name, split, x, y, purpose))
+            .collect(),
     }
 }
+
+/// The valve's placements, in condition order: (name, split, valve x, the wrist's offset
+/// along the lever, purpose); see [`placements`].
+const VALVE_PLACEMENTS: [(&str, Split, f64, f64, &str); 17] = [
+    (
+        "train_cw",
+        Split::Train,
+        0.0,
+        -0.045,
+        "valve at its standard place, fingers at x = -0.09..0 of its axis: the ring \
+         finger (-0.03) turns it clockwise, the little finger presses on the axis, \
+         index and middle miss; achievable demo: clockwise",
+    ),
+    (
+        "train_ccw",
+        Split::Train,
+        0.0,
+        0.045,
+        "valve at its standard place, fingers at x = 0..0.09: the middle finger (0.03) \
+         turns it anticlockwise, the index presses on the axis; achievable demo: \
+         anticlockwise at the standard place",
+    ),
+    (
+        "train_elsewhere",
+        Split::Train,
+        0.04,
+        0.015,
+        "valve moved 4 cm along +x, fingers at x = -0.03..0.06 of its axis: index \
+         clockwise, ring anticlockwise, middle on the axis, little misses; achievable \
+         demo: anticlockwise elsewhere, with the ring finger",
+    ),
+    (
+        "test_a",
+        Split::Test,
+        0.0,
+        -0.03,
+        "fingers at x = -0.075..0.015: ring (-0.015) clockwise, little (0.015) \
+         anticlockwise; index and middle miss",
+    ),
+    (
+        "test_b",
+        Split::Test,
+        0.0,
+        -0.015,
+        "fingers at x = -0.06..0.03: middle (-0.03) clockwise, little (0.03) \
+         anticlockwise, ring on the axis, index misses",
+    ),
+    (
+        "test_c",
+        Split::Test,
+        0.0,
+        0.0,
+        "fingers at x = -0.045..0.045: middle (-0.015) clockwise, ring (0.015) \
+         anticlockwise; index and little miss",
+    ),
+    (
+        "test_d",
+        Split::Test,
+        0.0,
+        0.03,
+        "fingers at x = -0.015..0.075: index (-0.015) clockwise, middle (0.015) \
+         anticlockwise; ring and little miss",
+    ),
+    (
+        "val_a",
+        Split::Validation,
+        0.0,
+        -0.0375,
+        "fingers at x = -0.0825..0.0075: ring (-0.0225) clockwise, little (0.0075) \
+         near the axis; index and middle miss",
+    ),
+    (
+        "val_b",
+        Split::Validation,
+        0.0,
+        -0.0225,
+        "fingers at x = -0.0675..0.0225: middle (-0.0375) at the lever's end, ring \
+         (-0.0075) near the axis, little (0.0225) anticlockwise; index misses",
+    ),
+    (
+        "val_c",
+        Split::Validation,
+        0.0,
+        -0.0075,
+        "fingers at x = -0.0525..0.0375: middle (-0.0225) clockwise, ring (0.0075) \
+         near the axis, little (0.0375) at the lever's end; index misses",
+    ),
+    (
+        "val_d",
+        Split::Validation,
+        0.0,
+        0.0075,
+        "fingers at x = -0.0375..0.0525: index (-0.0375) at the lever's end, middle \
+         (-0.0075) near the axis, ring (0.0225) anticlockwise; little misses",
+    ),
+    (
+        "val_e",
+        Split::Validation,
+        0.0,
+        0.0225,
+        "fingers at x = -0.0225..0.0675: index (-0.0225) clockwise, middle (0.0075) \
+         near the axis, ring (0.0375) at the lever's end; little misses",
+    ),
+    (
+        "val_f",
+        Split::Validation,
+        0.0,
+        0.0375,
+        "fingers at x = -0.0075..0.0825: index (-0.0075) near the axis, middle \
+         (0.0225) anticlockwise; ring and little miss",
+    ),
+    (
+        "extra_a",
+        Split::ExtraTrain,
+        0.0,
+        -0.03375,
+        "fingers at x = -0.07875..0.01125: ring (-0.01875) clockwise, little \
+         (0.01125) anticlockwise; index and middle miss",
+    ),
+    (
+        "extra_b",
+        Split::ExtraTrain,
+        0.0,
+        -0.01875,
+        "fingers at x = -0.06375..0.02625: middle (-0.03375) clockwise at the lever's \
+         end, ring (-0.00375) on the axis, little (0.02625) anticlockwise; index misses",
+    ),
+    (
+        "extra_c",
+        Split::ExtraTrain,
+        0.0,
+        -0.00375,
+        "fingers at x = -0.04875..0.04125: middle (-0.01875) clockwise, ring \
+         (0.01125) anticlockwise; index and little miss",
+    ),
+    (
+        "extra_d",
+        Split::ExtraTrain,
+        0.0,
+        0.02625,
+        "fingers at x = -0.01875..0.07125: index (-0.01875) clockwise, middle \
+         (0.01125) anticlockwise; ring and little miss",
+    ),
+];
+
+/// The abacus's placements, in condition order: (name, the finger under the yellow rod,
+/// purpose); see [`placements`].
+const ABACUS_PLACEMENTS: [(&str, usize, &str); 3] = [
+    (
+        "yellow_at_index",
+        0,
+        "abacus at x = -0.045: index faces the yellow bead, middle the red one",
+    ),
+    (
+        "yellow_at_middle",
+        1,
+        "abacus at x = -0.015: middle faces yellow, index orange, ring red",
+    ),
+    (
+        "yellow_at_ring",
+        2,
+        "abacus at x = 0.015: ring faces yellow, middle orange, little red",
+    ),
+];
+
+/// The bottle's placements, in condition order: (name, split, bottle x, bottle y,
+/// purpose); see [`placements`].
+const BOTTLE_PLACEMENTS: [(&str, Split, f64, f64, &str); 11] = [
+    (
+        "train_centre",
+        Split::Train,
+        0.0,
+        0.0,
+        "bottle at its standard place, between the thumb and index and middle under the palm: \
+         the scripted grasp holds it through the lift",
+    ),
+    (
+        "train_left",
+        Split::Train,
+        0.015,
+        0.0,
+        "bottle 1.5 cm towards +x: the fingers press it past the thumb, and the scripted \
+         grasp tips it over in most samples",
+    ),
+    (
+        "train_right",
+        Split::Train,
+        -0.015,
+        0.0,
+        "bottle 1.5 cm towards -x",
+    ),
+    (
+        "train_offset",
+        Split::Train,
+        0.06,
+        0.0,
+        "bottle 6 cm towards +x, beside the little finger: a closing hand misses it",
+    ),
+    (
+        "test_a",
+        Split::Test,
+        0.008,
+        0.0,
+        "bottle 0.8 cm towards +x",
+    ),
+    (
+        "test_b",
+        Split::Test,
+        -0.008,
+        0.0,
+        "bottle 0.8 cm towards -x",
+    ),
+    (
+        "val_a",
+        Split::Validation,
+        -0.025,
+        0.0,
+        "bottle 2.5 cm towards -x",
+    ),
+    (
+        "val_b",
+        Split::Validation,
+        -0.012,
+        0.0,
+        "bottle 1.2 cm towards -x",
+    ),
+    (
+        "val_c",
+        Split::Validation,
+        -0.004,
+        0.0,
+        "bottle 0.4 cm towards -x",
+    ),
+    (
+        "val_d",
+        Split::Validation,
+        0.004,
+        0.0,
+        "bottle 0.4 cm towards +x",
+    ),
+    (
+        "val_e",
+        Split::Validation,
+        0.012,
+        0.0,
+        "bottle 1.2 cm towards +x",
+    ),
+];
 
 /// The hand-object offset of `placement` along `task`'s placement axis (m), or `None` for the
 /// abacus, which has none: for the valve the wrist's position along the lever relative to the
@@ -619,6 +683,8 @@ impl Scene {
     }
 
     /// Runs one episode; see `rollout_recorded`. Without `record` the frames stay empty.
+    /// Each control step t observes x_t ([`Observation`]), asks the policy for u_t, and
+    /// advances the world by one control period.
     fn run(
         &self,
         condition: usize,
@@ -628,13 +694,7 @@ impl Scene {
     ) -> Result<(Sample, RolloutRecording, Measures), SimError> {
         let placement = self.placement(condition)?.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut normal = || -> f64 { StandardNormal.sample(&mut rng) };
-        let jitter = self.params.placement_jitter_m;
-        let mount0 = [
-            placement.mount[0] + jitter * normal(),
-            placement.mount[1] + jitter * normal(),
-            placement.mount[2],
-        ];
+        let mount0 = self.jittered_mount(&placement, &mut rng);
         let mut sim = self.build_world(&placement, mount0);
         let bodies: Vec<(RigidBodyHandle, RecordedBody)> = sim
             .hand
@@ -652,13 +712,9 @@ impl Scene {
         };
         let (dx, du, horizon) = (self.layout.state_dim(), CHAMBERS, self.horizon);
         let period = self.params.control_period_s();
-        let dt = self.params.physics_dt_s;
-        let substeps = self.params.physics_steps_per_control();
-        let markers_n = sim.objects.markers.len();
         let mut states = Vec::with_capacity(horizon * dx);
         let mut actions = Vec::with_capacity(horizon * du);
-        let mut prev_pressure: Option<Vec<f64>> = None;
-        let mut prev_markers: Option<Vec<f64>> = None;
+        let mut previous: Option<Observation> = None;
         let mut noise = vec![0.0; du];
         let mut action = vec![0.0; du];
         if record {
@@ -666,86 +722,23 @@ impl Scene {
         }
         for t in 0..horizon {
             let time = t as f64 * period;
-            // Observation: noisy pressures, their rates, noisy markers, their velocities, mount.
-            let pressure: Vec<f64> = (0..CHAMBERS)
-                .map(|c| {
-                    (sim.pneumatics.gauge_kpa(c) + self.params.pressure_noise_kpa * normal())
-                        / PRESSURE_UNIT_KPA
-                })
-                .collect();
-            let markers: Vec<f64> = sim
-                .objects
-                .marker_positions(&sim.world)
-                .iter()
-                .flatten()
-                .map(|&x| x + self.params.mocap_noise_m * normal())
-                .collect();
-            let rates: Vec<f64> = match &prev_pressure {
-                Some(prev) => pressure
-                    .iter()
-                    .zip(prev)
-                    .map(|(p, q)| {
-                        (p - q) * PRESSURE_UNIT_KPA / period / PRESSURE_RATE_UNIT_KPA_PER_S
-                    })
-                    .collect(),
-                None => vec![0.0; CHAMBERS],
-            };
-            let velocities: Vec<f64> = match &prev_markers {
-                Some(prev) => markers
-                    .iter()
-                    .zip(prev)
-                    .map(|(p, q)| (p - q) / period)
-                    .collect(),
-                None => vec![0.0; 3 * markers_n],
-            };
+            let observation = self.observe(
+                &sim,
+                previous.as_ref(),
+                self.mount_at(mount0, time),
+                &mut rng,
+            );
             let state_start = states.len();
-            states.extend_from_slice(&pressure);
-            states.extend_from_slice(&rates);
-            states.extend_from_slice(&markers);
-            states.extend_from_slice(&velocities);
-            states.extend_from_slice(&self.mount_at(mount0, time));
-            prev_pressure = Some(pressure);
-            prev_markers = Some(markers);
+            observation.append_to(&self.layout, &mut states);
+            previous = Some(observation);
 
             for n in noise.iter_mut() {
-                *n = normal();
+                *n = normal(&mut rng);
             }
-            action.iter_mut().for_each(|a| *a = 0.0);
-            policy.act(t, &states[state_start..], &noise, &mut action);
-            if let Some(i) = action.iter().position(|a| !a.is_finite()) {
-                return Err(SimError::InvalidAction {
-                    step: t,
-                    reason: format!("component {i} is {} (expected a finite number)", action[i]),
-                });
-            }
+            act(policy, t, &states[state_start..], &noise, &mut action)?;
             actions.extend_from_slice(&action);
-            sim.pneumatics.command(&action);
-            for s in 0..substeps {
-                let tau = s as f64 * dt;
-                sim.pneumatics.advance(tau, dt);
-                sim.hand.apply_pressures(&mut sim.world, &sim.pneumatics);
-                if self.task == Task::Bottle {
-                    let mount = self.mount_at(mount0, time + tau + dt);
-                    sim.hand.set_lift(&mut sim.world, mount[2] - mount0[2]);
-                }
-                sim.world.step();
-            }
-            if let Some(h) = sim
-                .hand
-                .links()
-                .iter()
-                .chain(sim.objects.bodies.iter().map(|(h, _)| h))
-                .find(|&&h| !sim.world.bodies[h].translation().is_finite())
-            {
-                let name = bodies
-                    .iter()
-                    .find(|(b, _)| b == h)
-                    .map_or("a body".to_string(), |(_, r)| r.name.clone());
-                return Err(SimError::Diverged {
-                    step: t,
-                    what: format!("the position of {name}"),
-                });
-            }
+            self.advance_control_period(&mut sim, &action, mount0, time);
+            check_finite(&sim, &bodies, t)?;
             if record {
                 recording.frames.push(frame(&sim, &bodies, time + period));
             }
@@ -755,6 +748,90 @@ impl Scene {
             objects::measures_from_markers(self.task, placement.object_origin, &true_markers);
         let sample = Sample::new(condition, seed, dx, du, states, actions)?;
         Ok((sample, recording, measures))
+    }
+
+    /// The episode's starting mount: the placement's, moved in x and y by the placement
+    /// jitter σ_j: m0 = m + σ_j (ε_x, ε_y, 0), ε ~ N(0, 1) (the episode's first two draws).
+    fn jittered_mount(&self, placement: &Placement, rng: &mut ChaCha8Rng) -> [f64; 3] {
+        let jitter = self.params.placement_jitter_m;
+        [
+            placement.mount[0] + jitter * normal(rng),
+            placement.mount[1] + jitter * normal(rng),
+            placement.mount[2],
+        ]
+    }
+
+    /// The observation of the world at a control step: the gauge pressures with sensor noise
+    /// (in bar), the markers with motion-capture noise, and their finite differences over the
+    /// control period Δ from the `previous` observation, (p_t - p_{t-1}) / Δ (zero at t = 0).
+    /// Draws the pressure noise first, then the marker noise.
+    fn observe(
+        &self,
+        sim: &SimWorld,
+        previous: Option<&Observation>,
+        mount: [f64; 3],
+        rng: &mut ChaCha8Rng,
+    ) -> Observation {
+        let period = self.params.control_period_s();
+        let pressures: Vec<f64> = (0..CHAMBERS)
+            .map(|c| {
+                (sim.pneumatics.gauge_kpa(c) + self.params.pressure_noise_kpa * normal(rng))
+                    / PRESSURE_UNIT_KPA
+            })
+            .collect();
+        let marker_positions: Vec<f64> = sim
+            .objects
+            .marker_positions(&sim.world)
+            .iter()
+            .flatten()
+            .map(|&x| x + self.params.mocap_noise_m * normal(rng))
+            .collect();
+        let pressure_rates: Vec<f64> = match previous {
+            Some(prev) => pressures
+                .iter()
+                .zip(&prev.pressures)
+                .map(|(p, q)| (p - q) * PRESSURE_UNIT_KPA / period / PRESSURE_RATE_UNIT_KPA_PER_S)
+                .collect(),
+            None => vec![0.0; CHAMBERS],
+        };
+        let marker_velocities: Vec<f64> = match previous {
+            Some(prev) => marker_positions
+                .iter()
+                .zip(&prev.marker_positions)
+                .map(|(p, q)| (p - q) / period)
+                .collect(),
+            None => vec![0.0; 3 * sim.objects.markers.len()],
+        };
+        Observation {
+            pressures,
+            pressure_rates,
+            marker_positions,
+            marker_velocities,
+            mount,
+        }
+    }
+
+    /// Commands `action` to the pneumatics and steps the physics through one control period
+    /// (its substeps of `physics_dt_s`), moving the bottle scene's arm along its lift.
+    fn advance_control_period(
+        &self,
+        sim: &mut SimWorld,
+        action: &[f64],
+        mount0: [f64; 3],
+        time: f64,
+    ) {
+        let dt = self.params.physics_dt_s;
+        sim.pneumatics.command(action);
+        for s in 0..self.params.physics_steps_per_control() {
+            let tau = s as f64 * dt;
+            sim.pneumatics.advance(tau, dt);
+            sim.hand.apply_pressures(&mut sim.world, &sim.pneumatics);
+            if self.task == Task::Bottle {
+                let mount = self.mount_at(mount0, time + tau + dt);
+                sim.hand.set_lift(&mut sim.world, mount[2] - mount0[2]);
+            }
+            sim.world.step();
+        }
     }
 
     /// Runs one episode of `policy` from `condition` with randomness from `seed` (placement
@@ -816,6 +893,89 @@ impl Scene {
         }
         Ok(out)
     }
+}
+
+/// A standard normal draw, ε ~ N(0, 1).
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+/// The observed state x_t of one control step, block by block (module docs for the units).
+/// [`Observation::append_to`] is the one place that lays the blocks out, in the order of the
+/// scene's [`StateLayout`] (`StateLayout::soft_hand`).
+#[derive(Debug, Clone)]
+struct Observation {
+    pressures: Vec<f64>,
+    pressure_rates: Vec<f64>,
+    marker_positions: Vec<f64>,
+    marker_velocities: Vec<f64>,
+    mount: [f64; 3],
+}
+
+impl Observation {
+    /// The values of the block `kind`.
+    fn block(&self, kind: BlockKind) -> &[f64] {
+        match kind {
+            BlockKind::Pressures => &self.pressures,
+            BlockKind::PressureRates => &self.pressure_rates,
+            BlockKind::MarkerPositions => &self.marker_positions,
+            BlockKind::MarkerVelocities => &self.marker_velocities,
+            BlockKind::Mount => &self.mount,
+        }
+    }
+
+    /// Appends the state to `states`, one block after the other in `layout`'s order.
+    fn append_to(&self, layout: &StateLayout, states: &mut Vec<f64>) {
+        for block in layout.blocks() {
+            states.extend_from_slice(self.block(block.kind));
+        }
+    }
+}
+
+/// Asks `policy` for the action u_t at step `t` from `state` and the policy noise `noise`
+/// (into `action`, zeroed first); a non-finite component is an error.
+fn act(
+    policy: &dyn Policy,
+    t: usize,
+    state: &[f64],
+    noise: &[f64],
+    action: &mut [f64],
+) -> Result<(), SimError> {
+    action.iter_mut().for_each(|a| *a = 0.0);
+    policy.act(t, state, noise, action);
+    match action.iter().position(|a| !a.is_finite()) {
+        Some(i) => Err(SimError::InvalidAction {
+            step: t,
+            reason: format!("component {i} is {} (expected a finite number)", action[i]),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// After step `t`: the first hand link or object body whose position is not finite is a
+/// diverged simulation, named by its recorded name.
+fn check_finite(
+    sim: &SimWorld,
+    bodies: &[(RigidBodyHandle, RecordedBody)],
+    t: usize,
+) -> Result<(), SimError> {
+    let Some(h) = sim
+        .hand
+        .links()
+        .iter()
+        .chain(sim.objects.bodies.iter().map(|(h, _)| h))
+        .find(|&&h| !sim.world.bodies[h].translation().is_finite())
+    else {
+        return Ok(());
+    };
+    let name = bodies
+        .iter()
+        .find(|(b, _)| b == h)
+        .map_or("a body".to_string(), |(_, r)| r.name.clone());
+    Err(SimError::Diverged {
+        step: t,
+        what: format!("the position of {name}"),
+    })
 }
 
 fn frame(sim: &SimWorld, bodies: &[(RigidBodyHandle, RecordedBody)], time_s: f64) -> RecordedFrame {
@@ -982,5 +1142,36 @@ mod tests {
         let scene = Scene::at_offsets(Task::Valve, HandParams::default(), &[0.01]).unwrap();
         assert_eq!(scene.conditions()[0].name, "offset_1");
         assert_eq!(scene.conditions()[0].split, Split::Offset);
+    }
+
+    #[test]
+    fn an_observation_fills_every_block_of_the_scene_layout_at_its_range() {
+        for task in Task::ALL {
+            let scene = Scene::new(task, HandParams::default()).unwrap();
+            let markers = scene.layout.marker_names().len();
+            let observation = Observation {
+                pressures: vec![1.0; CHAMBERS],
+                pressure_rates: vec![2.0; CHAMBERS],
+                marker_positions: vec![3.0; 3 * markers],
+                marker_velocities: vec![4.0; 3 * markers],
+                mount: [5.0; MOUNT_DIM],
+            };
+            let mut state = vec![-1.0];
+            observation.append_to(&scene.layout, &mut state);
+            assert_eq!(state.len(), 1 + scene.layout.state_dim(), "{task:?}");
+            for (kind, value) in [
+                (BlockKind::Pressures, 1.0),
+                (BlockKind::PressureRates, 2.0),
+                (BlockKind::MarkerPositions, 3.0),
+                (BlockKind::MarkerVelocities, 4.0),
+                (BlockKind::Mount, 5.0),
+            ] {
+                let range = scene.layout.block(kind).unwrap();
+                assert!(
+                    state[1..][range].iter().all(|&v| v == value),
+                    "{task:?} {kind:?}"
+                );
+            }
+        }
     }
 }
