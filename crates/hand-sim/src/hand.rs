@@ -76,6 +76,87 @@ struct ChainSpec {
     joints: Vec<([f64; 3], usize, f64, f64)>,
 }
 
+/// The palm: a kinematic plate at the mount, above the finger bases and reaching across to
+/// the thumb. Returns its body and how it is drawn.
+fn insert_palm(
+    world: &mut PhysicsWorld,
+    params: &HandParams,
+    mount: [f64; 3],
+    groups: InteractionGroups,
+) -> (RigidBodyHandle, RecordedBody) {
+    let palm_half = [0.065, 0.065, 0.01];
+    let palm_offset = [0.0, 0.045, 0.03];
+    let palm = world.insert_body(
+        RigidBodyBuilder::kinematic_position_based()
+            .translation(vec3(mount))
+            .can_sleep(false),
+    );
+    world.insert_collider(
+        ColliderBuilder::cuboid(
+            palm_half[0] as f32,
+            palm_half[1] as f32,
+            palm_half[2] as f32,
+        )
+        .translation(vec3(palm_offset))
+        .collision_groups(groups)
+        .friction(params.skin_friction as f32),
+        Some(palm),
+    );
+    let drawn = RecordedBody {
+        name: "palm".into(),
+        shape: BodyShape::Cuboid {
+            half_extents_m: palm_half,
+            offset_m: palm_offset,
+        },
+    };
+    (palm, drawn)
+}
+
+/// The hand's actuator chains, in build order: the four fingers (index to little, chambers
+/// 0-3), each of `finger_links` equal links flexing about x with stiffness k(l, n) and moment
+/// m_p(l), their bases `finger_spacing_m` apart along x about the mount; then the thumb, whose
+/// first joint abducts about y (chamber 4, its stiffness scaled), whose second flexes about -x
+/// (chamber 5) and the rest about -x (chamber 6), k and m_p taken over its flexing length.
+fn chain_specs(params: &HandParams) -> Vec<ChainSpec> {
+    let n = params.finger_links;
+    let l = params.finger_length_m;
+    let k_finger = params.joint_stiffness(l, n);
+    let m_finger = params.moment_per_kpa(l);
+    let finger_names = ["index", "middle", "ring", "little"];
+    let mut specs = Vec::new();
+    for (i, name) in finger_names.iter().enumerate() {
+        let x = (i as f64 - 1.5) * params.finger_spacing_m;
+        specs.push(ChainSpec {
+            name: name.to_string(),
+            base: [x, 0.0, 0.0],
+            lengths: vec![l / n as f64; n],
+            joints: vec![([1.0, 0.0, 0.0], i, k_finger, m_finger); n],
+        });
+    }
+    let thumb = &params.thumb_link_lengths_m;
+    let flex_len: f64 = thumb[1..].iter().sum();
+    let flex_joints = thumb.len() - 1;
+    let k_thumb = params.joint_stiffness(flex_len, flex_joints);
+    let m_thumb = params.moment_per_kpa(flex_len);
+    let mut thumb_joints = vec![(
+        [0.0, 1.0, 0.0],
+        4,
+        k_thumb * params.thumb_abduction_stiffness_scale,
+        m_thumb,
+    )];
+    thumb_joints.push(([-1.0, 0.0, 0.0], 5, k_thumb, m_thumb));
+    for _ in 2..thumb.len() {
+        thumb_joints.push(([-1.0, 0.0, 0.0], 6, k_thumb, m_thumb));
+    }
+    specs.push(ChainSpec {
+        name: "thumb".into(),
+        base: params.thumb_base_m,
+        lengths: thumb.clone(),
+        joints: thumb_joints,
+    });
+    specs
+}
+
 impl Hand {
     /// Builds the hand with its mount at `mount` (task frame, m): palm at the mount, finger
     /// bases along x at the mount, hanging down (-z) and bending towards +y; the thumb across
@@ -88,83 +169,16 @@ impl Hand {
         liftable: bool,
     ) -> Hand {
         let hand_groups = InteractionGroups::new(HAND_GROUP, OBJECT_GROUP, Default::default());
-
-        // The palm: a plate above the finger bases reaching across to the thumb.
-        let palm_half = [0.065, 0.065, 0.01];
-        let palm_offset = [0.0, 0.045, 0.03];
-        let palm = world.insert_body(
-            RigidBodyBuilder::kinematic_position_based()
-                .translation(vec3(mount))
-                .can_sleep(false),
-        );
-        world.insert_collider(
-            ColliderBuilder::cuboid(
-                palm_half[0] as f32,
-                palm_half[1] as f32,
-                palm_half[2] as f32,
-            )
-            .translation(vec3(palm_offset))
-            .collision_groups(hand_groups)
-            .friction(params.skin_friction as f32),
-            Some(palm),
-        );
+        let (palm, palm_body) = insert_palm(world, params, mount, hand_groups);
         let mut hand = Hand {
             palm,
             built_mount: mount,
             lift_joints: Vec::new(),
             links: Vec::new(),
             joints: Vec::new(),
-            bodies: Vec::new(),
+            bodies: vec![(palm, palm_body)],
         };
-        hand.bodies.push((
-            palm,
-            RecordedBody {
-                name: "palm".into(),
-                shape: BodyShape::Cuboid {
-                    half_extents_m: palm_half,
-                    offset_m: palm_offset,
-                },
-            },
-        ));
-
-        let n = params.finger_links;
-        let l = params.finger_length_m;
-        let k_finger = params.joint_stiffness(l, n);
-        let m_finger = params.moment_per_kpa(l);
-        let finger_names = ["index", "middle", "ring", "little"];
-        let mut specs = Vec::new();
-        for (i, name) in finger_names.iter().enumerate() {
-            let x = (i as f64 - 1.5) * params.finger_spacing_m;
-            specs.push(ChainSpec {
-                name: name.to_string(),
-                base: [x, 0.0, 0.0],
-                lengths: vec![l / n as f64; n],
-                joints: vec![([1.0, 0.0, 0.0], i, k_finger, m_finger); n],
-            });
-        }
-        let thumb = &params.thumb_link_lengths_m;
-        let flex_len: f64 = thumb[1..].iter().sum();
-        let flex_joints = thumb.len() - 1;
-        let k_thumb = params.joint_stiffness(flex_len, flex_joints);
-        let m_thumb = params.moment_per_kpa(flex_len);
-        let mut thumb_joints = vec![(
-            [0.0, 1.0, 0.0],
-            4,
-            k_thumb * params.thumb_abduction_stiffness_scale,
-            m_thumb,
-        )];
-        thumb_joints.push(([-1.0, 0.0, 0.0], 5, k_thumb, m_thumb));
-        for _ in 2..thumb.len() {
-            thumb_joints.push(([-1.0, 0.0, 0.0], 6, k_thumb, m_thumb));
-        }
-        specs.push(ChainSpec {
-            name: "thumb".into(),
-            base: params.thumb_base_m,
-            lengths: thumb.clone(),
-            joints: thumb_joints,
-        });
-
-        for spec in specs {
+        for spec in chain_specs(params) {
             hand.build_chain(world, params, mount, &spec, hand_groups, liftable);
         }
         hand
@@ -182,24 +196,11 @@ impl Hand {
         let r = params.finger_radius_m;
         let base = vec3(add(mount, spec.base));
         let anchor = world.insert_body(RigidBodyBuilder::fixed().translation(base));
-        let mut parent = anchor;
-        if liftable {
-            let lift = world.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .translation(base)
-                    .additional_mass_properties(MassProperties::from_ball(
-                        (LIFT_BODY_MASS_KG / (4.0 / 3.0 * std::f64::consts::PI * r * r * r)) as f32,
-                        r as f32,
-                    ))
-                    .can_sleep(false),
-            );
-            if let Some(handle) =
-                world.insert_multibody_joint(anchor, lift, PrismaticJointBuilder::new(Vector::Z))
-            {
-                self.lift_joints.push(handle);
-            }
-            parent = lift;
-        }
+        let mut parent = if liftable {
+            self.insert_lift(world, anchor, base, r)
+        } else {
+            anchor
+        };
         let mut parent_length = 0.0;
         let mut top = add(mount, spec.base);
         let lo = params.joint_limits_rad[0] as f32;
@@ -250,6 +251,41 @@ impl Hand {
             parent_length = len;
             top[2] -= len;
         }
+        self.damp_last_chain(world, params, liftable);
+        self.set_springs(world, None);
+        self.set_lift(world, 0.0);
+    }
+
+    /// Hangs a chain from a lift: a dynamic body at `base` (a ball of radius `r` and mass
+    /// `LIFT_BODY_MASS_KG`) on a prismatic joint along z from the fixed `anchor`, which
+    /// `set_lift` drives. Returns the lift body, the chain's new parent.
+    fn insert_lift(
+        &mut self,
+        world: &mut PhysicsWorld,
+        anchor: RigidBodyHandle,
+        base: Vector,
+        r: f64,
+    ) -> RigidBodyHandle {
+        let lift = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(base)
+                .additional_mass_properties(MassProperties::from_ball(
+                    (LIFT_BODY_MASS_KG / (4.0 / 3.0 * std::f64::consts::PI * r * r * r)) as f32,
+                    r as f32,
+                ))
+                .can_sleep(false),
+        );
+        if let Some(handle) =
+            world.insert_multibody_joint(anchor, lift, PrismaticJointBuilder::new(Vector::Z))
+        {
+            self.lift_joints.push(handle);
+        }
+        lift
+    }
+
+    /// Sets the damping and armature of every coordinate of the multibody of the chain just
+    /// built (the one holding the last joint), and the lift's damping when it has one.
+    fn damp_last_chain(&self, world: &mut PhysicsWorld, params: &HandParams, liftable: bool) {
         if let Some((mb, _)) = self
             .joints
             .last()
@@ -263,8 +299,6 @@ impl Hand {
                 mb.damping_mut()[PRISMATIC_DOF] = LIFT_DAMPING_NS_PER_M as f32;
             }
         }
-        self.set_springs(world, None);
-        self.set_lift(world, 0.0);
     }
 
     /// Sets every joint's spring to stiffness k and rest angle M / k, M = m_p p_gauge of its

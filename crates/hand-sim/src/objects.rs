@@ -190,141 +190,171 @@ fn object_collider(shape: ColliderBuilder, mass: f64) -> ColliderBuilder {
         ))
 }
 
-/// Builds the task's objects at `origin`.
+/// Builds the task's objects at `origin`: a fixed ground body there, then the task's object
+/// bodies (the valve's lever and the abacus's beads jointed to the ground).
 pub fn build(world: &mut PhysicsWorld, task: Task, origin: [f64; 3]) -> ObjectBodies {
     let ground = world.insert_body(RigidBodyBuilder::fixed().translation(vec3(origin)));
     match task {
-        Task::Valve => {
-            let [hx, hy, hz] = LEVER_HALF_EXTENTS_M;
-            let lever = world.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .translation(vec3(origin))
-                    .can_sleep(false),
-            );
-            world.insert_collider(
-                object_collider(
-                    ColliderBuilder::cuboid(hx as f32, hy as f32, hz as f32),
-                    LEVER_MASS_KG,
-                ),
-                Some(lever),
-            );
-            let range = VALVE_RANGE_RAD as f32;
-            world.insert_impulse_joint(
+        Task::Valve => build_valve(world, ground, origin),
+        Task::Abacus => build_abacus(world, ground, origin),
+        Task::Bottle => build_bottle(world, ground, origin),
+    }
+}
+
+/// The valve: a lever on a revolute joint about z through `origin`, limited to ±the valve's
+/// range, whose dry friction is a zero-velocity motor of at most the friction torque; its
+/// markers at the lever's ends.
+fn build_valve(
+    world: &mut PhysicsWorld,
+    ground: RigidBodyHandle,
+    origin: [f64; 3],
+) -> ObjectBodies {
+    let [hx, hy, hz] = LEVER_HALF_EXTENTS_M;
+    let lever = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .translation(vec3(origin))
+            .can_sleep(false),
+    );
+    world.insert_collider(
+        object_collider(
+            ColliderBuilder::cuboid(hx as f32, hy as f32, hz as f32),
+            LEVER_MASS_KG,
+        ),
+        Some(lever),
+    );
+    let range = VALVE_RANGE_RAD as f32;
+    world.insert_impulse_joint(
+        ground,
+        lever,
+        RevoluteJointBuilder::new(Vector::Z)
+            .limits([-range, range])
+            .motor_model(MotorModel::ForceBased)
+            .motor_velocity(0.0, 1.0)
+            .motor_max_force(VALVE_FRICTION_NM as f32),
+    );
+    ObjectBodies {
+        bodies: vec![(
+            lever,
+            RecordedBody {
+                name: "valve_lever".into(),
+                shape: BodyShape::Cuboid {
+                    half_extents_m: LEVER_HALF_EXTENTS_M,
+                    offset_m: [0.0; 3],
+                },
+            },
+        )],
+        markers: VALVE_MARKERS.iter().map(|&m| (lever, m)).collect(),
+    }
+}
+
+/// The abacus: a bead per rod (yellow, orange, red) on a prismatic joint along y, limited to
+/// the bead travel, whose dry friction is a zero-velocity motor of at most the friction
+/// force; a marker on each bead's top.
+fn build_abacus(
+    world: &mut PhysicsWorld,
+    ground: RigidBodyHandle,
+    origin: [f64; 3],
+) -> ObjectBodies {
+    let [hx, hy, hz] = BEAD_HALF_EXTENTS_M;
+    let mut bodies = Vec::new();
+    let mut markers = Vec::new();
+    for (name, &x) in ["yellow", "orange", "red"].iter().zip(&ROD_X_M) {
+        let rod = [x, 0.0, 0.0];
+        let bead = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(vec3(add(origin, rod)))
+                .can_sleep(false),
+        );
+        world.insert_collider(
+            object_collider(
+                ColliderBuilder::cuboid(hx as f32, hy as f32, hz as f32),
+                BEAD_MASS_KG,
+            ),
+            Some(bead),
+        );
+        world.insert_impulse_joint(
+            ground,
+            bead,
+            PrismaticJointBuilder::new(Vector::Y)
+                .local_anchor1(vec3(rod))
+                .limits([BEAD_TRAVEL_M[0] as f32, BEAD_TRAVEL_M[1] as f32])
+                .motor_model(MotorModel::ForceBased)
+                .motor_velocity(0.0, 10.0)
+                .motor_max_force(BEAD_FRICTION_N as f32),
+        );
+        bodies.push((
+            bead,
+            RecordedBody {
+                name: format!("bead_{name}"),
+                shape: BodyShape::Cuboid {
+                    half_extents_m: BEAD_HALF_EXTENTS_M,
+                    offset_m: [0.0; 3],
+                },
+            },
+        ));
+        markers.push((bead, [0.0, 0.0, hz]));
+    }
+    ObjectBodies { bodies, markers }
+}
+
+/// The bottle: the table as a half-space collider on the ground body, and a free upright
+/// cylinder standing on it at `origin`; markers at the centres of its top and bottom.
+fn build_bottle(
+    world: &mut PhysicsWorld,
+    ground: RigidBodyHandle,
+    origin: [f64; 3],
+) -> ObjectBodies {
+    world.insert_collider(
+        ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
+            .friction(OBJECT_FRICTION as f32)
+            .collision_groups(InteractionGroups::new(
+                ENVIRONMENT_GROUP,
+                OBJECT_GROUP,
+                Default::default(),
+            )),
+        Some(ground),
+    );
+    let h = BOTTLE_HALF_HEIGHT_M;
+    let bottle = world.insert_body(
+        RigidBodyBuilder::dynamic()
+            .translation(vec3(add(origin, [0.0, 0.0, h])))
+            .can_sleep(false),
+    );
+    world.insert_collider(
+        object_collider(
+            ColliderBuilder::cylinder(h as f32, BOTTLE_RADIUS_M as f32).rotation(Vector::new(
+                std::f32::consts::FRAC_PI_2,
+                0.0,
+                0.0,
+            )),
+            BOTTLE_MASS_KG,
+        ),
+        Some(bottle),
+    );
+    ObjectBodies {
+        bodies: vec![
+            (
                 ground,
-                lever,
-                RevoluteJointBuilder::new(Vector::Z)
-                    .limits([-range, range])
-                    .motor_model(MotorModel::ForceBased)
-                    .motor_velocity(0.0, 1.0)
-                    .motor_max_force(VALVE_FRICTION_NM as f32),
-            );
-            ObjectBodies {
-                bodies: vec![(
-                    lever,
-                    RecordedBody {
-                        name: "valve_lever".into(),
-                        shape: BodyShape::Cuboid {
-                            half_extents_m: LEVER_HALF_EXTENTS_M,
-                            offset_m: [0.0; 3],
-                        },
+                RecordedBody {
+                    name: "table".into(),
+                    shape: BodyShape::Cuboid {
+                        half_extents_m: TABLE_DRAWN_HALF_EXTENTS_M,
+                        offset_m: [0.0, 0.0, -TABLE_DRAWN_HALF_EXTENTS_M[2]],
                     },
-                )],
-                markers: VALVE_MARKERS.iter().map(|&m| (lever, m)).collect(),
-            }
-        }
-        Task::Abacus => {
-            let [hx, hy, hz] = BEAD_HALF_EXTENTS_M;
-            let mut bodies = Vec::new();
-            let mut markers = Vec::new();
-            for (name, &x) in ["yellow", "orange", "red"].iter().zip(&ROD_X_M) {
-                let rod = [x, 0.0, 0.0];
-                let bead = world.insert_body(
-                    RigidBodyBuilder::dynamic()
-                        .translation(vec3(add(origin, rod)))
-                        .can_sleep(false),
-                );
-                world.insert_collider(
-                    object_collider(
-                        ColliderBuilder::cuboid(hx as f32, hy as f32, hz as f32),
-                        BEAD_MASS_KG,
-                    ),
-                    Some(bead),
-                );
-                world.insert_impulse_joint(
-                    ground,
-                    bead,
-                    PrismaticJointBuilder::new(Vector::Y)
-                        .local_anchor1(vec3(rod))
-                        .limits([BEAD_TRAVEL_M[0] as f32, BEAD_TRAVEL_M[1] as f32])
-                        .motor_model(MotorModel::ForceBased)
-                        .motor_velocity(0.0, 10.0)
-                        .motor_max_force(BEAD_FRICTION_N as f32),
-                );
-                bodies.push((
-                    bead,
-                    RecordedBody {
-                        name: format!("bead_{name}"),
-                        shape: BodyShape::Cuboid {
-                            half_extents_m: BEAD_HALF_EXTENTS_M,
-                            offset_m: [0.0; 3],
-                        },
+                },
+            ),
+            (
+                bottle,
+                RecordedBody {
+                    name: "bottle".into(),
+                    shape: BodyShape::CylinderZ {
+                        half_height_m: h,
+                        radius_m: BOTTLE_RADIUS_M,
+                        offset_m: [0.0; 3],
                     },
-                ));
-                markers.push((bead, [0.0, 0.0, hz]));
-            }
-            ObjectBodies { bodies, markers }
-        }
-        Task::Bottle => {
-            world.insert_collider(
-                ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
-                    .friction(OBJECT_FRICTION as f32)
-                    .collision_groups(InteractionGroups::new(
-                        ENVIRONMENT_GROUP,
-                        OBJECT_GROUP,
-                        Default::default(),
-                    )),
-                Some(ground),
-            );
-            let h = BOTTLE_HALF_HEIGHT_M;
-            let bottle = world.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .translation(vec3(add(origin, [0.0, 0.0, h])))
-                    .can_sleep(false),
-            );
-            world.insert_collider(
-                object_collider(
-                    ColliderBuilder::cylinder(h as f32, BOTTLE_RADIUS_M as f32)
-                        .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
-                    BOTTLE_MASS_KG,
-                ),
-                Some(bottle),
-            );
-            ObjectBodies {
-                bodies: vec![
-                    (
-                        ground,
-                        RecordedBody {
-                            name: "table".into(),
-                            shape: BodyShape::Cuboid {
-                                half_extents_m: TABLE_DRAWN_HALF_EXTENTS_M,
-                                offset_m: [0.0, 0.0, -TABLE_DRAWN_HALF_EXTENTS_M[2]],
-                            },
-                        },
-                    ),
-                    (
-                        bottle,
-                        RecordedBody {
-                            name: "bottle".into(),
-                            shape: BodyShape::CylinderZ {
-                                half_height_m: h,
-                                radius_m: BOTTLE_RADIUS_M,
-                                offset_m: [0.0; 3],
-                            },
-                        },
-                    ),
-                ],
-                markers: vec![(bottle, [0.0, 0.0, h]), (bottle, [0.0, 0.0, -h])],
-            }
-        }
+                },
+            ),
+        ],
+        markers: vec![(bottle, [0.0, 0.0, h]), (bottle, [0.0, 0.0, -h])],
     }
 }

@@ -154,6 +154,15 @@ fn non_negative(field: &str, value: f64) -> Result<(), SimError> {
 impl HandParams {
     /// Checks that every value has physical meaning; the error names the field.
     pub fn validate(&self) -> Result<(), SimError> {
+        self.validate_geometry()?;
+        self.validate_mechanics()?;
+        self.validate_pneumatics()?;
+        self.validate_timing()
+    }
+
+    /// The geometry: the finger links, lengths, radius and spacing (fingers must not
+    /// overlap), the thumb's links and base, and the link density.
+    fn validate_geometry(&self) -> Result<(), SimError> {
         if !(2..=10).contains(&self.finger_links) {
             return Err(invalid(
                 "finger_links",
@@ -187,6 +196,12 @@ impl HandParams {
             }
         }
         positive("link_density_kg_m3", self.link_density_kg_m3)?;
+        Ok(())
+    }
+
+    /// The mechanics: tip stiffness, blocked force, the thumb's abduction stiffness scale,
+    /// joint damping, armature and limits (lower <= 0 < upper), and skin friction.
+    fn validate_mechanics(&self) -> Result<(), SimError> {
         positive("tip_stiffness_n_per_m", self.tip_stiffness_n_per_m)?;
         non_negative("blocked_force_n_at_100kpa", self.blocked_force_n_at_100kpa)?;
         positive(
@@ -204,6 +219,12 @@ impl HandParams {
             ));
         }
         non_negative("skin_friction", self.skin_friction)?;
+        Ok(())
+    }
+
+    /// The pneumatics: atmosphere, a supply above it, and the inflation, deflation and leak
+    /// time constants.
+    fn validate_pneumatics(&self) -> Result<(), SimError> {
         positive("atmosphere_kpa", self.atmosphere_kpa)?;
         if !(self.supply_kpa.is_finite() && self.supply_kpa > self.atmosphere_kpa) {
             return Err(invalid(
@@ -218,6 +239,13 @@ impl HandParams {
         positive("inflation_time_constant_s", self.inflation_time_constant_s)?;
         positive("deflation_time_constant_s", self.deflation_time_constant_s)?;
         positive("leak_time_constant_s", self.leak_time_constant_s)?;
+        Ok(())
+    }
+
+    /// The timing and noise: the control rate, a valve dead time under one control period, the
+    /// sensor noise and placement jitter, a physics step dividing the control period, and at
+    /// least one solver iteration.
+    fn validate_timing(&self) -> Result<(), SimError> {
         positive("control_rate_hz", self.control_rate_hz)?;
         non_negative("valve_dead_time_s", self.valve_dead_time_s)?;
         if self.valve_dead_time_s >= self.control_period_s() {
