@@ -161,11 +161,6 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
 ) -> Result<StepsResult, IterationError<E, L>> {
     let (settings, iteration, models) = (problem.settings, data.iteration, data.models);
     let samples = data.samples();
-    let policy_samples: Vec<&[Sample]> = data
-        .rollouts
-        .iter()
-        .map(|r| r.policy_samples.as_slice())
-        .collect();
     let horizon = problem.environment.horizon();
     let inner = settings.trajectory.inner_iterations;
     let mut controllers = data.anchors.to_vec();
@@ -180,17 +175,8 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
         if policy_trained {
             progress(Phase::Policy);
             let clock = Instant::now();
-            let batch = policy_regression(conditions, &controllers, &samples, &policy_samples);
-            let loss = policy_update(
-                learner,
-                &batch,
-                &settings.policy,
-                settings.seed,
-                iteration,
-                i,
-            )
-            .map_err(GpsError::Learner)?;
-            result.policy_loss = Some(loss);
+            let loss = badmm_policy_update(problem, conditions, learner, data, &controllers, i);
+            result.policy_loss = Some(loss.map_err(GpsError::Learner)?);
             seconds.policy_training += clock.elapsed().as_secs_f64();
         }
         let clock = Instant::now();
@@ -239,6 +225,35 @@ fn badmm_inner_loop<E: Environment, L: PolicyLearner>(
         seconds.trajectory_optimisation += clock.elapsed().as_secs_f64();
     }
     Ok(result)
+}
+
+/// BADMM's policy update at inner iteration `inner`: the regression batch at every training
+/// and policy sample state, targets u = K x + k - Σ λ(x) / ν_t from the `controllers` and the
+/// conditions' multipliers ([`policy_regression`]), then the policy step on it
+/// ([`policy_update`]). Returns the policy loss.
+fn badmm_policy_update<E: Environment, L: PolicyLearner>(
+    problem: &Problem<E>,
+    conditions: &[ConditionState],
+    learner: &mut L,
+    data: &IterationData<E::Report>,
+    controllers: &[LinearGaussianController],
+    inner: usize,
+) -> Result<f64, L::Error> {
+    let settings = problem.settings;
+    let policy_samples: Vec<&[Sample]> = data
+        .rollouts
+        .iter()
+        .map(|r| r.policy_samples.as_slice())
+        .collect();
+    let batch = policy_regression(conditions, controllers, &data.samples(), &policy_samples);
+    policy_update(
+        learner,
+        &batch,
+        &settings.policy,
+        settings.seed,
+        data.iteration,
+        inner,
+    )
 }
 
 /// The policy-shuffle index of MDGPS's S-step (the second index of [`Stream::PolicyShuffle`]
