@@ -131,16 +131,54 @@ pub fn shipped_specs() -> Vec<DemoSpec> {
     ]
 }
 
-/// Captures and imports one demonstration in the scene of its task (default hand parameters).
+/// Captures and imports one demonstration in the scene of its task (default hand parameters):
+/// the scripted object motion seen by noisy motion capture ([`capture`]), imported at the
+/// task's control rate and horizon, with the synthesis recorded in its provenance.
 pub fn generate(spec: &DemoSpec) -> Result<Demo, GenError> {
     let (task, name) = (spec.task.name().to_string(), spec.name.to_string());
-    let scene_err = |source| GenError::Scene {
-        task: task.clone(),
-        name: name.clone(),
+    let scene = Scene::new(spec.task, HandParams::default()).map_err(|e| scene_error(spec, e))?;
+    let condition = scene
+        .condition_index(spec.condition)
+        .map_err(|e| scene_error(spec, e))?;
+    let rec = capture(spec, &scene, condition)?;
+    let mut config = ImportConfig::new(task.clone(), scene.layout().marker_names().to_vec());
+    config.demo_name = Some(name.clone());
+    config.horizon = Some(scene.horizon());
+    config.rate_hz = scene.control_rate_hz();
+    config.units = Some(LengthUnit::Metre);
+    config.trim = None;
+    config.max_gap = GapLimit::Frames(0);
+    let source = PathBuf::from(format!("{task}/{name}"));
+    let (mut demo, _) =
+        import_recording(&rec, &source, &config).map_err(|source| GenError::Import {
+            task: task.clone(),
+            name: name.clone(),
+            source: Box::new(source),
+        })?;
+    record_synthesis(&mut demo, spec, &scene);
+    demo.validate(Some(scene.layout()))
+        .map_err(|e| GenError::Capture {
+            task: task.clone(),
+            name: name.clone(),
+            reason: e.to_string(),
+        })?;
+    Ok(demo)
+}
+
+/// The scene error of `spec`'s demonstration.
+fn scene_error(spec: &DemoSpec, source: hand_sim::SimError) -> GenError {
+    GenError::Scene {
+        task: spec.task.name().to_string(),
+        name: spec.name.to_string(),
         source: Box::new(source),
-    };
-    let scene = Scene::new(spec.task, HandParams::default()).map_err(scene_err)?;
-    let condition = scene.condition_index(spec.condition).map_err(scene_err)?;
+    }
+}
+
+/// The motion capture of the demonstration: the markers at the object configuration q(t) of
+/// the spec's path, at `CAPTURE_RATE_HZ` over the task's horizon ((T - 1) / rate seconds),
+/// each coordinate plus N(0, σ²) with σ the scene's motion-capture noise, drawn in frame,
+/// marker and coordinate order from the spec's seed.
+fn capture(spec: &DemoSpec, scene: &Scene, condition: usize) -> Result<Recording, GenError> {
     let horizon = scene.horizon();
     let rate = scene.control_rate_hz();
     let markers: Vec<String> = scene.layout().marker_names().to_vec();
@@ -153,7 +191,7 @@ pub fn generate(spec: &DemoSpec) -> Result<Demo, GenError> {
         let t = f as f64 / CAPTURE_RATE_HZ;
         let clean = scene
             .markers_at(condition, &spec.object_q(t))
-            .map_err(scene_err)?;
+            .map_err(|e| scene_error(spec, e))?;
         let row = clean
             .into_iter()
             .map(|p| {
@@ -168,9 +206,9 @@ pub fn generate(spec: &DemoSpec) -> Result<Demo, GenError> {
         times.push(t);
         samples.push(row);
     }
-    let rec = Recording::new(
+    Recording::new(
         SourceFormat::Synthetic,
-        markers.clone(),
+        markers,
         CAPTURE_RATE_HZ,
         0,
         times,
@@ -178,24 +216,15 @@ pub fn generate(spec: &DemoSpec) -> Result<Demo, GenError> {
         "m".into(),
     )
     .map_err(|reason| GenError::Capture {
-        task: task.clone(),
-        name: name.clone(),
+        task: spec.task.name().to_string(),
+        name: spec.name.to_string(),
         reason,
-    })?;
-    let mut config = ImportConfig::new(task.clone(), markers);
-    config.demo_name = Some(name.clone());
-    config.horizon = Some(horizon);
-    config.rate_hz = rate;
-    config.units = Some(LengthUnit::Metre);
-    config.trim = None;
-    config.max_gap = GapLimit::Frames(0);
-    let source = PathBuf::from(format!("{task}/{name}"));
-    let (mut demo, _) =
-        import_recording(&rec, &source, &config).map_err(|source| GenError::Import {
-            task: task.clone(),
-            name: name.clone(),
-            source: Box::new(source),
-        })?;
+    })
+}
+
+/// Marks the imported demo as synthetic and records how it was made: the condition, the
+/// object's path (minimum jerk from `from_q` to `to_q`), the capture rate and the noise.
+fn record_synthesis(demo: &mut Demo, spec: &DemoSpec, scene: &Scene) {
     demo.provenance.kind = "synthetic".into();
     demo.provenance.source = COMMAND.into();
     let details = &mut demo.provenance.details;
@@ -207,15 +236,8 @@ pub fn generate(spec: &DemoSpec) -> Result<Demo, GenError> {
     details.insert("start_s".into(), json!(spec.start_s));
     details.insert("duration_s".into(), json!(spec.duration_s));
     details.insert("capture_rate_hz".into(), json!(CAPTURE_RATE_HZ));
-    details.insert("mocap_noise_m".into(), json!(noise));
+    details.insert("mocap_noise_m".into(), json!(scene.mocap_noise_m()));
     details.insert("noise_seed".into(), json!(spec.seed));
-    demo.validate(Some(scene.layout()))
-        .map_err(|e| GenError::Capture {
-            task: task.clone(),
-            name: name.clone(),
-            reason: e.to_string(),
-        })?;
-    Ok(demo)
 }
 
 /// Generates every shipped demonstration into `out_dir/<task>/<name>.json` (atomic writes) and
