@@ -206,7 +206,7 @@ fn plain_marker_names(header: &[String], header_line: usize) -> Result<Vec<Strin
         ));
     }
     let coords = &header[1..];
-    if coords.is_empty() || coords.len() % 3 != 0 {
+    if coords.is_empty() || !coords.len().is_multiple_of(3) {
         return Err(err(
             header_line,
             format!(
