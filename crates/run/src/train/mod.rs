@@ -23,7 +23,8 @@ use crate::run_lock::RunLock;
 use crate::runlog;
 use state::{TrainState, CHECKPOINT_FORMAT_VERSION};
 
-/// The parsed `train` arguments.
+/// One training run to start or resume into `out`: what `gps-cli train`'s arguments ask for
+/// (converted once from its clap struct) and what each reproduce job builds directly.
 pub struct TrainRequest {
     pub task: hand_sim::Task,
     pub config_file: Option<PathBuf>,
