@@ -456,3 +456,42 @@ fn foxglove_layout_fits_the_run_log() {
     let e = check_layout(&serde_json::from_str(&misspelt).unwrap(), &log).unwrap_err();
     assert!(e.contains("mean_costs"), "{e}");
 }
+
+/// `[log] rollouts_every = 2` over three iterations keeps the rollout topics of iterations 0
+/// and 2 (a multiple of 2, and the last) and drops iteration 1's, while the metrics,
+/// correspondence weights and log lines stay at every iteration.
+#[test]
+fn rollouts_every_keeps_the_rollouts_of_every_nth_and_the_last_iteration() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!("{SHORT_CONFIG}\n[log]\nrollouts_every = 2\n");
+    let config = write_file(dir.path(), "every2.toml", &text);
+    let out = dir.path().join("run");
+    train_valve(&out, &["--config", &config, "--iterations", "3"]).expect_success("training");
+    let log = gps_run::runlog::McapLog::read(&out.join("run.mcap")).unwrap();
+    let mut iterations: std::collections::BTreeMap<String, std::collections::BTreeSet<u64>> =
+        Default::default();
+    let mut scene_messages = 0;
+    for (topic, _, data) in log.messages() {
+        if topic.starts_with("/scene/") {
+            scene_messages += 1;
+            continue;
+        }
+        let message: serde_json::Value = serde_json::from_slice(data).unwrap();
+        if let Some(k) = message["iteration"].as_u64() {
+            let family = topic.split('/').nth(1).unwrap_or_default().to_string();
+            iterations.entry(family).or_default().insert(k);
+        }
+    }
+    let set = |ks: &[u64]| ks.iter().copied().collect::<std::collections::BTreeSet<u64>>();
+    assert_eq!(iterations["samples"], set(&[0, 2]));
+    assert_eq!(iterations["metrics"], set(&[0, 1, 2]));
+    assert_eq!(iterations["correspondence"], set(&[0, 1, 2]));
+    // One scene per condition and kept iteration, as many frames as the default run's
+    // per iteration: two thirds of the default's count over three iterations.
+    let default_log = gps_run::runlog::McapLog::read(&run().join("run.mcap")).unwrap();
+    let default_scenes = default_log
+        .messages()
+        .filter(|(t, _, _)| t.starts_with("/scene/"))
+        .count();
+    assert_eq!(scene_messages, default_scenes / ITERATIONS * 2);
+}

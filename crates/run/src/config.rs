@@ -40,9 +40,14 @@ pub struct TrainConfig {
     /// [`crate::algorithm`]).
     #[serde(default, skip_serializing_if = "AlgorithmConfig::is_default")]
     pub algorithm: AlgorithmConfig,
+    /// `[log]`: which iterations keep their rollout topics in `run.mcap` (see
+    /// [`crate::log_settings`]); absent, and then not written, for every iteration.
+    #[serde(default, skip_serializing_if = "LogSettings::is_default")]
+    pub log: LogSettings,
 }
 
 pub use crate::algorithm::AlgorithmConfig;
+pub use crate::log_settings::LogSettings;
 
 /// `[demos]`: the demonstrations and how controllers are matched to them (see
 /// [`crate::demo_selection`] for the table's keys and their checks).

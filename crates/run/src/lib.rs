@@ -21,6 +21,7 @@ pub mod conditions;
 pub mod config;
 pub mod demo_selection;
 pub mod demos;
+pub mod log_settings;
 pub mod error;
 pub mod plots;
 pub mod run_lock;

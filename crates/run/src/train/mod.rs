@@ -388,7 +388,10 @@ pub fn run(args: &TrainRequest) -> Result<TrainSummary, RunError> {
         state.completed_iterations = k + 1;
         // The log first, then the checkpoint: run.mcap always holds the newest checkpoint's
         // iterations (and one more if the run is killed between the two; resume drops it).
-        let records = logging::iteration_records(&scene, &state, &outcome, k, &demo_names);
+        let mut records = logging::iteration_records(&scene, &state, &outcome, k, &demo_names);
+        if !config.log.keeps_rollouts(k, config.iterations) {
+            records.retain(|r| !r.is_rollout());
+        }
         log.extend(&records)?;
         let level = if k + 1 == config.iterations {
             runlog::Level::Final
