@@ -482,7 +482,11 @@ fn rollouts_every_keeps_the_rollouts_of_every_nth_and_the_last_iteration() {
             iterations.entry(family).or_default().insert(k);
         }
     }
-    let set = |ks: &[u64]| ks.iter().copied().collect::<std::collections::BTreeSet<u64>>();
+    let set = |ks: &[u64]| {
+        ks.iter()
+            .copied()
+            .collect::<std::collections::BTreeSet<u64>>()
+    };
     assert_eq!(iterations["samples"], set(&[0, 2]));
     assert_eq!(iterations["metrics"], set(&[0, 1, 2]));
     assert_eq!(iterations["correspondence"], set(&[0, 1, 2]));

@@ -60,7 +60,9 @@ mod tests {
 
     #[test]
     fn every_fifth_keeps_the_multiples_and_the_last() {
-        let kept: Vec<usize> = (0..40).filter(|&k| every(5).keeps_rollouts(k, 40)).collect();
+        let kept: Vec<usize> = (0..40)
+            .filter(|&k| every(5).keeps_rollouts(k, 40))
+            .collect();
         assert_eq!(kept, [0, 5, 10, 15, 20, 25, 30, 35, 39]);
         let kept: Vec<usize> = (0..3).filter(|&k| every(5).keeps_rollouts(k, 3)).collect();
         assert_eq!(kept, [0, 2]);
