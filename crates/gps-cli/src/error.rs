@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use thiserror::Error;
 
 use gps_policy::PolicyError;
+use gps_eval::EvalError;
 use gps_run::RunError;
 
 /// A boxed cause: an I/O, JSON or TOML error, or a message of our own.
@@ -16,6 +17,9 @@ pub enum CliError {
     /// A training run's error (config, run folder, checkpoint, log, figures), as it is.
     #[error(transparent)]
     Run(#[from] RunError),
+    /// An evaluation's error (its settings, the run it reads, its figures), as it is.
+    #[error(transparent)]
+    Eval(#[from] EvalError),
     #[error("{file}: {message}")]
     Config { file: String, message: String },
     #[error("{}: {source}", path.display())]
@@ -73,21 +77,37 @@ pub mod exit_code {
     pub const RUNTIME: u8 = 3;
 }
 
+/// The exit code of a training run's error: its input (config, files) or its running.
+fn run_exit_code(error: &RunError) -> u8 {
+    match error {
+        RunError::Config { .. } | RunError::File { .. } | RunError::Demo(_) => {
+            exit_code::BAD_INPUT
+        }
+        RunError::Numerics { .. }
+        | RunError::Simulator { .. }
+        | RunError::Policy(_)
+        | RunError::Json { .. }
+        | RunError::Figure(_) => exit_code::RUNTIME,
+    }
+}
+
+/// The exit code of an evaluation's error: a run's as [`run_exit_code`] says, a bad setting
+/// is input to fix, a figure or page that failed to draw a runtime failure.
+fn eval_exit_code(error: &EvalError) -> u8 {
+    match error {
+        EvalError::Run(e) => run_exit_code(e),
+        EvalError::Usage(_) => exit_code::BAD_INPUT,
+        EvalError::Failed(_) => exit_code::RUNTIME,
+    }
+}
+
 impl CliError {
     /// The exit code of the process that ends with this error: the one place that maps errors
     /// to [`exit_code`]s, so that scripts can tell input to fix from a run that broke down.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Run(e) => match e {
-                RunError::Config { .. } | RunError::File { .. } | RunError::Demo(_) => {
-                    exit_code::BAD_INPUT
-                }
-                RunError::Numerics { .. }
-                | RunError::Simulator { .. }
-                | RunError::Policy(_)
-                | RunError::Json { .. }
-                | RunError::Figure(_) => exit_code::RUNTIME,
-            },
+            CliError::Run(e) => run_exit_code(e),
+            CliError::Eval(e) => eval_exit_code(e),
             CliError::Config { .. }
             | CliError::File { .. }
             | CliError::Usage(_)

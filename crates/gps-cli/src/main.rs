@@ -4,24 +4,18 @@
 //! The binary is thin: arguments are parsed once into typed settings here, and each
 //! subcommand's module does the work on top of lfd-core, gps, gps-policy, hand-sim and mocap.
 
-mod baselines;
-mod claims;
 mod cli_values;
 mod error;
-mod eval;
-mod generalization;
 mod import_demo;
-mod method;
 mod reproduce;
-mod stats;
 mod stdout;
-mod trace_html;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use error::CliError;
+use gps_eval::{baselines, eval, method};
 
 #[derive(Parser)]
 #[command(

@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use super::plan::{evaluation_placements, Job, Layout, Plan};
-use crate::baselines::{evaluate_hand_designed, MethodKind};
+use gps_eval::baselines::{evaluate_hand_designed, MethodKind};
 use crate::error::CliError;
-use crate::eval::{evaluate_run, EvalArgs, EvalReport, EvalSettings};
+use gps_eval::eval::{evaluate_run, EvalArgs, EvalReport, EvalSettings};
 use gps_run::atomic::write_atomic;
 
 /// What a finished job leaves in `OUT/jobs/<name>.json`.
@@ -18,7 +18,7 @@ pub struct JobOutcome {
     pub job: Job,
     pub report: EvalReport,
     /// The paper's reproduce, valve and bottle: the evaluation at the generalization curve's
-    /// offsets ([`crate::generalization::reproduce_offsets`]); none in a sweep (the curve
+    /// offsets ([`gps_eval::generalization::reproduce_offsets`]); none in a sweep (the curve
     /// crosses the test placements' offsets) and for the abacus (no placement axis).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curve: Option<EvalReport>,
@@ -52,7 +52,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
         seed: plan.eval_seed,
         trace: false,
     };
-    let curve_settings = crate::generalization::reproduce_offsets(job.task)
+    let curve_settings = gps_eval::generalization::reproduce_offsets(job.task)
         .filter(|_| plan.points.is_empty())
         .map(|offsets| EvalSettings {
             offsets: Some(offsets),

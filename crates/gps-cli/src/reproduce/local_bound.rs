@@ -26,9 +26,9 @@ use super::plan::Plan;
 use super::sweep::GridPoint;
 use super::ReproduceSummary;
 use crate::error::CliError;
-use crate::eval::{EvalReport, EvalSettings};
-use crate::method::Method;
-use crate::stats::{seed_sample_bootstrap, Interval};
+use gps_eval::eval::{EvalReport, EvalSettings};
+use gps_eval::method::Method;
+use gps_eval::stats::{seed_sample_bootstrap, Interval};
 
 /// The splits whose placements get a bound: the held-out ones.
 const BOUND_SPLITS: [Split; 2] = [Split::Validation, Split::Test];
@@ -115,7 +115,7 @@ pub fn evaluate(
                 format!("has no controller trained at placement `{placement}`"),
             )
         })?;
-    let scene = crate::eval::scene_for(task, settings)?;
+    let scene = gps_eval::eval::scene_for(task, settings)?;
     let index = scene
         .conditions()
         .iter()
@@ -127,7 +127,7 @@ pub fn evaluate(
             ))
         })?;
     let run = run_dir.display().to_string();
-    let controller = crate::eval::evaluate_conditions(
+    let controller = gps_eval::eval::evaluate_conditions(
         &scene,
         &lfd_core::NoiseFreeController(&condition.controller),
         Method::Ours,
@@ -135,8 +135,8 @@ pub fn evaluate(
         settings,
         &[index],
     )?;
-    let (_, policy) = crate::eval::load_run_policy(task, run_dir, &scene)?;
-    let policy = crate::eval::evaluate_conditions(
+    let (_, policy) = gps_eval::eval::load_run_policy(task, run_dir, &scene)?;
+    let policy = gps_eval::eval::evaluate_conditions(
         &scene,
         &gps_policy::MeanPolicy(&policy),
         Method::Ours,

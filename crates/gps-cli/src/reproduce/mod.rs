@@ -27,7 +27,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::baselines::MethodKind;
+use gps_eval::baselines::MethodKind;
 use crate::error::CliError;
 use gps_run::atomic::write_atomic;
 pub use on_slurm::{collect, resubmit_failed, SlurmRun};
@@ -93,7 +93,7 @@ pub struct ReproduceArgs {
 #[derive(Debug, Clone, Serialize)]
 pub struct JobTiming {
     pub task: hand_sim::Task,
-    pub method: crate::method::Method,
+    pub method: gps_eval::method::Method,
     pub seed: u64,
     /// 0 for the hand-designed baselines.
     pub train_seconds: f64,
@@ -150,7 +150,7 @@ pub struct ReproduceSummary {
     /// The generalization curves of the valve and the bottle, every method's (none in a
     /// sweep).
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub generalization: Vec<crate::generalization::TaskCurves>,
+    pub generalization: Vec<gps_eval::generalization::TaskCurves>,
     /// A sweep's results per grid point (none for the paper's reproduce).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<sweep_report::PointResult>,
@@ -339,7 +339,7 @@ fn prepare(
         &[]
     };
     for &task in reproduce_tasks {
-        for method in crate::baselines::methods(task) {
+        for method in gps_eval::baselines::methods(task) {
             if let MethodKind::Trained { variant } = method.kind {
                 if let Some(text) = job_config(
                     task,
@@ -359,7 +359,7 @@ fn prepare(
 /// preset, with [`QUICK_OVERLAY`] on top in quick mode.
 pub fn job_config(
     task: hand_sim::Task,
-    method: crate::method::Method,
+    method: gps_eval::method::Method,
     variant: Option<&str>,
     quick: bool,
 ) -> Result<Option<String>, CliError> {
@@ -545,7 +545,7 @@ fn summarise(
             report: o.report.clone(),
         })
         .collect();
-    let mut by_seed: BTreeMap<u64, Vec<crate::eval::EvalReport>> = BTreeMap::new();
+    let mut by_seed: BTreeMap<u64, Vec<gps_eval::eval::EvalReport>> = BTreeMap::new();
     for r in &reports {
         by_seed.entry(r.seed).or_default().push(r.report.clone());
     }
@@ -629,13 +629,13 @@ fn summarise(
 
 /// The generalization curves of every task and method whose jobs evaluated one, in report
 /// order: per method the intervals over its seeds' curve evaluations.
-fn curves(finished: &[&job::JobOutcome]) -> Vec<crate::generalization::TaskCurves> {
-    let mut out: Vec<crate::generalization::TaskCurves> = Vec::new();
+fn curves(finished: &[&job::JobOutcome]) -> Vec<gps_eval::generalization::TaskCurves> {
+    let mut out: Vec<gps_eval::generalization::TaskCurves> = Vec::new();
     for task in hand_sim::Task::ALL {
-        let Some(measure) = crate::generalization::curve_measure(task) else {
+        let Some(measure) = gps_eval::generalization::curve_measure(task) else {
             continue;
         };
-        let mut methods: Vec<crate::method::Method> = Vec::new();
+        let mut methods: Vec<gps_eval::method::Method> = Vec::new();
         for o in finished
             .iter()
             .filter(|o| o.job.task == task && o.curve.is_some())
@@ -647,16 +647,16 @@ fn curves(finished: &[&job::JobOutcome]) -> Vec<crate::generalization::TaskCurve
         let series: Vec<_> = methods
             .iter()
             .map(|&m| {
-                let reports: Vec<&crate::eval::EvalReport> = finished
+                let reports: Vec<&gps_eval::eval::EvalReport> = finished
                     .iter()
                     .filter(|o| o.job.task == task && o.job.method == m)
                     .filter_map(|o| o.curve.as_ref())
                     .collect();
-                crate::generalization::series(&m.name(), &reports, measure)
+                gps_eval::generalization::series(&m.name(), &reports, measure)
             })
             .collect();
         if !series.is_empty() {
-            out.push(crate::generalization::TaskCurves { task, series });
+            out.push(gps_eval::generalization::TaskCurves { task, series });
         }
     }
     out
@@ -690,12 +690,12 @@ fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Re
         report::write_valve_plot(&out.join("valve_rotation.svg"), &summary.reports)?;
     }
     for curves in &summary.generalization {
-        let file = crate::generalization::TaskCurves::file_name(curves.task);
+        let file = gps_eval::generalization::TaskCurves::file_name(curves.task);
         let title = format!(
             "{}: every method along the placement axis, all seeds",
             curves.task
         );
-        crate::generalization::write_curve(&out.join(file), curves.task, &title, &curves.series)?;
+        gps_eval::generalization::write_curve(&out.join(file), curves.task, &title, &curves.series)?;
     }
     write_atomic(&out.join("results.json"), &to_json(summary)?)?;
     Ok(write_atomic(

@@ -8,10 +8,10 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use super::sweep::GridPoint;
-use crate::baselines::{methods, MethodKind, MethodSpec};
+use gps_eval::baselines::{methods, MethodKind, MethodSpec};
 use crate::error::CliError;
-use crate::eval::PlacementSet;
-use crate::method::Method;
+use gps_eval::eval::PlacementSet;
+use gps_eval::method::Method;
 use gps_run::atomic::write_atomic;
 
 /// Bumped when the plan's meaning changes, so an old folder is not resumed as if it were new.

@@ -8,11 +8,11 @@ use std::path::Path;
 
 use super::verdicts::ClaimOverSeeds;
 use super::{FailedJob, RanOn, ReproduceSummary};
-use crate::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
+use gps_eval::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use crate::error::CliError;
-use crate::eval::{EvalReport, PlacementReport};
-use crate::method::Method;
-use crate::stats::{seed_sample_bootstrap, Interval};
+use gps_eval::eval::{EvalReport, PlacementReport};
+use gps_eval::method::Method;
+use gps_eval::stats::{seed_sample_bootstrap, Interval};
 use gps_run::plots::{series_color, write_grouped_box_plot, BoxSeries};
 
 /// The abacus target: the yellow bead pushed 8.4 cm, the others left in place (cm).
@@ -241,8 +241,8 @@ fn learning_curves(s: &mut String, summary: &ReproduceSummary) {
     let mut trained: Vec<(Task, Method)> = Vec::new();
     for r in &summary.reports {
         let (task, method) = (r.report.task, r.report.method);
-        let is_trained = crate::baselines::methods(task).iter().any(|m| {
-            m.method == method && matches!(m.kind, crate::baselines::MethodKind::Trained { .. })
+        let is_trained = gps_eval::baselines::methods(task).iter().any(|m| {
+            m.method == method && matches!(m.kind, gps_eval::baselines::MethodKind::Trained { .. })
         });
         if is_trained && !trained.contains(&(task, method)) {
             trained.push((task, method));
@@ -314,7 +314,7 @@ fn header(s: &mut String, summary: &ReproduceSummary) {
     let _ = writeln!(
         s,
         "- across seeds: mean over every seed's samples [95% interval: two-level percentile bootstrap, {} resamples, seeds drawn with replacement, then each drawn seed's samples]",
-        crate::stats::RESAMPLES
+        gps_eval::stats::RESAMPLES
     );
     if summary.quick {
         let _ = writeln!(
@@ -467,12 +467,12 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
 }
 
 /// The generalization curves: each task's figure and its numbers, one row per offset.
-fn generalization_section(s: &mut String, curves: &[crate::generalization::TaskCurves]) {
+fn generalization_section(s: &mut String, curves: &[gps_eval::generalization::TaskCurves]) {
     for c in curves {
-        let Some(measure) = crate::generalization::curve_measure(c.task) else {
+        let Some(measure) = gps_eval::generalization::curve_measure(c.task) else {
             continue;
         };
-        let file = crate::generalization::TaskCurves::file_name(c.task);
+        let file = gps_eval::generalization::TaskCurves::file_name(c.task);
         let _ = writeln!(
             s,
             "### Generalization curve: {} ({}), beyond the paper\n\n![{} generalization curve]({file})\n",

@@ -22,9 +22,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::plan::Plan;
-use crate::baselines::{methods, MethodKind};
+use gps_eval::baselines::{methods, MethodKind};
 use crate::error::CliError;
-use crate::method::Method;
+use gps_eval::method::Method;
 
 /// A sweep file, as written (unknown keys are refused).
 #[derive(Debug, Deserialize)]

@@ -9,7 +9,7 @@ use std::fmt::Write as _;
 use super::plan::Plan;
 use super::report::SeededReport;
 use super::ReproduceSummary;
-use crate::stats::{seed_sample_bootstrap, Interval};
+use gps_eval::stats::{seed_sample_bootstrap, Interval};
 
 /// One grid point's results.
 #[derive(Debug, Clone, Serialize)]

@@ -4,8 +4,8 @@
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-use crate::claims::check_claims;
-use crate::eval::EvalReport;
+use gps_eval::claims::check_claims;
+use gps_eval::eval::EvalReport;
 
 /// One claim at one seed: the verdict and the numbers it was computed from.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -83,8 +83,8 @@ pub fn claims_over_seeds(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::{mean_std, PlacementReport, SampleReport};
-    use crate::method::Method;
+    use gps_eval::eval::{mean_std, PlacementReport, SampleReport};
+    use gps_eval::method::Method;
 
     /// A valve report of `method` whose one sample per test placement rotates `degrees`.
     fn valve(method: Method, degrees: [f64; 4]) -> EvalReport {

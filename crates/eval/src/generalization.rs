@@ -12,7 +12,7 @@
 use plotters::prelude::*;
 use std::path::Path;
 
-use crate::error::CliError;
+use crate::error::EvalError;
 use crate::eval::EvalReport;
 use crate::stats::{seed_sample_bootstrap, Interval};
 use gps_run::atomic::write_atomic;
@@ -243,8 +243,8 @@ pub fn curve_svg(
     title: &str,
     series: &[CurveSeries],
     marks: &[Mark],
-) -> Result<String, CliError> {
-    let err = |e: String| CliError::Failed(format!("plotting `{title}`: {e}"));
+) -> Result<String, EvalError> {
+    let err = |e: String| EvalError::Failed(format!("plotting `{title}`: {e}"));
     let measure = curve_measure(task).ok_or_else(|| err(format!("task {task} has no curve")))?;
     let points = || series.iter().flat_map(|s| s.points.iter());
     if points().next().is_none() {
@@ -359,7 +359,7 @@ pub fn write_curve(
     task: Task,
     title: &str,
     series: &[CurveSeries],
-) -> Result<(), CliError> {
+) -> Result<(), EvalError> {
     let svg = curve_svg(task, title, series, &marks(task))?;
     Ok(write_atomic(path, svg.as_bytes())?)
 }

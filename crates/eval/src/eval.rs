@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::error::CliError;
+use crate::error::EvalError;
 pub use crate::generalization::Offsets;
 use crate::method::Method;
 use gps::seeds::{derive, Stream};
@@ -278,7 +278,7 @@ pub fn method_of(config: &gps_run::config::TrainConfig) -> Method {
 
 /// Runs `gps-cli eval --run DIR`: evaluates a trained run's `policy.json`, and writes
 /// `report.json` and `report.md` into the report folder (default `RUN/eval`).
-pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
+pub fn run(args: &EvalArgs) -> Result<EvalReport, EvalError> {
     // The ghosts first: a missing demonstration fails before the rollouts, not after.
     let ghosts = if args.settings.trace {
         let config = gps_run::train::saved_config(&args.run)?;
@@ -304,9 +304,9 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
 pub fn ghost_demos(
     task: hand_sim::Task,
     files: &[String],
-) -> Result<Vec<lfd_core::Demo>, CliError> {
+) -> Result<Vec<lfd_core::Demo>, EvalError> {
     let scene =
-        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
+        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(EvalError::simulator)?;
     Ok(gps_run::demos::load_demos(
         files,
         task,
@@ -316,7 +316,7 @@ pub fn ghost_demos(
 }
 
 /// The report of a trained run's `policy.json` (method name from its saved config).
-pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
+pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, EvalError> {
     let scene = scene_for(args.task, &args.settings)?;
     let (config, policy) = load_run_policy(args.task, &args.run, &scene)?;
     evaluate(
@@ -334,10 +334,10 @@ pub fn load_run_policy(
     task: hand_sim::Task,
     run: &Path,
     scene: &hand_sim::Scene,
-) -> Result<(gps_run::config::TrainConfig, PolicySnapshot), CliError> {
+) -> Result<(gps_run::config::TrainConfig, PolicySnapshot), EvalError> {
     let config = gps_run::train::saved_config(run)?;
     if config.task != task {
-        return Err(CliError::file(
+        return Err(EvalError::file(
             run.join("config.toml"),
             format!(
                 "the run was trained on task `{}`, not `{}`",
@@ -347,16 +347,16 @@ pub fn load_run_policy(
     }
     let policy_path = run.join("policy.json");
     let bytes = std::fs::read(&policy_path)
-        .map_err(|e| CliError::file(&policy_path, format!("no trained policy: {e}")))?;
+        .map_err(|e| EvalError::file(&policy_path, format!("no trained policy: {e}")))?;
     let policy: PolicySnapshot =
-        serde_json::from_slice(&bytes).map_err(|e| CliError::file(&policy_path, e))?;
+        serde_json::from_slice(&bytes).map_err(|e| EvalError::file(&policy_path, e))?;
     policy
         .validate()
-        .map_err(|e| CliError::file(&policy_path, e))?;
+        .map_err(|e| EvalError::file(&policy_path, e))?;
     if policy.state_dim != scene.layout().state_dim()
         || policy.action_dim != scene.layout().action_dim()
     {
-        return Err(CliError::file(
+        return Err(EvalError::file(
             &policy_path,
             "the policy's state or action size does not match the task",
         ));
@@ -434,12 +434,12 @@ impl lfd_core::Policy for Vented<'_> {
 pub fn scene_for(
     task: hand_sim::Task,
     settings: &EvalSettings,
-) -> Result<hand_sim::Scene, CliError> {
+) -> Result<hand_sim::Scene, EvalError> {
     let params = hand_sim::HandParams::default();
     match &settings.offsets {
-        None => hand_sim::Scene::new(task, params).map_err(CliError::simulator),
+        None => hand_sim::Scene::new(task, params).map_err(EvalError::simulator),
         Some(offsets) => hand_sim::Scene::at_offsets(task, params, &offsets.metres())
-            .map_err(|e| CliError::Usage(format!("--offsets: {e}"))),
+            .map_err(|e| EvalError::Usage(format!("--offsets: {e}"))),
     }
 }
 
@@ -449,7 +449,7 @@ pub fn scene_for(
 pub fn chosen_conditions(
     scene: &hand_sim::Scene,
     set: PlacementSet,
-) -> Result<Vec<usize>, CliError> {
+) -> Result<Vec<usize>, EvalError> {
     let chosen: Vec<usize> = scene
         .conditions()
         .iter()
@@ -458,7 +458,7 @@ pub fn chosen_conditions(
         .map(|(i, _)| i)
         .collect();
     if chosen.is_empty() {
-        return Err(CliError::Usage(format!(
+        return Err(EvalError::Usage(format!(
             "--placements {set}: task `{}` has no such placements (its splits: {})",
             scene.task().name(),
             scene_splits(scene)
@@ -486,7 +486,7 @@ pub fn evaluate(
     method: Method,
     run: &str,
     settings: &EvalSettings,
-) -> Result<EvalReport, CliError> {
+) -> Result<EvalReport, EvalError> {
     let chosen = chosen_conditions(scene, settings.placements)?;
     evaluate_conditions(scene, policy, method, run, settings, &chosen)
 }
@@ -500,9 +500,9 @@ pub fn evaluate_conditions(
     run: &str,
     settings: &EvalSettings,
     chosen: &[usize],
-) -> Result<EvalReport, CliError> {
+) -> Result<EvalReport, EvalError> {
     if settings.samples == 0 {
-        return Err(CliError::Usage("--samples: expected at least 1".into()));
+        return Err(EvalError::Usage("--samples: expected at least 1".into()));
     }
     let task = scene.task();
     let vented = Vented {
@@ -519,11 +519,11 @@ pub fn evaluate_conditions(
         .iter()
         .flat_map(|&c| (0..settings.samples).map(move |n| (c, n)))
         .collect();
-    let results: Vec<Result<SampleReport, CliError>> = jobs
+    let results: Vec<Result<SampleReport, EvalError>> = jobs
         .par_iter()
         .map(|&(c, n)| {
             let seed = derive(settings.seed, Stream::Evaluation, c as u64, n as u64, 0);
-            let sim = CliError::simulator;
+            let sim = EvalError::simulator;
             // Recording draws no randomness: a traced rollout equals an untraced one.
             let (sample, recording, raw) = if settings.trace {
                 let (s, r, m) = scene.rollout_recorded(c, policy, seed).map_err(sim)?;
@@ -572,8 +572,8 @@ pub fn write_report(
     report: &EvalReport,
     out: &Path,
     ghosts: &[lfd_core::Demo],
-) -> Result<(), CliError> {
-    std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+) -> Result<(), EvalError> {
+    std::fs::create_dir_all(out).map_err(|e| EvalError::file(out, format!("cannot create: {e}")))?;
     let traces: Vec<&RolloutTrace> = report
         .placements
         .iter()
@@ -596,7 +596,7 @@ pub fn write_report(
         }
     }
     let json =
-        serde_json::to_vec_pretty(report).map_err(CliError::json("the evaluation report"))?;
+        serde_json::to_vec_pretty(report).map_err(EvalError::json("the evaluation report"))?;
     write_atomic(&out.join("report.json"), &json)?;
     Ok(write_atomic(
         &out.join("report.md"),
@@ -610,11 +610,11 @@ fn write_traces(
     traces: &[&RolloutTrace],
     dir: &Path,
     ghosts: &[lfd_core::Demo],
-) -> Result<(), CliError> {
-    std::fs::create_dir_all(dir).map_err(|e| CliError::file(dir, format!("cannot create: {e}")))?;
+) -> Result<(), EvalError> {
+    std::fs::create_dir_all(dir).map_err(|e| EvalError::file(dir, format!("cannot create: {e}")))?;
     for trace in traces {
         let stem = format!("{}_{}", trace.placement, trace.sample);
-        let json = serde_json::to_vec(trace).map_err(CliError::json("a trace"))?;
+        let json = serde_json::to_vec(trace).map_err(EvalError::json("a trace"))?;
         write_atomic(&dir.join(format!("{stem}.json")), &json)?;
         if let Some(recording) = &trace.recording {
             let page = crate::trace_html::render(&crate::trace_html::Page {

@@ -21,7 +21,7 @@
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-use crate::error::CliError;
+use crate::error::EvalError;
 use crate::eval::RolloutTrace;
 use hand_sim::{BodyShape, RecordedFrame, RolloutRecording};
 
@@ -87,7 +87,7 @@ fn escape_html(text: &str) -> String {
 }
 
 /// The page of one rollout, as a complete HTML document.
-pub fn render(page: &Page) -> Result<String, CliError> {
+pub fn render(page: &Page) -> Result<String, EvalError> {
     let trace = page.trace;
     let title = format!(
         "{} on {}: {} sample {} (seed {})",
@@ -119,7 +119,7 @@ pub fn render(page: &Page) -> Result<String, CliError> {
             .collect(),
     };
     let json = serde_json::to_string(&data)
-        .map_err(|e| CliError::Failed(format!("trace page of {title}: {e}")))?
+        .map_err(|e| EvalError::Failed(format!("trace page of {title}: {e}")))?
         .replace('<', "\\u003c");
     Ok(TEMPLATE
         .replacen("__TITLE__", &escape_html(&title), 1)

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use hand_sim::Task;
 
-use crate::error::CliError;
+use crate::error::EvalError;
 use crate::eval::{evaluate, write_report, EvalReport, EvalSettings};
 use crate::method::Method;
 
@@ -19,52 +19,52 @@ const VARIANTS: [(Task, Method, &str); 10] = [
     (
         Task::Valve,
         Method::OursMdgps,
-        include_str!("../../run/presets/variants/valve_ours_mdgps.toml"),
+        include_str!("../presets/variants/valve_ours_mdgps.toml"),
     ),
     (
         Task::Valve,
         Method::SingleDemo(1),
-        include_str!("../../run/presets/variants/valve_single_demo_1.toml"),
+        include_str!("../presets/variants/valve_single_demo_1.toml"),
     ),
     (
         Task::Valve,
         Method::SingleDemo(2),
-        include_str!("../../run/presets/variants/valve_single_demo_2.toml"),
+        include_str!("../presets/variants/valve_single_demo_2.toml"),
     ),
     (
         Task::Valve,
         Method::Oracle,
-        include_str!("../../run/presets/variants/valve_oracle.toml"),
+        include_str!("../presets/variants/valve_oracle.toml"),
     ),
     (
         Task::Valve,
         Method::OursDense,
-        include_str!("../../run/presets/variants/valve_ours_dense.toml"),
+        include_str!("../presets/variants/valve_ours_dense.toml"),
     ),
     (
         Task::Abacus,
         Method::OursMdgps,
-        include_str!("../../run/presets/variants/abacus_ours_mdgps.toml"),
+        include_str!("../presets/variants/abacus_ours_mdgps.toml"),
     ),
     (
         Task::Abacus,
         Method::SingleDemo(1),
-        include_str!("../../run/presets/variants/abacus_single_demo_1.toml"),
+        include_str!("../presets/variants/abacus_single_demo_1.toml"),
     ),
     (
         Task::Abacus,
         Method::SingleDemo(2),
-        include_str!("../../run/presets/variants/abacus_single_demo_2.toml"),
+        include_str!("../presets/variants/abacus_single_demo_2.toml"),
     ),
     (
         Task::Abacus,
         Method::Oracle,
-        include_str!("../../run/presets/variants/abacus_oracle.toml"),
+        include_str!("../presets/variants/abacus_oracle.toml"),
     ),
     (
         Task::Bottle,
         Method::OursMdgps,
-        include_str!("../../run/presets/variants/bottle_ours_mdgps.toml"),
+        include_str!("../presets/variants/bottle_ours_mdgps.toml"),
     ),
 ];
 
@@ -130,7 +130,7 @@ pub fn resolve_hand_designed(
     task: Task,
     method: Method,
     sequence: Option<&str>,
-) -> Result<(Method, &'static str), CliError> {
+) -> Result<(Method, &'static str), EvalError> {
     let ours: Vec<&(Task, Method, &str)> = HAND_DESIGNED
         .iter()
         .filter(|(t, _, _)| *t == task)
@@ -138,7 +138,7 @@ pub fn resolve_hand_designed(
     if let Some(seq) = sequence {
         let known = hand_sim::scripted::sequence_names(task);
         let Some(&seq) = known.iter().find(|s| **s == seq) else {
-            return Err(CliError::Usage(format!(
+            return Err(EvalError::Usage(format!(
                 "--sequence: task `{task}` has no open-loop sequence `{seq}`; expected one of: {}",
                 known.join(", ")
             )));
@@ -153,7 +153,7 @@ pub fn resolve_hand_designed(
         .find(|(_, m, _)| *m == method)
         .map(|(_, m, s)| (*m, *s))
         .ok_or_else(|| {
-            CliError::Usage(format!(
+            EvalError::Usage(format!(
                 "--method: task `{task}` has no hand-designed baseline `{method}`; expected one of: {}",
                 ours.iter()
                     .map(|(_, m, _)| m.name())
@@ -182,7 +182,7 @@ pub fn hand_designed_run(sequence: &str) -> String {
 /// placement, `samples` times with per-sample seeds (placement jitter and sensor noise vary;
 /// the actions do not), and writes `report.json` and `report.md`, and with `--trace` the
 /// traces, whose pages ghost the task's shipped demonstrations (a baseline has no run).
-pub fn run_hand_designed(args: &HandDesignedArgs) -> Result<EvalReport, CliError> {
+pub fn run_hand_designed(args: &HandDesignedArgs) -> Result<EvalReport, EvalError> {
     let task = args.task;
     let (method, sequence) = resolve_hand_designed(task, args.method, args.sequence.as_deref())?;
     let ghosts = if args.settings.trace {
@@ -206,9 +206,9 @@ pub fn evaluate_hand_designed(
     method: Method,
     sequence: &str,
     settings: &EvalSettings,
-) -> Result<EvalReport, CliError> {
+) -> Result<EvalReport, EvalError> {
     let policy =
-        hand_sim::scripted::open_loop_policy(task, sequence).map_err(CliError::simulator)?;
+        hand_sim::scripted::open_loop_policy(task, sequence).map_err(EvalError::simulator)?;
     let scene = crate::eval::scene_for(task, settings)?;
     evaluate(
         &scene,
