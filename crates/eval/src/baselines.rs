@@ -10,8 +10,9 @@ use std::path::PathBuf;
 use hand_sim::Task;
 
 use crate::error::EvalError;
-use crate::eval::{evaluate, write_report, EvalReport, EvalSettings};
+use crate::eval::{evaluate, write_report, EvalSettings};
 use crate::method::Method;
+use crate::report::EvalReport;
 
 /// The training-config overrides of the trained baselines and of `ours_mdgps`, shipped with
 /// the binary: (task, method, TOML overlay applied on top of the task's preset).

@@ -7,8 +7,8 @@ use serde::Serialize;
 use hand_sim::{Measure, Task};
 use lfd_core::Split;
 
-use crate::eval::{EvalReport, PlacementReport};
 use crate::method::Method;
+use crate::report::{EvalReport, PlacementReport};
 
 /// Valve: ours rotates at least this far from centre on average at every test placement (deg).
 pub const VALVE_OURS_MIN_DEG: f64 = 20.0;
@@ -261,7 +261,7 @@ pub fn check_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::{mean_std, SampleReport};
+    use crate::report::{mean_std, SampleReport};
     use lfd_core::Split;
     use std::collections::BTreeMap;
 

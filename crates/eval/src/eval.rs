@@ -3,13 +3,15 @@
 
 use lfd_core::{Environment, Split};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::EvalError;
 pub use crate::generalization::Offsets;
 use crate::method::Method;
+use crate::report::{
+    mean_std, reported_measures, EvalReport, PlacementReport, RolloutTrace, SampleReport,
+};
 use gps::seeds::{derive, Stream};
 use gps_policy::{MeanPolicy, PolicySnapshot};
 use gps_run::atomic::write_atomic;
@@ -108,157 +110,6 @@ pub struct EvalArgs {
     pub settings: EvalSettings,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SampleReport {
-    pub seed: u64,
-    pub measures: BTreeMap<String, f64>,
-    /// The rollout's trace, when the evaluation keeps them; never part of the report JSON.
-    #[serde(skip)]
-    pub trace: Option<RolloutTrace>,
-}
-
-/// What one evaluation rollout did, step by step, as `eval --trace` writes it to
-/// `traces/<placement>_<sample>.json`: per control step the observed pressures and marker
-/// positions the policy acted on (with sensor noise) and the action it sent, and the
-/// simulator's own measures of the true final state (the valve's `rotation_deg` signed,
-/// anticlockwise from above positive; the abacus beads' displacements signed).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RolloutTrace {
-    pub placement: String,
-    pub sample: usize,
-    pub seed: u64,
-    pub simulator_measures: BTreeMap<String, f64>,
-    pub chamber_names: Vec<String>,
-    pub marker_names: Vec<String>,
-    pub steps: Vec<TraceStep>,
-    /// The simulator's recording of the rollout (every body's pose, the true pressures and
-    /// markers per frame) that the trace's HTML page plays; never part of the JSON trace.
-    #[serde(skip)]
-    pub recording: Option<hand_sim::RolloutRecording>,
-}
-
-/// One control step of a [`RolloutTrace`]: the observation at its start and the action.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TraceStep {
-    /// Valve commands per chamber.
-    pub action: Vec<f64>,
-    /// Observed gauge pressures (kPa) per chamber.
-    pub pressures_kpa: Vec<f64>,
-    /// Observed marker positions (m, task frame), one triple per marker.
-    pub markers_m: Vec<[f64; 3]>,
-}
-
-impl RolloutTrace {
-    fn new(
-        scene: &hand_sim::Scene,
-        condition: usize,
-        sample_index: usize,
-        sample: &lfd_core::Sample,
-        simulator_measures: &hand_sim::Measures,
-        recording: hand_sim::RolloutRecording,
-    ) -> RolloutTrace {
-        let layout = scene.layout();
-        let block = |kind| layout.block(kind).unwrap_or(0..0);
-        let (pressures, markers) = (
-            block(lfd_core::BlockKind::Pressures),
-            block(lfd_core::BlockKind::MarkerPositions),
-        );
-        let steps = (0..sample.horizon())
-            .map(|t| {
-                let state = sample.state(t);
-                TraceStep {
-                    action: sample.action(t).to_vec(),
-                    pressures_kpa: state[pressures.clone()]
-                        .iter()
-                        .map(|p| p * hand_sim::scene::PRESSURE_UNIT_KPA)
-                        .collect(),
-                    markers_m: state[markers.clone()]
-                        .chunks(3)
-                        .map(|c| [c[0], c[1], c[2]])
-                        .collect(),
-                }
-            })
-            .collect();
-        RolloutTrace {
-            placement: scene.conditions()[condition].name.clone(),
-            sample: sample_index,
-            seed: sample.seed,
-            simulator_measures: simulator_measures
-                .iter()
-                .map(|(k, v)| (k.to_string(), *v))
-                .collect(),
-            chamber_names: hand_sim::CHAMBER_NAMES
-                .iter()
-                .map(|n| n.to_string())
-                .collect(),
-            marker_names: hand_sim::objects::marker_names(scene.task())
-                .into_iter()
-                .map(String::from)
-                .collect(),
-            steps,
-            recording: Some(recording),
-        }
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PlacementReport {
-    pub name: String,
-    pub split: Split,
-    pub samples: Vec<SampleReport>,
-    pub mean: BTreeMap<String, f64>,
-    pub std: BTreeMap<String, f64>,
-}
-
-/// The report of one method on one task (the JSON form scripts rely on).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EvalReport {
-    pub task: hand_sim::Task,
-    pub method: Method,
-    pub run: String,
-    pub placements: Vec<PlacementReport>,
-}
-
-/// The reported measures from the simulator's: valve `rotation_deg` and the abacus beads'
-/// displacements as absolute values; the bottle's `success` and `height_m` as they are.
-fn reported_measures(task: hand_sim::Task, raw: &hand_sim::Measures) -> BTreeMap<String, f64> {
-    hand_sim::Measure::of(task)
-        .iter()
-        .map(|m| m.name())
-        .filter_map(|k| {
-            raw.get(k).map(|v| {
-                let v = if matches!(task, hand_sim::Task::Bottle) {
-                    *v
-                } else {
-                    v.abs()
-                };
-                (k.to_string(), v)
-            })
-        })
-        .collect()
-}
-
-/// Per measure, the mean and the population standard deviation (divisor n) over the samples.
-pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
-    let mut mean = BTreeMap::new();
-    let mut std = BTreeMap::new();
-    let Some(first) = samples.first() else {
-        return (mean, std);
-    };
-    let n = samples.len() as f64;
-    for key in first.measures.keys() {
-        let m = samples.iter().map(|s| s.measures[key]).sum::<f64>() / n;
-        let v = samples
-            .iter()
-            .map(|s| (s.measures[key] - m).powi(2))
-            .sum::<f64>()
-            / n;
-        mean.insert(key.clone(), m);
-        std.insert(key.clone(), v.sqrt());
-    }
-    (mean, std)
-}
-
 /// The method of a training run, from its config's demonstration selection and, for the
 /// paper's selection, its algorithm (MDGPS: `ours_mdgps`) and whether it trains at any extra
 /// training placement (`ours_dense`); the baselines keep their names under either algorithm.
@@ -305,8 +156,8 @@ pub fn ghost_demos(
     task: hand_sim::Task,
     files: &[String],
 ) -> Result<Vec<lfd_core::Demo>, EvalError> {
-    let scene =
-        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(EvalError::simulator)?;
+    let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
+        .map_err(EvalError::simulator)?;
     Ok(gps_run::demos::load_demos(
         files,
         task,
@@ -573,7 +424,8 @@ pub fn write_report(
     out: &Path,
     ghosts: &[lfd_core::Demo],
 ) -> Result<(), EvalError> {
-    std::fs::create_dir_all(out).map_err(|e| EvalError::file(out, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| EvalError::file(out, format!("cannot create: {e}")))?;
     let traces: Vec<&RolloutTrace> = report
         .placements
         .iter()
@@ -611,7 +463,8 @@ fn write_traces(
     dir: &Path,
     ghosts: &[lfd_core::Demo],
 ) -> Result<(), EvalError> {
-    std::fs::create_dir_all(dir).map_err(|e| EvalError::file(dir, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| EvalError::file(dir, format!("cannot create: {e}")))?;
     for trace in traces {
         let stem = format!("{}_{}", trace.placement, trace.sample);
         let json = serde_json::to_vec(trace).map_err(EvalError::json("a trace"))?;

@@ -13,7 +13,7 @@ use plotters::prelude::*;
 use std::path::Path;
 
 use crate::error::EvalError;
-use crate::eval::EvalReport;
+use crate::report::EvalReport;
 use crate::stats::{seed_sample_bootstrap, Interval};
 use gps_run::atomic::write_atomic;
 use hand_sim::{Measure, Task};
@@ -404,12 +404,12 @@ mod tests {
             run: "r".into(),
             placements: values
                 .iter()
-                .map(|(cm, v)| crate::eval::PlacementReport {
+                .map(|(cm, v)| crate::report::PlacementReport {
                     name: hand_sim::scene::offset_placement_name(cm / 100.0),
                     split: Split::Offset,
                     samples: v
                         .iter()
-                        .map(|&x| crate::eval::SampleReport {
+                        .map(|&x| crate::report::SampleReport {
                             seed: 0,
                             measures: [("rotation_deg".to_string(), x)].into(),
                             trace: None,

@@ -3,7 +3,7 @@
 //! runs and what every reproduce job evaluates with).
 //!
 //! - [`eval`]: a run's `policy.json` (or any `lfd_core::Policy`) rolled out from a task's
-//!   placements, with per-sample seeds, into an [`eval::EvalReport`] (`report.json`,
+//!   placements, with per-sample seeds, into a [`report::EvalReport`] (`report.json`,
 //!   `report.md`, and with traces [`trace_html`]'s 3-D pages);
 //! - [`baselines`]: the methods of the paper's tables (trained variants, overlays in
 //!   `presets/variants/`, and the open-loop hand-designed sequences), and [`method`], their
@@ -21,6 +21,7 @@ pub mod error;
 pub mod eval;
 pub mod generalization;
 pub mod method;
+pub mod report;
 pub mod stats;
 pub mod trace_html;
 

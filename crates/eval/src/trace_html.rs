@@ -22,7 +22,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 use crate::error::EvalError;
-use crate::eval::RolloutTrace;
+use crate::report::RolloutTrace;
 use hand_sim::{BodyShape, RecordedFrame, RolloutRecording};
 
 /// The page's template: `__TITLE__` and `__DATA__` are replaced.

@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 use thiserror::Error;
 
-use gps_policy::PolicyError;
 use gps_eval::EvalError;
+use gps_policy::PolicyError;
 use gps_run::RunError;
 
 /// A boxed cause: an I/O, JSON or TOML error, or a message of our own.
@@ -80,9 +80,7 @@ pub mod exit_code {
 /// The exit code of a training run's error: its input (config, files) or its running.
 fn run_exit_code(error: &RunError) -> u8 {
     match error {
-        RunError::Config { .. } | RunError::File { .. } | RunError::Demo(_) => {
-            exit_code::BAD_INPUT
-        }
+        RunError::Config { .. } | RunError::File { .. } | RunError::Demo(_) => exit_code::BAD_INPUT,
         RunError::Numerics { .. }
         | RunError::Simulator { .. }
         | RunError::Policy(_)

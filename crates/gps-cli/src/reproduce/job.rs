@@ -7,9 +7,10 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use super::plan::{evaluation_placements, Job, Layout, Plan};
-use gps_eval::baselines::{evaluate_hand_designed, MethodKind};
 use crate::error::CliError;
-use gps_eval::eval::{evaluate_run, EvalArgs, EvalReport, EvalSettings};
+use gps_eval::baselines::{evaluate_hand_designed, MethodKind};
+use gps_eval::eval::{evaluate_run, EvalArgs, EvalSettings};
+use gps_eval::report::EvalReport;
 use gps_run::atomic::write_atomic;
 
 /// What a finished job leaves in `OUT/jobs/<name>.json`.

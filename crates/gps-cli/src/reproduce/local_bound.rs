@@ -26,8 +26,9 @@ use super::plan::Plan;
 use super::sweep::GridPoint;
 use super::ReproduceSummary;
 use crate::error::CliError;
-use gps_eval::eval::{EvalReport, EvalSettings};
+use gps_eval::eval::EvalSettings;
 use gps_eval::method::Method;
+use gps_eval::report::EvalReport;
 use gps_eval::stats::{seed_sample_bootstrap, Interval};
 
 /// The splits whose placements get a bound: the held-out ones.

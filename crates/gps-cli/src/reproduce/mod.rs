@@ -27,8 +27,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use gps_eval::baselines::MethodKind;
 use crate::error::CliError;
+use gps_eval::baselines::MethodKind;
 use gps_run::atomic::write_atomic;
 pub use on_slurm::{collect, resubmit_failed, SlurmRun};
 use plan::{Layout, Plan};
@@ -545,7 +545,7 @@ fn summarise(
             report: o.report.clone(),
         })
         .collect();
-    let mut by_seed: BTreeMap<u64, Vec<gps_eval::eval::EvalReport>> = BTreeMap::new();
+    let mut by_seed: BTreeMap<u64, Vec<gps_eval::report::EvalReport>> = BTreeMap::new();
     for r in &reports {
         by_seed.entry(r.seed).or_default().push(r.report.clone());
     }
@@ -647,7 +647,7 @@ fn curves(finished: &[&job::JobOutcome]) -> Vec<gps_eval::generalization::TaskCu
         let series: Vec<_> = methods
             .iter()
             .map(|&m| {
-                let reports: Vec<&gps_eval::eval::EvalReport> = finished
+                let reports: Vec<&gps_eval::report::EvalReport> = finished
                     .iter()
                     .filter(|o| o.job.task == task && o.job.method == m)
                     .filter_map(|o| o.curve.as_ref())
@@ -695,7 +695,12 @@ fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Re
             "{}: every method along the placement axis, all seeds",
             curves.task
         );
-        gps_eval::generalization::write_curve(&out.join(file), curves.task, &title, &curves.series)?;
+        gps_eval::generalization::write_curve(
+            &out.join(file),
+            curves.task,
+            &title,
+            &curves.series,
+        )?;
     }
     write_atomic(&out.join("results.json"), &to_json(summary)?)?;
     Ok(write_atomic(

@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use super::sweep::GridPoint;
-use gps_eval::baselines::{methods, MethodKind, MethodSpec};
 use crate::error::CliError;
+use gps_eval::baselines::{methods, MethodKind, MethodSpec};
 use gps_eval::eval::PlacementSet;
 use gps_eval::method::Method;
 use gps_run::atomic::write_atomic;

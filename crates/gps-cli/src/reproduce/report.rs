@@ -8,10 +8,10 @@ use std::path::Path;
 
 use super::verdicts::ClaimOverSeeds;
 use super::{FailedJob, RanOn, ReproduceSummary};
-use gps_eval::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use crate::error::CliError;
-use gps_eval::eval::{EvalReport, PlacementReport};
+use gps_eval::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use gps_eval::method::Method;
+use gps_eval::report::{EvalReport, PlacementReport};
 use gps_eval::stats::{seed_sample_bootstrap, Interval};
 use gps_run::plots::{series_color, write_grouped_box_plot, BoxSeries};
 

@@ -22,8 +22,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::plan::Plan;
-use gps_eval::baselines::{methods, MethodKind};
 use crate::error::CliError;
+use gps_eval::baselines::{methods, MethodKind};
 use gps_eval::method::Method;
 
 /// A sweep file, as written (unknown keys are refused).

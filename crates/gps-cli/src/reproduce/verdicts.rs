@@ -5,7 +5,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 use gps_eval::claims::check_claims;
-use gps_eval::eval::EvalReport;
+use gps_eval::report::EvalReport;
 
 /// One claim at one seed: the verdict and the numbers it was computed from.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -83,8 +83,8 @@ pub fn claims_over_seeds(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gps_eval::eval::{mean_std, PlacementReport, SampleReport};
     use gps_eval::method::Method;
+    use gps_eval::report::{mean_std, PlacementReport, SampleReport};
 
     /// A valve report of `method` whose one sample per test placement rotates `degrees`.
     fn valve(method: Method, degrees: [f64; 4]) -> EvalReport {
