@@ -198,7 +198,7 @@ pub fn load_run_policy(
     }
     let policy_path = run.join("policy.json");
     let bytes = std::fs::read(&policy_path)
-        .map_err(|e| EvalError::file(&policy_path, format!("no trained policy: {e}")))?;
+        .map_err(|source| EvalError::io(&policy_path, "no trained policy", source))?;
     let policy: PolicySnapshot =
         serde_json::from_slice(&bytes).map_err(|e| EvalError::file(&policy_path, e))?;
     policy
@@ -290,7 +290,7 @@ pub fn scene_for(
     match &settings.offsets {
         None => hand_sim::Scene::new(task, params).map_err(EvalError::simulator),
         Some(offsets) => hand_sim::Scene::at_offsets(task, params, &offsets.metres())
-            .map_err(|e| EvalError::Usage(format!("--offsets: {e}"))),
+            .map_err(|source| EvalError::Offsets { source }),
     }
 }
 
@@ -424,8 +424,7 @@ pub fn write_report(
     out: &Path,
     ghosts: &[lfd_core::Demo],
 ) -> Result<(), EvalError> {
-    std::fs::create_dir_all(out)
-        .map_err(|e| EvalError::file(out, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(out).map_err(|source| EvalError::io(out, "cannot create", source))?;
     let traces: Vec<&RolloutTrace> = report
         .placements
         .iter()
@@ -463,8 +462,7 @@ fn write_traces(
     dir: &Path,
     ghosts: &[lfd_core::Demo],
 ) -> Result<(), EvalError> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| EvalError::file(dir, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(dir).map_err(|source| EvalError::io(dir, "cannot create", source))?;
     for trace in traces {
         let stem = format!("{}_{}", trace.placement, trace.sample);
         let json = serde_json::to_vec(trace).map_err(EvalError::json("a trace"))?;

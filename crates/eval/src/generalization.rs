@@ -16,6 +16,7 @@ use crate::error::EvalError;
 use crate::report::EvalReport;
 use crate::stats::{seed_sample_bootstrap, Interval};
 use gps_run::atomic::write_atomic;
+use gps_run::error::Cause;
 use hand_sim::{Measure, Task};
 use lfd_core::Split;
 
@@ -244,8 +245,12 @@ pub fn curve_svg(
     series: &[CurveSeries],
     marks: &[Mark],
 ) -> Result<String, EvalError> {
-    let err = |e: String| EvalError::Failed(format!("plotting `{title}`: {e}"));
-    let measure = curve_measure(task).ok_or_else(|| err(format!("task {task} has no curve")))?;
+    let err = |source: Cause| EvalError::Figure {
+        title: title.to_string(),
+        source,
+    };
+    let measure =
+        curve_measure(task).ok_or_else(|| err(format!("task {task} has no curve").into()))?;
     let points = || series.iter().flat_map(|s| s.points.iter());
     if points().next().is_none() {
         return Err(err("no curve has a point".into()));
@@ -262,7 +267,7 @@ pub fn curve_svg(
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (1000, 560)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        root.fill(&WHITE).map_err(|e| err(e.into()))?;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 22))
             .margin(15)
@@ -270,7 +275,7 @@ pub fn curve_svg(
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d(x_lo..x_hi, y_range.clone())
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| err(e.into()))?;
         let x_desc = match task {
             Task::Bottle => "bottle along the palm from its standard place (cm)",
             _ => "wrist along the lever from the valve's axis (cm)",
@@ -282,7 +287,7 @@ pub fn curve_svg(
             .y_desc(measure.label)
             .label_style(("sans-serif", 15))
             .draw()
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| err(e.into()))?;
         for mark in marks
             .iter()
             .filter(|m| (x_lo..=x_hi).contains(&m.offset_cm))
@@ -294,7 +299,7 @@ pub fn curve_svg(
                     vec![(x, y_range.start), (x, y_range.end)],
                     color.mix(0.5).stroke_width(1),
                 )))
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| err(e.into()))?;
             let style = ("sans-serif", 12).into_font().color(&color);
             chart
                 .draw_series(std::iter::once(Text::new(
@@ -302,7 +307,7 @@ pub fn curve_svg(
                     (x, y_range.end - 0.02 * (y_range.end - y_range.start)),
                     style.transform(FontTransform::Rotate90),
                 )))
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| err(e.into()))?;
         }
         let line = measure.success_line;
         chart
@@ -312,7 +317,7 @@ pub fn curve_svg(
                 4,
                 BLACK.mix(0.6).stroke_width(1),
             ))
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| err(e.into()))?;
         for (k, s) in series.iter().enumerate() {
             let color = gps_run::plots::series_color(k);
             let band: Vec<(f64, f64)> = s
@@ -323,7 +328,7 @@ pub fn curve_svg(
                 .collect();
             chart
                 .draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled())))
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| err(e.into()))?;
             let means: Vec<(f64, f64)> = s
                 .points
                 .iter()
@@ -331,14 +336,14 @@ pub fn curve_svg(
                 .collect();
             chart
                 .draw_series(LineSeries::new(means.clone(), color.stroke_width(2)))
-                .map_err(|e| err(e.to_string()))?
+                .map_err(|e| err(e.into()))?
                 .label(s.method.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
             chart
                 .draw_series(means.into_iter().map(|p| Circle::new(p, 3, color.filled())))
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| err(e.into()))?;
         }
-        gps_run::plots::draw_series_legend(&mut chart).map_err(err)?;
+        gps_run::plots::draw_series_legend(&mut chart).map_err(|e| err(e.into()))?;
         for (i, split) in Split::FIXED.into_iter().enumerate() {
             let (color, text) = mark_style(split);
             root.draw(&Text::new(
@@ -346,9 +351,9 @@ pub fn curve_svg(
                 (80 + 190 * i as i32, 6),
                 ("sans-serif", 13).into_font().color(&color),
             ))
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| err(e.into()))?;
         }
-        root.present().map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.into()))?;
     }
     Ok(svg)
 }

@@ -119,7 +119,10 @@ pub fn render(page: &Page) -> Result<String, EvalError> {
             .collect(),
     };
     let json = serde_json::to_string(&data)
-        .map_err(|e| EvalError::Failed(format!("trace page of {title}: {e}")))?
+        .map_err(|source| EvalError::TracePage {
+            title: title.clone(),
+            source,
+        })?
         .replace('<', "\\u003c");
     Ok(TEMPLATE
         .replacen("__TITLE__", &escape_html(&title), 1)

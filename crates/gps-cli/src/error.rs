@@ -1,16 +1,15 @@
 //! The errors gps-cli reports to its user: each names the file or key and what was expected,
 //! and keeps the error it comes from (I/O, JSON, the simulator, libtorch, the numerics) as its
-//! source.
+//! source. A training run's and an evaluation's errors are gps-run's [`RunError`] and
+//! gps-eval's [`EvalError`], kept as they are; the variants here are the command line's own
+//! and reproduce's.
 
 use std::path::PathBuf;
 use thiserror::Error;
 
 use gps_eval::EvalError;
-use gps_policy::PolicyError;
+use gps_run::error::Cause;
 use gps_run::RunError;
-
-/// A boxed cause: an I/O, JSON or TOML error, or a message of our own.
-pub type Cause = Box<dyn std::error::Error + Send + Sync>;
 
 #[derive(Debug, Error)]
 pub enum CliError {
@@ -20,41 +19,18 @@ pub enum CliError {
     /// An evaluation's error (its settings, the run it reads, its figures), as it is.
     #[error(transparent)]
     Eval(#[from] EvalError),
+    /// A reproduce config is wrong: a sweep file's key, or an overlay (a method's variant, a
+    /// local bound's) that cannot be written as TOML.
     #[error("{file}: {message}")]
     Config { file: String, message: String },
-    #[error("{}: {source}", path.display())]
-    File {
-        path: PathBuf,
-        #[source]
-        source: Cause,
-    },
+    /// A value on the command line is wrong; the message names the flag.
     #[error("{0}")]
     Usage(String),
-    #[error("{context}: {source}")]
-    Numerics {
-        context: String,
-        #[source]
-        source: lfd_core::LfdError,
-    },
+    /// A motion-capture recording cannot be imported (mocap's error names the file).
     #[error("{0}")]
     Import(#[from] mocap::ImportError),
-    #[error("simulator: {context}{}{source}", if context.is_empty() { "" } else { ": " })]
-    Simulator {
-        context: String,
-        #[source]
-        source: hand_sim::SimError,
-    },
-    #[error("policy network: {0}")]
-    Policy(#[from] PolicyError),
-    /// Writing a report, summary or trace as JSON failed.
-    #[error("writing {what} as JSON: {source}")]
-    Json {
-        what: &'static str,
-        #[source]
-        source: serde_json::Error,
-    },
-    /// A step of the command failed that is none of the above: drawing a figure, writing to
-    /// standard output, starting or waiting for a worker process.
+    /// A step of the command failed that is none of the above: writing to standard output,
+    /// starting or waiting for a worker process, writing reproduce's JSON or figures.
     #[error("{0}")]
     Failed(String),
     /// A reproduce finished with failed jobs; the report names each job's error.
@@ -89,13 +65,16 @@ fn run_exit_code(error: &RunError) -> u8 {
     }
 }
 
-/// The exit code of an evaluation's error: a run's as [`run_exit_code`] says, a bad setting
-/// is input to fix, a figure or page that failed to draw a runtime failure.
+/// The exit code of an evaluation's error: a run's as [`run_exit_code`] says; a bad setting
+/// or a file or folder is input to fix; a figure or page that failed to draw a runtime
+/// failure.
 fn eval_exit_code(error: &EvalError) -> u8 {
     match error {
         EvalError::Run(e) => run_exit_code(e),
-        EvalError::Usage(_) => exit_code::BAD_INPUT,
-        EvalError::Failed(_) => exit_code::RUNTIME,
+        EvalError::Usage(_) | EvalError::Offsets { .. } | EvalError::Io { .. } => {
+            exit_code::BAD_INPUT
+        }
+        EvalError::Figure { .. } | EvalError::TracePage { .. } => exit_code::RUNTIME,
     }
 }
 
@@ -107,49 +86,27 @@ impl CliError {
             CliError::Run(e) => run_exit_code(e),
             CliError::Eval(e) => eval_exit_code(e),
             CliError::Config { .. }
-            | CliError::File { .. }
             | CliError::Usage(_)
             | CliError::Import(_)
             | CliError::JobsFailed(_) => exit_code::BAD_INPUT,
-            CliError::Numerics { .. }
-            | CliError::Simulator { .. }
-            | CliError::Policy(_)
-            | CliError::Json { .. }
-            | CliError::Failed(_) => exit_code::RUNTIME,
+            CliError::Failed(_) => exit_code::RUNTIME,
         }
     }
 
-    /// An error about the file or folder at `path`: `cause` is the error met there (I/O,
-    /// JSON, TOML) or a message saying what was wrong and what was expected.
+    /// An error about the file or folder at `path` ([`RunError::file`]): `cause` is the
+    /// error met there (I/O, JSON, TOML) or a message saying what was wrong and what was
+    /// expected.
     pub fn file(path: impl Into<PathBuf>, cause: impl Into<Cause>) -> Self {
-        CliError::File {
-            path: path.into(),
-            source: cause.into(),
-        }
+        CliError::Run(RunError::file(path, cause))
     }
 
-    /// For `map_err`: a JSON serialisation error while writing `what`.
+    /// For `map_err`: a JSON serialisation error while writing `what` ([`RunError::json`]).
     pub fn json(what: &'static str) -> impl FnOnce(serde_json::Error) -> Self {
-        move |source| CliError::Json { what, source }
+        move |source| CliError::Run(RunError::json(what)(source))
     }
 
-    /// A simulator error without further context.
+    /// A simulator error without further context ([`RunError::simulator`]).
     pub fn simulator(source: hand_sim::SimError) -> Self {
-        CliError::Simulator {
-            context: String::new(),
-            source,
-        }
-    }
-}
-
-impl From<gps::GpsError<hand_sim::SimError, PolicyError>> for CliError {
-    fn from(error: gps::GpsError<hand_sim::SimError, PolicyError>) -> Self {
-        match error {
-            gps::GpsError::Environment { context, source } => {
-                CliError::Simulator { context, source }
-            }
-            gps::GpsError::Numerics { context, source } => CliError::Numerics { context, source },
-            gps::GpsError::Learner(source) => CliError::Policy(source),
-        }
+        CliError::Run(RunError::simulator(source))
     }
 }

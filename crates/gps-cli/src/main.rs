@@ -1,8 +1,9 @@
 //! gps-cli: learn dexterous manipulation for a soft robot hand from object-centric
 //! demonstrations by guided policy search (Gupta, Eppner, Levine, Abbeel, IROS 2016).
 //!
-//! The binary is thin: arguments are parsed once into typed settings here, and each
-//! subcommand's module does the work on top of lfd-core, gps, gps-policy, hand-sim and mocap.
+//! Arguments are parsed once into typed settings here; `train`, `eval` and `plot` hand them
+//! to the library crates (gps-run's `TrainRequest`, gps-eval's `EvalArgs` and
+//! `HandDesignedArgs`), while `reproduce` and `import-demo` are still modules of the binary.
 
 mod cli_values;
 mod error;
