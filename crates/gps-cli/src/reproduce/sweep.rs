@@ -272,10 +272,14 @@ fn validate(path: &Path, task: hand_sim::Task, point: &str, config: &str) -> Res
     })
 }
 
-/// A fresh private folder under the system's temporary folder.
+/// A fresh private folder under the system's temporary folder: named by the process, the
+/// second and a per-process count, since calls within one second (parallel tests, grid
+/// points) would otherwise share a folder and read each other's point files.
 fn tempfile_dir() -> Result<std::path::PathBuf, CliError> {
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!(
-        "gps-cli-sweep-{}-{}",
+        "gps-cli-sweep-{}-{}-{call}",
         std::process::id(),
         super::slurm::unix_now()
     ));
