@@ -1,27 +1,22 @@
 //! gps-cli: learn dexterous manipulation for a soft robot hand from object-centric
 //! demonstrations by guided policy search (Gupta, Eppner, Levine, Abbeel, IROS 2016).
 //!
-//! The binary is thin: arguments are parsed once into typed settings here, and each
-//! subcommand's module does the work on top of lfd-core, gps, gps-policy, hand-sim and mocap.
+//! Arguments are parsed once into typed settings here; `train`, `eval` and `plot` hand them
+//! to the library crates (gps-run's `TrainRequest`, gps-eval's `EvalArgs` and
+//! `HandDesignedArgs`), while `reproduce` and `import-demo` are still modules of the binary.
 
-mod baselines;
-mod claims;
 mod cli_values;
 mod error;
-mod eval;
-mod generalization;
 mod import_demo;
-mod method;
 mod reproduce;
-mod stats;
 mod stdout;
-mod trace_html;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use error::CliError;
+use gps_eval::{baselines, eval, method};
 
 #[derive(Parser)]
 #[command(

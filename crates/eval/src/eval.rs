@@ -3,13 +3,15 @@
 
 use lfd_core::{Environment, Split};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::error::CliError;
+use crate::error::EvalError;
 pub use crate::generalization::Offsets;
 use crate::method::Method;
+use crate::report::{
+    mean_std, reported_measures, EvalReport, PlacementReport, RolloutTrace, SampleReport,
+};
 use gps::seeds::{derive, Stream};
 use gps_policy::{MeanPolicy, PolicySnapshot};
 use gps_run::atomic::write_atomic;
@@ -108,157 +110,6 @@ pub struct EvalArgs {
     pub settings: EvalSettings,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SampleReport {
-    pub seed: u64,
-    pub measures: BTreeMap<String, f64>,
-    /// The rollout's trace, when the evaluation keeps them; never part of the report JSON.
-    #[serde(skip)]
-    pub trace: Option<RolloutTrace>,
-}
-
-/// What one evaluation rollout did, step by step, as `eval --trace` writes it to
-/// `traces/<placement>_<sample>.json`: per control step the observed pressures and marker
-/// positions the policy acted on (with sensor noise) and the action it sent, and the
-/// simulator's own measures of the true final state (the valve's `rotation_deg` signed,
-/// anticlockwise from above positive; the abacus beads' displacements signed).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RolloutTrace {
-    pub placement: String,
-    pub sample: usize,
-    pub seed: u64,
-    pub simulator_measures: BTreeMap<String, f64>,
-    pub chamber_names: Vec<String>,
-    pub marker_names: Vec<String>,
-    pub steps: Vec<TraceStep>,
-    /// The simulator's recording of the rollout (every body's pose, the true pressures and
-    /// markers per frame) that the trace's HTML page plays; never part of the JSON trace.
-    #[serde(skip)]
-    pub recording: Option<hand_sim::RolloutRecording>,
-}
-
-/// One control step of a [`RolloutTrace`]: the observation at its start and the action.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TraceStep {
-    /// Valve commands per chamber.
-    pub action: Vec<f64>,
-    /// Observed gauge pressures (kPa) per chamber.
-    pub pressures_kpa: Vec<f64>,
-    /// Observed marker positions (m, task frame), one triple per marker.
-    pub markers_m: Vec<[f64; 3]>,
-}
-
-impl RolloutTrace {
-    fn new(
-        scene: &hand_sim::Scene,
-        condition: usize,
-        sample_index: usize,
-        sample: &lfd_core::Sample,
-        simulator_measures: &hand_sim::Measures,
-        recording: hand_sim::RolloutRecording,
-    ) -> RolloutTrace {
-        let layout = scene.layout();
-        let block = |kind| layout.block(kind).unwrap_or(0..0);
-        let (pressures, markers) = (
-            block(lfd_core::BlockKind::Pressures),
-            block(lfd_core::BlockKind::MarkerPositions),
-        );
-        let steps = (0..sample.horizon())
-            .map(|t| {
-                let state = sample.state(t);
-                TraceStep {
-                    action: sample.action(t).to_vec(),
-                    pressures_kpa: state[pressures.clone()]
-                        .iter()
-                        .map(|p| p * hand_sim::scene::PRESSURE_UNIT_KPA)
-                        .collect(),
-                    markers_m: state[markers.clone()]
-                        .chunks(3)
-                        .map(|c| [c[0], c[1], c[2]])
-                        .collect(),
-                }
-            })
-            .collect();
-        RolloutTrace {
-            placement: scene.conditions()[condition].name.clone(),
-            sample: sample_index,
-            seed: sample.seed,
-            simulator_measures: simulator_measures
-                .iter()
-                .map(|(k, v)| (k.to_string(), *v))
-                .collect(),
-            chamber_names: hand_sim::CHAMBER_NAMES
-                .iter()
-                .map(|n| n.to_string())
-                .collect(),
-            marker_names: hand_sim::objects::marker_names(scene.task())
-                .into_iter()
-                .map(String::from)
-                .collect(),
-            steps,
-            recording: Some(recording),
-        }
-    }
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PlacementReport {
-    pub name: String,
-    pub split: Split,
-    pub samples: Vec<SampleReport>,
-    pub mean: BTreeMap<String, f64>,
-    pub std: BTreeMap<String, f64>,
-}
-
-/// The report of one method on one task (the JSON form scripts rely on).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EvalReport {
-    pub task: hand_sim::Task,
-    pub method: Method,
-    pub run: String,
-    pub placements: Vec<PlacementReport>,
-}
-
-/// The reported measures from the simulator's: valve `rotation_deg` and the abacus beads'
-/// displacements as absolute values; the bottle's `success` and `height_m` as they are.
-fn reported_measures(task: hand_sim::Task, raw: &hand_sim::Measures) -> BTreeMap<String, f64> {
-    hand_sim::Measure::of(task)
-        .iter()
-        .map(|m| m.name())
-        .filter_map(|k| {
-            raw.get(k).map(|v| {
-                let v = if matches!(task, hand_sim::Task::Bottle) {
-                    *v
-                } else {
-                    v.abs()
-                };
-                (k.to_string(), v)
-            })
-        })
-        .collect()
-}
-
-/// Per measure, the mean and the population standard deviation (divisor n) over the samples.
-pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
-    let mut mean = BTreeMap::new();
-    let mut std = BTreeMap::new();
-    let Some(first) = samples.first() else {
-        return (mean, std);
-    };
-    let n = samples.len() as f64;
-    for key in first.measures.keys() {
-        let m = samples.iter().map(|s| s.measures[key]).sum::<f64>() / n;
-        let v = samples
-            .iter()
-            .map(|s| (s.measures[key] - m).powi(2))
-            .sum::<f64>()
-            / n;
-        mean.insert(key.clone(), m);
-        std.insert(key.clone(), v.sqrt());
-    }
-    (mean, std)
-}
-
 /// The method of a training run, from its config's demonstration selection and, for the
 /// paper's selection, its algorithm (MDGPS: `ours_mdgps`) and whether it trains at any extra
 /// training placement (`ours_dense`); the baselines keep their names under either algorithm.
@@ -278,7 +129,7 @@ pub fn method_of(config: &gps_run::config::TrainConfig) -> Method {
 
 /// Runs `gps-cli eval --run DIR`: evaluates a trained run's `policy.json`, and writes
 /// `report.json` and `report.md` into the report folder (default `RUN/eval`).
-pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
+pub fn run(args: &EvalArgs) -> Result<EvalReport, EvalError> {
     // The ghosts first: a missing demonstration fails before the rollouts, not after.
     let ghosts = if args.settings.trace {
         let config = gps_run::train::saved_config(&args.run)?;
@@ -304,9 +155,9 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport, CliError> {
 pub fn ghost_demos(
     task: hand_sim::Task,
     files: &[String],
-) -> Result<Vec<lfd_core::Demo>, CliError> {
-    let scene =
-        hand_sim::Scene::new(task, hand_sim::HandParams::default()).map_err(CliError::simulator)?;
+) -> Result<Vec<lfd_core::Demo>, EvalError> {
+    let scene = hand_sim::Scene::new(task, hand_sim::HandParams::default())
+        .map_err(EvalError::simulator)?;
     Ok(gps_run::demos::load_demos(
         files,
         task,
@@ -316,7 +167,7 @@ pub fn ghost_demos(
 }
 
 /// The report of a trained run's `policy.json` (method name from its saved config).
-pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, CliError> {
+pub fn evaluate_run(args: &EvalArgs) -> Result<EvalReport, EvalError> {
     let scene = scene_for(args.task, &args.settings)?;
     let (config, policy) = load_run_policy(args.task, &args.run, &scene)?;
     evaluate(
@@ -334,10 +185,10 @@ pub fn load_run_policy(
     task: hand_sim::Task,
     run: &Path,
     scene: &hand_sim::Scene,
-) -> Result<(gps_run::config::TrainConfig, PolicySnapshot), CliError> {
+) -> Result<(gps_run::config::TrainConfig, PolicySnapshot), EvalError> {
     let config = gps_run::train::saved_config(run)?;
     if config.task != task {
-        return Err(CliError::file(
+        return Err(EvalError::file(
             run.join("config.toml"),
             format!(
                 "the run was trained on task `{}`, not `{}`",
@@ -347,16 +198,16 @@ pub fn load_run_policy(
     }
     let policy_path = run.join("policy.json");
     let bytes = std::fs::read(&policy_path)
-        .map_err(|e| CliError::file(&policy_path, format!("no trained policy: {e}")))?;
+        .map_err(|source| EvalError::io(&policy_path, "no trained policy", source))?;
     let policy: PolicySnapshot =
-        serde_json::from_slice(&bytes).map_err(|e| CliError::file(&policy_path, e))?;
+        serde_json::from_slice(&bytes).map_err(|e| EvalError::file(&policy_path, e))?;
     policy
         .validate()
-        .map_err(|e| CliError::file(&policy_path, e))?;
+        .map_err(|e| EvalError::file(&policy_path, e))?;
     if policy.state_dim != scene.layout().state_dim()
         || policy.action_dim != scene.layout().action_dim()
     {
-        return Err(CliError::file(
+        return Err(EvalError::file(
             &policy_path,
             "the policy's state or action size does not match the task",
         ));
@@ -434,12 +285,12 @@ impl lfd_core::Policy for Vented<'_> {
 pub fn scene_for(
     task: hand_sim::Task,
     settings: &EvalSettings,
-) -> Result<hand_sim::Scene, CliError> {
+) -> Result<hand_sim::Scene, EvalError> {
     let params = hand_sim::HandParams::default();
     match &settings.offsets {
-        None => hand_sim::Scene::new(task, params).map_err(CliError::simulator),
+        None => hand_sim::Scene::new(task, params).map_err(EvalError::simulator),
         Some(offsets) => hand_sim::Scene::at_offsets(task, params, &offsets.metres())
-            .map_err(|e| CliError::Usage(format!("--offsets: {e}"))),
+            .map_err(|source| EvalError::Offsets { source }),
     }
 }
 
@@ -449,7 +300,7 @@ pub fn scene_for(
 pub fn chosen_conditions(
     scene: &hand_sim::Scene,
     set: PlacementSet,
-) -> Result<Vec<usize>, CliError> {
+) -> Result<Vec<usize>, EvalError> {
     let chosen: Vec<usize> = scene
         .conditions()
         .iter()
@@ -458,7 +309,7 @@ pub fn chosen_conditions(
         .map(|(i, _)| i)
         .collect();
     if chosen.is_empty() {
-        return Err(CliError::Usage(format!(
+        return Err(EvalError::Usage(format!(
             "--placements {set}: task `{}` has no such placements (its splits: {})",
             scene.task().name(),
             scene_splits(scene)
@@ -486,7 +337,7 @@ pub fn evaluate(
     method: Method,
     run: &str,
     settings: &EvalSettings,
-) -> Result<EvalReport, CliError> {
+) -> Result<EvalReport, EvalError> {
     let chosen = chosen_conditions(scene, settings.placements)?;
     evaluate_conditions(scene, policy, method, run, settings, &chosen)
 }
@@ -500,9 +351,9 @@ pub fn evaluate_conditions(
     run: &str,
     settings: &EvalSettings,
     chosen: &[usize],
-) -> Result<EvalReport, CliError> {
+) -> Result<EvalReport, EvalError> {
     if settings.samples == 0 {
-        return Err(CliError::Usage("--samples: expected at least 1".into()));
+        return Err(EvalError::Usage("--samples: expected at least 1".into()));
     }
     let task = scene.task();
     let vented = Vented {
@@ -519,11 +370,11 @@ pub fn evaluate_conditions(
         .iter()
         .flat_map(|&c| (0..settings.samples).map(move |n| (c, n)))
         .collect();
-    let results: Vec<Result<SampleReport, CliError>> = jobs
+    let results: Vec<Result<SampleReport, EvalError>> = jobs
         .par_iter()
         .map(|&(c, n)| {
             let seed = derive(settings.seed, Stream::Evaluation, c as u64, n as u64, 0);
-            let sim = CliError::simulator;
+            let sim = EvalError::simulator;
             // Recording draws no randomness: a traced rollout equals an untraced one.
             let (sample, recording, raw) = if settings.trace {
                 let (s, r, m) = scene.rollout_recorded(c, policy, seed).map_err(sim)?;
@@ -572,8 +423,8 @@ pub fn write_report(
     report: &EvalReport,
     out: &Path,
     ghosts: &[lfd_core::Demo],
-) -> Result<(), CliError> {
-    std::fs::create_dir_all(out).map_err(|e| CliError::file(out, format!("cannot create: {e}")))?;
+) -> Result<(), EvalError> {
+    std::fs::create_dir_all(out).map_err(|source| EvalError::io(out, "cannot create", source))?;
     let traces: Vec<&RolloutTrace> = report
         .placements
         .iter()
@@ -596,7 +447,7 @@ pub fn write_report(
         }
     }
     let json =
-        serde_json::to_vec_pretty(report).map_err(CliError::json("the evaluation report"))?;
+        serde_json::to_vec_pretty(report).map_err(EvalError::json("the evaluation report"))?;
     write_atomic(&out.join("report.json"), &json)?;
     Ok(write_atomic(
         &out.join("report.md"),
@@ -610,11 +461,11 @@ fn write_traces(
     traces: &[&RolloutTrace],
     dir: &Path,
     ghosts: &[lfd_core::Demo],
-) -> Result<(), CliError> {
-    std::fs::create_dir_all(dir).map_err(|e| CliError::file(dir, format!("cannot create: {e}")))?;
+) -> Result<(), EvalError> {
+    std::fs::create_dir_all(dir).map_err(|source| EvalError::io(dir, "cannot create", source))?;
     for trace in traces {
         let stem = format!("{}_{}", trace.placement, trace.sample);
-        let json = serde_json::to_vec(trace).map_err(CliError::json("a trace"))?;
+        let json = serde_json::to_vec(trace).map_err(EvalError::json("a trace"))?;
         write_atomic(&dir.join(format!("{stem}.json")), &json)?;
         if let Some(recording) = &trace.recording {
             let page = crate::trace_html::render(&crate::trace_html::Page {

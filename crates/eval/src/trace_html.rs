@@ -21,8 +21,8 @@
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-use crate::error::CliError;
-use crate::eval::RolloutTrace;
+use crate::error::EvalError;
+use crate::report::RolloutTrace;
 use hand_sim::{BodyShape, RecordedFrame, RolloutRecording};
 
 /// The page's template: `__TITLE__` and `__DATA__` are replaced.
@@ -87,7 +87,7 @@ fn escape_html(text: &str) -> String {
 }
 
 /// The page of one rollout, as a complete HTML document.
-pub fn render(page: &Page) -> Result<String, CliError> {
+pub fn render(page: &Page) -> Result<String, EvalError> {
     let trace = page.trace;
     let title = format!(
         "{} on {}: {} sample {} (seed {})",
@@ -119,7 +119,10 @@ pub fn render(page: &Page) -> Result<String, CliError> {
             .collect(),
     };
     let json = serde_json::to_string(&data)
-        .map_err(|e| CliError::Failed(format!("trace page of {title}: {e}")))?
+        .map_err(|source| EvalError::TracePage {
+            title: title.clone(),
+            source,
+        })?
         .replace('<', "\\u003c");
     Ok(TEMPLATE
         .replacen("__TITLE__", &escape_html(&title), 1)
