@@ -126,6 +126,10 @@ pub fn object_marginals(
 /// The correspondence weights of the module doc for C controllers whose object-centric
 /// marginals are `controller_means` [T, C, k] and `controller_covariances` [T, C, k, k],
 /// against `targets`.
+///
+/// The stages: check the inputs, the pairwise KL_ijt (`pairwise_kl`), the bound minimised
+/// independently at each step (`StepMinimiser`), then a and ω from ln a
+/// (`weights_from_log`).
 pub fn correspondence_weights(
     controller_means: &[f64],
     controller_covariances: &[f64],
@@ -135,6 +139,53 @@ pub fn correspondence_weights(
 ) -> Result<Correspondence> {
     let (t_len, d_len, k) = (targets.horizon(), targets.count(), targets.object_dim());
     let c_len = controllers;
+    check_marginal_shapes(controller_means, controller_covariances, c_len, t_len, k)?;
+    let log_w = log_normalised_weights("controller_weights", &options.controller_weights, c_len)?;
+    let log_v = log_normalised_weights("demo_weights", &options.demo_weights, d_len)?;
+    check_options(options, c_len, d_len)?;
+
+    let kl = pairwise_kl(controller_means, controller_covariances, c_len, targets)?;
+
+    let cd = c_len * d_len;
+    let mut log_a = vec![0.0; t_len * cd];
+    let mut bound_per_sweep = Vec::with_capacity(t_len);
+    let mut sweeps = vec![0; t_len];
+    let mut step = StepMinimiser::new(&log_w, &log_v);
+    for t in 0..t_len {
+        let kl_t = &kl[t * cd..(t + 1) * cd];
+        let la = &mut log_a[t * cd..(t + 1) * cd];
+        let trace = match &options.mode {
+            CorrespondenceMode::Oracle { demo_of_controller } => {
+                step.oracle(demo_of_controller, kl_t, la)
+            }
+            CorrespondenceMode::Variational => step.variational(kl_t, options, la, &mut sweeps[t]),
+        };
+        bound_per_sweep.push(trace);
+    }
+
+    let (weights, normalised) = weights_from_log(&log_a, d_len);
+    Ok(Correspondence {
+        horizon: t_len,
+        controllers: c_len,
+        demos: d_len,
+        kl,
+        log_weights: log_a,
+        weights,
+        normalised,
+        bound_per_sweep,
+        sweeps,
+    })
+}
+
+/// At least one controller, and finite marginals of [T, C, k] means and [T, C, k, k]
+/// covariances.
+fn check_marginal_shapes(
+    controller_means: &[f64],
+    controller_covariances: &[f64],
+    c_len: usize,
+    t_len: usize,
+    k: usize,
+) -> Result<()> {
     if c_len == 0 {
         return Err(LfdError::shape("controllers", "at least one", 0));
     }
@@ -147,9 +198,12 @@ pub fn correspondence_weights(
         "controller marginal covariances",
         controller_covariances,
         t_len * c_len * k * k,
-    )?;
-    let log_w = log_normalised_weights("controller_weights", &options.controller_weights, c_len)?;
-    let log_v = log_normalised_weights("demo_weights", &options.demo_weights, d_len)?;
+    )
+}
+
+/// A finite non-negative tolerance, and in oracle mode one existing demonstration per
+/// controller.
+fn check_options(options: &CorrespondenceOptions, c_len: usize, d_len: usize) -> Result<()> {
     if !(options.tolerance.is_finite() && options.tolerance >= 0.0) {
         return Err(LfdError::InvalidParameter {
             what: "tolerance".into(),
@@ -174,9 +228,19 @@ pub fn correspondence_weights(
             });
         }
     }
+    Ok(())
+}
 
-    let cd = c_len * d_len;
-    let mut kl = vec![0.0; t_len * cd];
+/// KL_ijt = KL(p_jt ‖ d_it) for every step, controller and demonstration, [T, C, D] flat:
+/// the cost term of the bound, fixed while a and b alternate.
+fn pairwise_kl(
+    controller_means: &[f64],
+    controller_covariances: &[f64],
+    c_len: usize,
+    targets: &DemoTargets,
+) -> Result<Vec<f64>> {
+    let (t_len, d_len, k) = (targets.horizon(), targets.count(), targets.object_dim());
+    let mut kl = vec![0.0; t_len * c_len * d_len];
     let mut work = vec![0.0; k];
     for t in 0..t_len {
         let demos: Vec<Gaussian> = (0..d_len)
@@ -194,74 +258,117 @@ pub fn correspondence_weights(
             }
         }
     }
+    Ok(kl)
+}
 
-    let mut log_a = vec![0.0; t_len * cd];
-    let mut bound_per_sweep = Vec::with_capacity(t_len);
-    let mut sweeps = vec![0; t_len];
-    let mut log_b = vec![0.0; cd];
-    let mut scratch = vec![0.0; c_len.max(d_len)];
-    for t in 0..t_len {
-        let kl_t = &kl[t * cd..(t + 1) * cd];
-        let la = &mut log_a[t * cd..(t + 1) * cd];
-        let mut trace = Vec::new();
-        match &options.mode {
-            CorrespondenceMode::Oracle { demo_of_controller } => {
-                for j in 0..c_len {
-                    for i in 0..d_len {
-                        la[j * d_len + i] = if demo_of_controller[j] == i {
-                            log_w[j]
-                        } else {
-                            f64::NEG_INFINITY
-                        };
-                    }
-                }
-                update_log_b(la, &log_v, c_len, d_len, &mut log_b, &mut scratch);
-                trace.push(bound(la, &log_b, kl_t));
-            }
-            CorrespondenceMode::Variational => {
-                for j in 0..c_len {
-                    for i in 0..d_len {
-                        la[j * d_len + i] = log_w[j] + log_v[i];
-                    }
-                }
-                log_b.copy_from_slice(la);
-                trace.push(bound(la, &log_b, kl_t));
-                while sweeps[t] < options.max_sweeps {
-                    update_log_b(la, &log_v, c_len, d_len, &mut log_b, &mut scratch);
-                    update_log_a(&log_b, kl_t, &log_w, c_len, d_len, la, &mut scratch);
-                    sweeps[t] += 1;
-                    let value = bound(la, &log_b, kl_t);
-                    let previous = *trace.last().unwrap_or(&value);
-                    trace.push(value);
-                    if (previous - value).abs() <= options.tolerance * value.abs().max(1.0) {
-                        break;
-                    }
-                }
-            }
+/// The bound minimised at one step t, over the [C, D] block of ln a; holds ln w, ln v and
+/// the ln b and scratch buffers reused from step to step.
+struct StepMinimiser<'w> {
+    log_w: &'w [f64],
+    log_v: &'w [f64],
+    log_b: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl<'w> StepMinimiser<'w> {
+    fn new(log_w: &'w [f64], log_v: &'w [f64]) -> Self {
+        let (c_len, d_len) = (log_w.len(), log_v.len());
+        StepMinimiser {
+            log_w,
+            log_v,
+            log_b: vec![0.0; c_len * d_len],
+            scratch: vec![0.0; c_len.max(d_len)],
         }
-        bound_per_sweep.push(trace);
     }
 
+    /// Oracle mode: a_ij = w_j for the assigned i and 0 elsewhere, b its closed form; the
+    /// trace is the one bound at that fixed a.
+    fn oracle(&mut self, demo_of_controller: &[usize], kl_t: &[f64], la: &mut [f64]) -> Vec<f64> {
+        let (c_len, d_len) = (self.log_w.len(), self.log_v.len());
+        for j in 0..c_len {
+            for i in 0..d_len {
+                la[j * d_len + i] = if demo_of_controller[j] == i {
+                    self.log_w[j]
+                } else {
+                    f64::NEG_INFINITY
+                };
+            }
+        }
+        update_log_b(
+            la,
+            self.log_v,
+            c_len,
+            d_len,
+            &mut self.log_b,
+            &mut self.scratch,
+        );
+        vec![bound(la, &self.log_b, kl_t)]
+    }
+
+    /// Variational mode: start from a_ij = b_ij = w_j v_i, then alternate the b and a
+    /// updates until the bound changes by at most `tolerance * max(1, |B|)` or
+    /// `max_sweeps` sweeps are done (counted in `sweeps`). Returns the bound before the
+    /// first sweep and after each.
+    fn variational(
+        &mut self,
+        kl_t: &[f64],
+        options: &CorrespondenceOptions,
+        la: &mut [f64],
+        sweeps: &mut usize,
+    ) -> Vec<f64> {
+        let (c_len, d_len) = (self.log_w.len(), self.log_v.len());
+        for j in 0..c_len {
+            for i in 0..d_len {
+                la[j * d_len + i] = self.log_w[j] + self.log_v[i];
+            }
+        }
+        self.log_b.copy_from_slice(la);
+        let mut trace = vec![bound(la, &self.log_b, kl_t)];
+        while *sweeps < options.max_sweeps {
+            update_log_b(
+                la,
+                self.log_v,
+                c_len,
+                d_len,
+                &mut self.log_b,
+                &mut self.scratch,
+            );
+            update_log_a(
+                &self.log_b,
+                kl_t,
+                self.log_w,
+                c_len,
+                d_len,
+                la,
+                &mut self.scratch,
+            );
+            *sweeps += 1;
+            let value = bound(la, &self.log_b, kl_t);
+            let previous = *trace.last().unwrap_or(&value);
+            trace.push(value);
+            if (previous - value).abs() <= options.tolerance * value.abs().max(1.0) {
+                break;
+            }
+        }
+        trace
+    }
+}
+
+/// a = exp(ln a), and ω_ij = exp(ln a_ij − ln Σ_i' a_i'j): each controller's weights
+/// normalised over the D demonstrations of its row.
+fn weights_from_log(log_a: &[f64], d_len: usize) -> (Vec<f64>, Vec<f64>) {
     let weights: Vec<f64> = log_a.iter().map(|l| l.exp()).collect();
-    let mut normalised = vec![0.0; t_len * cd];
-    for tj in 0..t_len * c_len {
-        let row = &log_a[tj * d_len..(tj + 1) * d_len];
+    let mut normalised = vec![0.0; log_a.len()];
+    for (row, out) in log_a
+        .chunks_exact(d_len)
+        .zip(normalised.chunks_exact_mut(d_len))
+    {
         let total = log_sum_exp(row);
         for i in 0..d_len {
-            normalised[tj * d_len + i] = (row[i] - total).exp();
+            out[i] = (row[i] - total).exp();
         }
     }
-    Ok(Correspondence {
-        horizon: t_len,
-        controllers: c_len,
-        demos: d_len,
-        kl,
-        log_weights: log_a,
-        weights,
-        normalised,
-        bound_per_sweep,
-        sweeps,
-    })
+    (weights, normalised)
 }
 
 /// ln of the weights normalised to sum to 1 (uniform when None).
