@@ -223,11 +223,13 @@ impl JointFitWorkspace {
     /// [`JointFitWorkspace::prior_scatter_mut`] and its μ₀, m, n₀ given, into `gain`,
     /// `bias`, `covariance`.
     ///
-    /// Σ is assembled on its packed upper triangle, then the first d₁ pivots of Σ = Uᵀ U are
-    /// eliminated in place (right-looking, each update an axpy on a contiguous row): the
-    /// rows k < d₁ become U₁₁ and U₁₂ = U₁₁⁻ᵀ Σ₁₂ (= Z of the module doc) and the trailing
-    /// block becomes Σ₂₂ - U₁₂ᵀ U₁₂ = Σ₂|₁. Then Fᵀ = U₁₁⁻¹ U₁₂ by back substitution on the
-    /// rows of U₁₂.
+    /// Σ is assembled on its packed upper triangle ([`JointFitWorkspace::assemble_covariance`]),
+    /// then the first d₁ pivots of Σ = Uᵀ U are eliminated in place
+    /// ([`JointFitWorkspace::eliminate_pivots`]): the rows k < d₁ become U₁₁ and
+    /// U₁₂ = U₁₁⁻ᵀ Σ₁₂ (= Z of the module doc) and the trailing block becomes
+    /// Σ₂₂ - U₁₂ᵀ U₁₂ = Σ₂|₁. Then Fᵀ = U₁₁⁻¹ U₁₂ by back substitution on the rows of U₁₂
+    /// ([`JointFitWorkspace::solve_gain_transpose`]), and F, f, Σ₂|₁ are read out
+    /// ([`JointFitWorkspace::read_out`]).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)] // so that it is compiled for the caller's SIMD level
     pub(crate) fn fit(
@@ -242,12 +244,29 @@ impl JointFitWorkspace {
         bias: &mut [f64],
         covariance: &mut [f64],
     ) -> std::result::Result<(), NotPositiveDefinite> {
+        self.assemble_covariance(points, weights, mu0, m, n0, regulariser);
+        self.eliminate_pivots()?;
+        self.solve_gain_transpose();
+        self.read_out(gain, bias, covariance);
+        Ok(())
+    }
+
+    /// Σ = (sym(Φ) + Σ_n N w_n (y_n - μ̂)(y_n - μ̂)ᵀ + c δδᵀ) / (N + n₀) + Σ_reg on the packed
+    /// upper triangle, with μ̂ = Σ_n w_n y_n, c = N m / (N + m), δ = μ̂ - μ₀: the posterior
+    /// (normal-inverse-Wishart) covariance of the module doc. Leaves μ̂ in `mean`.
+    #[inline(always)]
+    fn assemble_covariance(
+        &mut self,
+        points: &[f64],
+        weights: &[f64],
+        mu0: &[f64],
+        m: f64,
+        n0: f64,
+        regulariser: Regulariser<'_>,
+    ) {
         let (dim, d1) = (self.dim, self.cond_dim);
-        let d2 = dim - d1;
         let nf = weights.len() as f64;
         let packed = &mut self.packed;
-        // Σ = (sym(Φ) + Σ_n N w_n (y_n - μ̂)(y_n - μ̂)ᵀ + c δδᵀ) / (N + n₀) + Σ_reg,
-        // c = N m / (N + m), δ = μ̂ - μ₀.
         self.mean.fill(0.0);
         for (p, &w) in points.chunks_exact(dim).zip(weights) {
             axpy(&mut self.mean, w, p);
@@ -277,11 +296,19 @@ impl JointFitWorkspace {
         let inv = 1.0 / (nf + n0);
         packed.iter_mut().for_each(|p| *p *= inv);
         regulariser.add_to_packed(packed, dim, d1);
-        // Eliminate pivots k < d₁: U_kk = √Σ_kk, U_k,k+1.. = Σ_k,k+1.. / U_kk, and every later
-        // row i loses U_ki U_k,i.. . By blocks of pivots: each row of the block first takes
-        // the terms of the block's earlier pivots in one pass and becomes a pivot row, then
-        // every row after the block takes the block's terms in one pass. The terms are
-        // applied in pivot order, so the rounding is that of one pivot at a time.
+    }
+
+    /// Eliminate pivots k < d₁ of the packed Σ in place (right-looking, each update an axpy
+    /// on a contiguous row): U_kk = √Σ_kk, U_k,k+1.. = Σ_k,k+1.. / U_kk, and every later row
+    /// i loses U_ki U_k,i.. . By blocks of pivots: each row of the block first takes the
+    /// terms of the block's earlier pivots in one pass and becomes a pivot row, then every
+    /// row after the block takes the block's terms in one pass. The terms are applied in
+    /// pivot order, so the rounding is that of one pivot at a time. Fails on a pivot that
+    /// is not finite and positive (Σ₁₁ not positive definite).
+    #[inline(always)]
+    fn eliminate_pivots(&mut self) -> std::result::Result<(), NotPositiveDefinite> {
+        let (dim, d1) = (self.dim, self.cond_dim);
+        let packed = &mut self.packed;
         for k0 in (0..d1).step_by(PIVOT_BLOCK) {
             let k1 = (k0 + PIVOT_BLOCK).min(d1);
             let (block_start, block_end) = (packed_row_start(k0, dim), packed_row_start(k1, dim));
@@ -322,8 +349,16 @@ impl JointFitWorkspace {
                 rest = after;
             }
         }
-        // Fᵀ = U₁₁⁻¹ U₁₂ in place on the rows of U₁₂ (columns d₁.. of rows k < d₁), last row
-        // first: X_j = (U₁₂,j - Σ_{k>j} U_jk X_k) / U_jj.
+        Ok(())
+    }
+
+    /// Fᵀ = U₁₁⁻¹ U₁₂ in place on the rows of U₁₂ (columns d₁.. of rows k < d₁), last row
+    /// first: X_j = (U₁₂,j - Σ_{k>j} U_jk X_k) / U_jj.
+    #[inline(always)]
+    fn solve_gain_transpose(&mut self) {
+        let (dim, d1) = (self.dim, self.cond_dim);
+        let d2 = dim - d1;
+        let packed = &mut self.packed;
         for j in (0..d1).rev() {
             let done_start = packed_row_start(j + 1, dim);
             let (head, done) = packed.split_at_mut(done_start);
@@ -335,7 +370,14 @@ impl JointFitWorkspace {
             });
             x_j.iter_mut().for_each(|x| *x *= self.inv_diag[j]);
         }
-        // F = Xᵀ, f = μ̂₂ - F μ̂₁, Σ₂|₁ from the trailing block (mirrored).
+    }
+
+    /// F = Xᵀ, f = μ̂₂ - F μ̂₁, and Σ₂|₁ from the trailing block (mirrored to both triangles).
+    #[inline(always)]
+    fn read_out(&self, gain: &mut [f64], bias: &mut [f64], covariance: &mut [f64]) {
+        let (dim, d1) = (self.dim, self.cond_dim);
+        let d2 = dim - d1;
+        let packed = &self.packed;
         bias.copy_from_slice(&self.mean[d1..]);
         for j in 0..d1 {
             let x_j = &packed[packed_row_start(j, dim) + d1 - j..][..d2];
@@ -351,6 +393,5 @@ impl JointFitWorkspace {
                 covariance[p * d2 + o] = v;
             }
         }
-        Ok(())
     }
 }
