@@ -22,12 +22,12 @@ use crate::error::{LfdError, Result};
 use crate::kernels::dispatch;
 
 use super::augment::CostAugmentation;
-use super::backward::{backward_with, check_backward_inputs, BackwardWorkspace};
+use super::backward::{backward_with, check_backward_inputs, BackwardResult, BackwardWorkspace};
 use super::forward::{
     check_controller_dynamics, check_initial_state, forward_into, ForwardWorkspace,
     StateActionMarginals,
 };
-use super::kl::{trajectory_kl_with, KlAnchor, KlWorkspace};
+use super::kl::{trajectory_kl_with, KlAnchor, KlWorkspace, TrajectoryKl};
 
 /// Settings of the η search; [`Default`] gives the reference's defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -135,6 +135,9 @@ pub struct DualResult {
 /// The η search (module doc) for the augmented cost `augmentation`, the fitted `dynamics`,
 /// the initial state N(x0_mean, x0_covariance) and the KL anchor `anchor` (the previous
 /// controller). `condition` names the training condition in errors.
+///
+/// Each iteration is one `DualTrial` at η (backward, forward, KL), then the stopping
+/// rule |con| < 0.1 ε, then the bracket step of `EtaBracket::next`.
 pub fn dual_gradient_descent(
     dynamics: &LinearDynamics,
     x0_mean: &[f64],
@@ -148,58 +151,19 @@ pub fn dual_gradient_descent(
     check_backward_inputs(dynamics, augmentation, settings.initial_kl_multiplier)?;
     check_controller_dynamics(anchor, dynamics)?;
     check_initial_state(x0_mean, x0_covariance, dynamics.state_dim)?;
-    let (horizon, dx, du) = (dynamics.horizon, dynamics.state_dim, dynamics.action_dim);
-    let d = dx + du;
-    let kl_step = settings.kl_budget(horizon);
+    let kl_step = settings.kl_budget(dynamics.horizon);
 
-    let mut backward_work = BackwardWorkspace::new(horizon, dx, du, false);
-    let mut forward_work = ForwardWorkspace::new(dx, du);
-    // Computed once per η search: the anchor does not change between trials.
-    let kl_anchor = KlAnchor::new(anchor);
-    let mut kl_work = KlWorkspace::new(dx, du);
-    let mut marginals = StateActionMarginals {
-        horizon,
-        state_dim: dx,
-        action_dim: du,
-        mean: vec![0.0; horizon * d],
-        covariance: vec![0.0; horizon * d * d],
+    let mut trial = DualTrial::new(dynamics, x0_mean, x0_covariance, augmentation, anchor);
+    let mut bracket = EtaBracket {
+        min: settings.min_kl_multiplier,
+        max: settings.max_kl_multiplier,
     };
-
-    let (mut min_eta, mut max_eta) = (settings.min_kl_multiplier, settings.max_kl_multiplier);
     let mut eta = settings.initial_kl_multiplier;
     let mut trace = Vec::with_capacity(settings.max_iterations);
     let mut last = None;
     let mut converged = false;
-    // Each pass runs inside a SIMD dispatch, so that its loops (inlined into the dispatched
-    // closure) are compiled for the widest vector instructions the CPU has (AVX2 where
-    // present). LLVM neither fuses nor reorders the floating-point operations, so the
-    // results equal the scalar build's.
-    let arch = Arch::new();
     for _ in 0..settings.max_iterations {
-        let backward = dispatch(
-            arch,
-            #[inline(always)]
-            || backward_with(dynamics, augmentation, eta, condition, &mut backward_work),
-        )?;
-        dispatch(
-            arch,
-            #[inline(always)]
-            || {
-                forward_into(
-                    &backward.controller,
-                    dynamics,
-                    x0_mean,
-                    x0_covariance,
-                    &mut forward_work,
-                    &mut marginals,
-                )
-            },
-        );
-        let kl_to_anchor = dispatch(
-            arch,
-            #[inline(always)]
-            || trajectory_kl_with(&marginals, &backward.controller, &kl_anchor, &mut kl_work),
-        )?;
+        let (backward, kl_to_anchor) = trial.run(eta, condition)?;
         let kl = kl_to_anchor.total;
         let con = kl - kl_step;
         trace.push(DualIteration {
@@ -215,13 +179,7 @@ pub fn dual_gradient_descent(
             converged = true;
             break;
         }
-        if con < 0.0 {
-            max_eta = eta;
-            eta = (min_eta * max_eta).sqrt().max(0.1 * max_eta);
-        } else {
-            min_eta = eta;
-            eta = (min_eta * max_eta).sqrt().min(10.0 * min_eta);
-        }
+        eta = bracket.next(eta, con);
     }
     let (controller, kl_to_anchor) = last.expect("at least one iteration runs");
     Ok(DualResult {
@@ -233,6 +191,113 @@ pub fn dual_gradient_descent(
         converged,
         iterations: trace.len(),
         trace,
-        marginals,
+        marginals: trial.marginals,
     })
+}
+
+/// The bracket [η_min, η_max] of the η search, narrowed by the sign of con = KL - ε.
+struct EtaBracket {
+    min: f64,
+    max: f64,
+}
+
+impl EtaBracket {
+    /// The next η after a trial at `eta` missed the budget by `con` (cbfinn/gps
+    /// `TrajOptLQRPython.update`): a KL under budget (con < 0) means η was too large, so
+    /// η_max = η and η ← max(√(η_min η_max), 0.1 η_max); over budget, η_min = η and
+    /// η ← min(√(η_min η_max), 10 η_min). The geometric mean bisects in log η; the factor
+    /// 10 caps each step at one decade.
+    fn next(&mut self, eta: f64, con: f64) -> f64 {
+        if con < 0.0 {
+            self.max = eta;
+            (self.min * self.max).sqrt().max(0.1 * self.max)
+        } else {
+            self.min = eta;
+            (self.min * self.max).sqrt().min(10.0 * self.min)
+        }
+    }
+}
+
+/// One trial of the η search: the backward pass at η, the forward pass of its controller
+/// and that controller's trajectory KL to the anchor, with the workspaces they reuse from
+/// trial to trial. `marginals` holds the last trial's forward-pass marginals.
+struct DualTrial<'a> {
+    dynamics: &'a LinearDynamics,
+    x0_mean: &'a [f64],
+    x0_covariance: &'a [f64],
+    augmentation: &'a dyn CostAugmentation,
+    /// Computed once per η search: the anchor does not change between trials.
+    kl_anchor: KlAnchor<'a>,
+    backward_work: BackwardWorkspace,
+    forward_work: ForwardWorkspace,
+    kl_work: KlWorkspace,
+    marginals: StateActionMarginals,
+    arch: Arch,
+}
+
+impl<'a> DualTrial<'a> {
+    fn new(
+        dynamics: &'a LinearDynamics,
+        x0_mean: &'a [f64],
+        x0_covariance: &'a [f64],
+        augmentation: &'a dyn CostAugmentation,
+        anchor: &'a LinearGaussianController,
+    ) -> Self {
+        let (horizon, dx, du) = (dynamics.horizon, dynamics.state_dim, dynamics.action_dim);
+        let d = dx + du;
+        DualTrial {
+            dynamics,
+            x0_mean,
+            x0_covariance,
+            augmentation,
+            kl_anchor: KlAnchor::new(anchor),
+            backward_work: BackwardWorkspace::new(horizon, dx, du, false),
+            forward_work: ForwardWorkspace::new(dx, du),
+            kl_work: KlWorkspace::new(dx, du),
+            marginals: StateActionMarginals {
+                horizon,
+                state_dim: dx,
+                action_dim: du,
+                mean: vec![0.0; horizon * d],
+                covariance: vec![0.0; horizon * d * d],
+            },
+            arch: Arch::new(),
+        }
+    }
+
+    /// The three passes at η. Each runs inside a SIMD dispatch, so that its loops (inlined
+    /// into the dispatched closure) are compiled for the widest vector instructions the CPU
+    /// has (AVX2 where present). LLVM neither fuses nor reorders the floating-point
+    /// operations, so the results equal the scalar build's.
+    fn run(&mut self, eta: f64, condition: usize) -> Result<(BackwardResult, TrajectoryKl)> {
+        let (dynamics, augmentation) = (self.dynamics, self.augmentation);
+        let backward_work = &mut self.backward_work;
+        let backward = dispatch(
+            self.arch,
+            #[inline(always)]
+            || backward_with(dynamics, augmentation, eta, condition, backward_work),
+        )?;
+        let (forward_work, marginals) = (&mut self.forward_work, &mut self.marginals);
+        dispatch(
+            self.arch,
+            #[inline(always)]
+            || {
+                forward_into(
+                    &backward.controller,
+                    dynamics,
+                    self.x0_mean,
+                    self.x0_covariance,
+                    forward_work,
+                    marginals,
+                )
+            },
+        );
+        let (kl_anchor, kl_work) = (&self.kl_anchor, &mut self.kl_work);
+        let kl_to_anchor = dispatch(
+            self.arch,
+            #[inline(always)]
+            || trajectory_kl_with(&self.marginals, &backward.controller, kl_anchor, kl_work),
+        )?;
+        Ok((backward, kl_to_anchor))
+    }
 }
