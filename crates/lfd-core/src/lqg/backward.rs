@@ -215,7 +215,9 @@ pub(crate) fn backward_with(
 }
 
 /// One sweep t = T-1 … 0 at η; `Err(t)` names the first step whose Q_uu is not positive
-/// definite.
+/// definite. Each step is the three stages of the module doc: the Q-function
+/// ([`q_function_at`]), the controller from it ([`controller_at`]) and the value function
+/// passed to step t-1 ([`value_function_at`]).
 #[inline(always)] // compiled at the SIMD level of the dispatching caller
 fn sweep(
     dynamics: &LinearDynamics,
@@ -223,95 +225,133 @@ fn sweep(
     eta: f64,
     w: &mut BackwardWorkspace,
 ) -> std::result::Result<(), usize> {
-    let (horizon, dx, du) = w.dims;
-    let d = dx + du;
+    let horizon = w.dims.0;
     for t in (0..horizon).rev() {
-        let qtt = &mut w.q_hessian;
-        let qt = &mut w.q_gradient;
-        augmentation.augment_step(eta, t, qtt, qt);
-        if let Some(trace) = w.trace.as_mut() {
-            trace.cost_hessian[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
-            trace.cost_gradient[t * d..(t + 1) * d].copy_from_slice(qt);
-        }
-        // Q = sym(C̃ + m FᵀVF) = sym(C̃) + m FᵀVF: FᵀVF is symmetric, so only its upper
-        // triangle is computed, added to that of sym(C̃), and then mirrored.
-        symmetrize_upper(qtt, d);
-        if t + 1 < horizon {
-            let mult = augmentation.value_multiplier(eta, t);
-            let fm = dynamics.matrix_at(t);
-            let f_mat = view(fm, dx, d);
-            let vxx = &w.value_hessian[(t + 1) * dx * dx..(t + 2) * dx * dx];
-            let vx = &w.value_gradient[(t + 1) * dx..(t + 2) * dx];
-            gemm(
-                view_mut(&mut w.vf, dx, d),
-                false,
-                view(vxx, dx, dx),
-                f_mat,
-                1.0,
-            );
-            gemm_upper(
-                view_mut(qtt, d, d),
-                f_mat.transpose(),
-                view(&w.vf, dx, d),
-                mult,
-            );
-            w.vf_offset.copy_from_slice(vx);
-            gemv(&mut w.vf_offset, true, vxx, dynamics.offset_at(t), 1.0);
-            gemv_t(qt, true, fm, &w.vf_offset, mult);
-        }
-        mirror_upper(qtt, d);
-        if let Some(trace) = w.trace.as_mut() {
-            trace.q_hessian[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
-            trace.q_gradient[t * d..(t + 1) * d].copy_from_slice(qt);
-        }
-        for i in 0..du {
-            w.quu[i * du..(i + 1) * du].copy_from_slice(&qtt[(dx + i) * d + dx..(dx + i + 1) * d]);
-        }
-        if cholesky_upper(&w.quu, du, &mut w.chol).is_err() {
-            return Err(t);
-        }
-        let r = &w.chol;
-        inverse_from_upper_cholesky(
-            r,
-            du,
-            &mut w.chol_inv,
-            &mut w.covariance[t * du * du..(t + 1) * du * du],
-        );
-        // k = -R⁻¹ R⁻ᵀ q_u and K = -R⁻¹ R⁻ᵀ Q_ux, column by column of the right-hand side.
-        let bias = &mut w.bias[t * du..(t + 1) * du];
-        for i in 0..du {
-            bias[i] = -qt[dx + i];
-        }
-        solve_upper_cholesky(r, du, bias, 1);
-        let gain = &mut w.gain[t * du * dx..(t + 1) * du * dx];
-        for i in 0..du {
-            for j in 0..dx {
-                gain[i * dx + j] = -qtt[(dx + i) * d + j];
-            }
-        }
-        solve_upper_cholesky(r, du, gain, dx);
-        // V_t = sym(Q_xx + Q_xu K), v_t = q_x + Q_xu k.
-        let vxx = &mut w.value_hessian[t * dx * dx..(t + 1) * dx * dx];
-        let vx = &mut w.value_gradient[t * dx..(t + 1) * dx];
-        for i in 0..dx {
-            vxx[i * dx..(i + 1) * dx].copy_from_slice(&qtt[i * d..i * d + dx]);
-        }
-        let q_full = view(qtt, d, d);
-        let v_mat = view_mut(vxx, dx, dx);
-        let q_xu = q_full.submatrix(0, dx, dx, du);
-        gemm(v_mat, true, q_xu, view(gain, du, dx), 1.0);
-        for i in 0..dx {
-            let qrow = &qtt[i * d..(i + 1) * d];
-            vx[i] = qt[i]
-                + qrow[dx..]
-                    .iter()
-                    .zip(bias.iter())
-                    .map(|(q, b)| q * b)
-                    .sum::<f64>();
-        }
-        symmetrize(vxx, dx);
+        q_function_at(dynamics, augmentation, eta, t, w);
+        controller_at(t, w)?;
+        value_function_at(t, w);
     }
     Ok(())
+}
+
+/// Q_t = sym(C̃_t + m_t F_tᵀ V_{t+1} F_t) and q_t = c̃_t + m_t F_tᵀ (v_{t+1} + V_{t+1} f_t)
+/// into `q_hessian` and `q_gradient` (Q_t = sym(C̃_t), q_t = c̃_t at the last step), and
+/// into the trace with the augmented cost when one is kept.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn q_function_at(
+    dynamics: &LinearDynamics,
+    augmentation: &dyn CostAugmentation,
+    eta: f64,
+    t: usize,
+    w: &mut BackwardWorkspace,
+) {
+    let (horizon, dx, du) = w.dims;
+    let d = dx + du;
+    let qtt = &mut w.q_hessian;
+    let qt = &mut w.q_gradient;
+    augmentation.augment_step(eta, t, qtt, qt);
+    if let Some(trace) = w.trace.as_mut() {
+        trace.cost_hessian[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
+        trace.cost_gradient[t * d..(t + 1) * d].copy_from_slice(qt);
+    }
+    // Q = sym(C̃ + m FᵀVF) = sym(C̃) + m FᵀVF: FᵀVF is symmetric, so only its upper
+    // triangle is computed, added to that of sym(C̃), and then mirrored.
+    symmetrize_upper(qtt, d);
+    if t + 1 < horizon {
+        let mult = augmentation.value_multiplier(eta, t);
+        let fm = dynamics.matrix_at(t);
+        let f_mat = view(fm, dx, d);
+        let vxx = &w.value_hessian[(t + 1) * dx * dx..(t + 2) * dx * dx];
+        let vx = &w.value_gradient[(t + 1) * dx..(t + 2) * dx];
+        gemm(
+            view_mut(&mut w.vf, dx, d),
+            false,
+            view(vxx, dx, dx),
+            f_mat,
+            1.0,
+        );
+        gemm_upper(
+            view_mut(qtt, d, d),
+            f_mat.transpose(),
+            view(&w.vf, dx, d),
+            mult,
+        );
+        w.vf_offset.copy_from_slice(vx);
+        gemv(&mut w.vf_offset, true, vxx, dynamics.offset_at(t), 1.0);
+        gemv_t(qt, true, fm, &w.vf_offset, mult);
+    }
+    mirror_upper(qtt, d);
+    if let Some(trace) = w.trace.as_mut() {
+        trace.q_hessian[t * d * d..(t + 1) * d * d].copy_from_slice(qtt);
+        trace.q_gradient[t * d..(t + 1) * d].copy_from_slice(qt);
+    }
+}
+
+/// The step-t controller from Q_t: Q_uu = RᵀR (upper Cholesky; `Err(t)` if Q_uu is not
+/// positive definite), Σ_t = R⁻¹R⁻ᵀ = Q_uu⁻¹, k_t = -Q_uu⁻¹ q_u and K_t = -Q_uu⁻¹ Q_ux,
+/// into `covariance`, `bias` and `gain`.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn controller_at(t: usize, w: &mut BackwardWorkspace) -> std::result::Result<(), usize> {
+    let (_, dx, du) = w.dims;
+    let d = dx + du;
+    let (qtt, qt) = (&w.q_hessian, &w.q_gradient);
+    for i in 0..du {
+        w.quu[i * du..(i + 1) * du].copy_from_slice(&qtt[(dx + i) * d + dx..(dx + i + 1) * d]);
+    }
+    if cholesky_upper(&w.quu, du, &mut w.chol).is_err() {
+        return Err(t);
+    }
+    let r = &w.chol;
+    inverse_from_upper_cholesky(
+        r,
+        du,
+        &mut w.chol_inv,
+        &mut w.covariance[t * du * du..(t + 1) * du * du],
+    );
+    // k = -R⁻¹ R⁻ᵀ q_u and K = -R⁻¹ R⁻ᵀ Q_ux, column by column of the right-hand side.
+    let bias = &mut w.bias[t * du..(t + 1) * du];
+    for i in 0..du {
+        bias[i] = -qt[dx + i];
+    }
+    solve_upper_cholesky(r, du, bias, 1);
+    let gain = &mut w.gain[t * du * dx..(t + 1) * du * dx];
+    for i in 0..du {
+        for j in 0..dx {
+            gain[i * dx + j] = -qtt[(dx + i) * d + j];
+        }
+    }
+    solve_upper_cholesky(r, du, gain, dx);
+    Ok(())
+}
+
+/// The value function handed to step t-1: V_t = sym(Q_xx + Q_xu K_t) and
+/// v_t = q_x + Q_xu k_t, into `value_hessian` and `value_gradient` at t.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn value_function_at(t: usize, w: &mut BackwardWorkspace) {
+    let (_, dx, du) = w.dims;
+    let d = dx + du;
+    let (qtt, qt) = (&w.q_hessian, &w.q_gradient);
+    let gain = &w.gain[t * du * dx..(t + 1) * du * dx];
+    let bias = &w.bias[t * du..(t + 1) * du];
+    let vxx = &mut w.value_hessian[t * dx * dx..(t + 1) * dx * dx];
+    let vx = &mut w.value_gradient[t * dx..(t + 1) * dx];
+    for i in 0..dx {
+        vxx[i * dx..(i + 1) * dx].copy_from_slice(&qtt[i * d..i * d + dx]);
+    }
+    let q_full = view(qtt, d, d);
+    let v_mat = view_mut(vxx, dx, dx);
+    let q_xu = q_full.submatrix(0, dx, dx, du);
+    gemm(v_mat, true, q_xu, view(gain, du, dx), 1.0);
+    for i in 0..dx {
+        let qrow = &qtt[i * d..(i + 1) * d];
+        vx[i] = qt[i]
+            + qrow[dx..]
+                .iter()
+                .zip(bias.iter())
+                .map(|(q, b)| q * b)
+                .sum::<f64>();
+    }
+    symmetrize(vxx, dx);
 }
 
 /// Solves (RᵀR) X = B in place for `cols` right-hand sides, B row-major `n x cols`.

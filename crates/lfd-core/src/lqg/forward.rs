@@ -169,7 +169,9 @@ pub fn forward_pass(
     Ok(marginals)
 }
 
-/// The forward recursion into preallocated `out` (inputs already validated).
+/// The forward recursion into preallocated `out` (inputs already validated): m_0, S_0 into
+/// step 0, then at each step the action blocks ([`action_marginal_at`]) and, before the
+/// last step, the next state's ([`next_state_marginal_at`]).
 #[inline(always)] // compiled at the SIMD level of the dispatching caller
 pub(crate) fn forward_into(
     controller: &LinearGaussianController,
@@ -190,66 +192,92 @@ pub(crate) fn forward_into(
         out.mean[..dx].copy_from_slice(x0_mean);
     }
     for t in 0..horizon {
-        let gain = controller.gain(t);
-        let sigma_t = &mut out.covariance[t * d * d..(t + 1) * d * d];
-        {
-            // S Kᵀ into the upper-right block (reads the state block, rows of stride d).
-            let mut full = view_mut(sigma_t, d, d);
-            let (top, bottom) = full.as_mut().split_at_row_mut(dx);
-            let (sxx, mut sxu) = top.split_at_col_mut(dx);
-            let k_mat = view(gain, du, dx);
-            gemm(sxu.as_mut(), false, sxx.as_ref(), k_mat.transpose(), 1.0);
-            // K S = (S Kᵀ)ᵀ into the lower-left block; K (S Kᵀ) + Σ into the action block.
-            let (_, mut suu) = bottom.split_at_col_mut(dx);
-            gemm(suu.as_mut(), false, k_mat, sxu.as_ref(), 1.0);
-        }
-        let cov = controller.covariance(t);
-        for i in 0..du {
-            for j in 0..dx {
-                sigma_t[(dx + i) * d + j] = sigma_t[j * d + dx + i];
-            }
-            for j in 0..du {
-                sigma_t[(dx + i) * d + dx + j] += cov[i * du + j];
-            }
-        }
-        {
-            let mu_t = &mut out.mean[t * d..(t + 1) * d];
-            let (mx, mu_u) = mu_t.split_at_mut(dx);
-            mu_u.copy_from_slice(controller.bias(t));
-            gemv(mu_u, true, gain, mx, 1.0);
-        }
+        action_marginal_at(controller, t, out);
         if t + 1 < horizon {
-            let fm = dynamics.matrix_at(t);
-            let (head, tail) = out.covariance.split_at_mut((t + 1) * d * d);
-            let sigma_t = &head[t * d * d..];
-            let next = &mut tail[..d * d];
-            let f_mat = view(fm, dx, d);
-            gemm(
-                view_mut(&mut work.f_sigma, dx, d),
-                false,
-                f_mat,
-                view(sigma_t, d, d),
-                1.0,
-            );
-            let w = dynamics.covariance_at(t);
-            // S_{t+1} = W + (F Σ̂) Fᵀ, symmetric: the upper triangle, then mirrored.
-            for i in 0..dx {
-                next[i * d..i * d + dx].copy_from_slice(&w[i * dx..(i + 1) * dx]);
-            }
-            let mut next_full = view_mut(next, d, d);
-            let (top, _) = next_full.as_mut().split_at_row_mut(dx);
-            let (sxx, _) = top.split_at_col_mut(dx);
-            gemm_upper(sxx, view(&work.f_sigma, dx, d), f_mat.transpose(), 1.0);
-            for i in 0..dx {
-                for j in i + 1..dx {
-                    next[j * d + i] = next[i * d + j];
-                }
-            }
-            let (mhead, mtail) = out.mean.split_at_mut((t + 1) * d);
-            let mu_t = &mhead[t * d..];
-            let mx_next = &mut mtail[..dx];
-            mx_next.copy_from_slice(dynamics.offset_at(t));
-            gemv(mx_next, true, fm, mu_t, 1.0);
+            next_state_marginal_at(dynamics, t, work, out);
         }
     }
+}
+
+/// The action blocks of step t from its state blocks m_t, S_t and the controller:
+/// Σ̂_xu = S_t K_tᵀ, Σ̂_ux = K_t S_t = (S_t K_tᵀ)ᵀ, Σ̂_uu = K_t S_t K_tᵀ + Σ_t and
+/// μ_u = K_t m_t + k_t.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn action_marginal_at(
+    controller: &LinearGaussianController,
+    t: usize,
+    out: &mut StateActionMarginals,
+) {
+    let (dx, du) = (out.state_dim, out.action_dim);
+    let d = dx + du;
+    let gain = controller.gain(t);
+    let sigma_t = &mut out.covariance[t * d * d..(t + 1) * d * d];
+    {
+        // S Kᵀ into the upper-right block (reads the state block, rows of stride d).
+        let mut full = view_mut(sigma_t, d, d);
+        let (top, bottom) = full.as_mut().split_at_row_mut(dx);
+        let (sxx, mut sxu) = top.split_at_col_mut(dx);
+        let k_mat = view(gain, du, dx);
+        gemm(sxu.as_mut(), false, sxx.as_ref(), k_mat.transpose(), 1.0);
+        // K S = (S Kᵀ)ᵀ into the lower-left block; K (S Kᵀ) + Σ into the action block.
+        let (_, mut suu) = bottom.split_at_col_mut(dx);
+        gemm(suu.as_mut(), false, k_mat, sxu.as_ref(), 1.0);
+    }
+    let cov = controller.covariance(t);
+    for i in 0..du {
+        for j in 0..dx {
+            sigma_t[(dx + i) * d + j] = sigma_t[j * d + dx + i];
+        }
+        for j in 0..du {
+            sigma_t[(dx + i) * d + dx + j] += cov[i * du + j];
+        }
+    }
+    let mu_t = &mut out.mean[t * d..(t + 1) * d];
+    let (mx, mu_u) = mu_t.split_at_mut(dx);
+    mu_u.copy_from_slice(controller.bias(t));
+    gemv(mu_u, true, gain, mx, 1.0);
+}
+
+/// The state blocks of step t+1 through the dynamics: S_{t+1} = F_t Σ̂_t F_tᵀ + W_t and
+/// m_{t+1} = F_t μ_t + f_t.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn next_state_marginal_at(
+    dynamics: &LinearDynamics,
+    t: usize,
+    work: &mut ForwardWorkspace,
+    out: &mut StateActionMarginals,
+) {
+    let (dx, du) = (out.state_dim, out.action_dim);
+    let d = dx + du;
+    let fm = dynamics.matrix_at(t);
+    let (head, tail) = out.covariance.split_at_mut((t + 1) * d * d);
+    let sigma_t = &head[t * d * d..];
+    let next = &mut tail[..d * d];
+    let f_mat = view(fm, dx, d);
+    gemm(
+        view_mut(&mut work.f_sigma, dx, d),
+        false,
+        f_mat,
+        view(sigma_t, d, d),
+        1.0,
+    );
+    let w = dynamics.covariance_at(t);
+    // S_{t+1} = W + (F Σ̂) Fᵀ, symmetric: the upper triangle, then mirrored.
+    for i in 0..dx {
+        next[i * d..i * d + dx].copy_from_slice(&w[i * dx..(i + 1) * dx]);
+    }
+    let mut next_full = view_mut(next, d, d);
+    let (top, _) = next_full.as_mut().split_at_row_mut(dx);
+    let (sxx, _) = top.split_at_col_mut(dx);
+    gemm_upper(sxx, view(&work.f_sigma, dx, d), f_mat.transpose(), 1.0);
+    for i in 0..dx {
+        for j in i + 1..dx {
+            next[j * d + i] = next[i * d + j];
+        }
+    }
+    let (mhead, mtail) = out.mean.split_at_mut((t + 1) * d);
+    let mu_t = &mhead[t * d..];
+    let mx_next = &mut mtail[..dx];
+    mx_next.copy_from_slice(dynamics.offset_at(t));
+    gemv(mx_next, true, fm, mu_t, 1.0);
 }
