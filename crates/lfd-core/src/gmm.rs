@@ -502,7 +502,9 @@ impl Gmm {
         }
     }
 
-    /// The initialisation of the module doc.
+    /// The initialisation of the module doc: a hard assignment ([`initial_assignment`]),
+    /// then each cluster's moments from its points ([`initial_moments`]), mass 1/K, and the
+    /// Cholesky factors.
     fn initialise(
         points: &[f64],
         n: usize,
@@ -516,23 +518,7 @@ impl Gmm {
                 reason: format!("K = {clusters} must be between 1 and the {n} points"),
             });
         }
-        let assignment: Vec<usize> = match init {
-            GmmInit::Assignment(a) => {
-                if a.len() != n {
-                    return Err(LfdError::shape("initial cluster assignment", n, a.len()));
-                }
-                a.to_vec()
-            }
-            GmmInit::Seeded(seed) => {
-                let mut order: Vec<usize> = (0..n).collect();
-                order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
-                let mut a = vec![0; n];
-                for (position, &point) in order.iter().enumerate() {
-                    a[point] = position % clusters;
-                }
-                a
-            }
-        };
+        let assignment = initial_assignment(n, clusters, init)?;
         let mut means = vec![0.0; clusters * dim];
         let mut covariances = vec![0.0; clusters * dim * dim];
         let mut diff = vec![0.0; dim];
@@ -549,30 +535,13 @@ impl Gmm {
                     reason: format!("cluster {k} of {clusters} has no point"),
                 });
             }
-            let mu = &mut means[k * dim..(k + 1) * dim];
-            for p in &members {
-                for (m, &y) in mu.iter_mut().zip(*p) {
-                    *m += y;
-                }
-            }
-            let count = members.len() as f64;
-            mu.iter_mut().for_each(|m| *m /= count);
-            let sigma = &mut covariances[k * dim * dim..(k + 1) * dim * dim];
-            for p in &members {
-                for ((d, &y), &m) in diff.iter_mut().zip(*p).zip(&*mu) {
-                    *d = y - m;
-                }
-                for a in 0..dim {
-                    for b in 0..dim {
-                        sigma[a * dim + b] += diff[a] * diff[b];
-                    }
-                }
-            }
-            let inv_k = 1.0 / clusters as f64;
-            sigma.iter_mut().for_each(|s| *s *= inv_k);
-            for a in 0..dim {
-                sigma[a * dim + a] += 2e-6;
-            }
+            initial_moments(
+                &members,
+                clusters,
+                &mut means[k * dim..(k + 1) * dim],
+                &mut covariances[k * dim * dim..(k + 1) * dim * dim],
+                &mut diff,
+            );
         }
         let log_mass = vec![(1.0 / clusters as f64).ln(); clusters];
         let mut gmm = Gmm {
@@ -615,24 +584,21 @@ impl Gmm {
         Ok(())
     }
 
-    /// The EM iterations of the module doc.
+    /// The EM iterations of the module doc: the E-step ([`Gmm::e_step`]) and its stopping
+    /// rule, then the M-step's masses and weights ([`Gmm::update_masses`]) and cluster
+    /// moments ([`Gmm::refit_clusters`]), then the new Cholesky factors.
     fn em(&mut self, points: &[f64], n: usize, max_iterations: usize) -> Result<()> {
-        let (d, k_len) = (self.dim, self.clusters);
+        let k_len = self.clusters;
         let mut log_obs = vec![0.0; n * k_len];
-        let mut diff = vec![0.0; SOLVE_BLOCK * d];
+        let mut diff = vec![0.0; SOLVE_BLOCK * self.dim];
         let mut column = vec![0.0; n];
+        let mut log_col = vec![0.0; k_len];
         let mut weights = vec![0.0; n * k_len];
         let mut prev_ll = f64::NEG_INFINITY;
         self.em_updates = 0;
         self.stop = EmStop::MaxIterations;
         for _ in 0..max_iterations {
-            self.log_observations(points, &mut diff, &mut log_obs);
-            let mut ll = 0.0;
-            for row in log_obs.chunks_exact_mut(k_len) {
-                let total = log_sum_exp(row);
-                ll += total;
-                row.iter_mut().for_each(|v| *v -= total);
-            }
+            let ll = self.e_step(points, &mut diff, &mut log_obs);
             if ll < prev_ll {
                 self.stop = EmStop::LikelihoodDecreased;
                 break;
@@ -642,65 +608,157 @@ impl Gmm {
                 break;
             }
             prev_ll = ll;
-            // log_obs now holds r_nk; column sums give the masses and the refit weights.
-            let mut log_col = vec![0.0; k_len];
-            for (k, lc) in log_col.iter_mut().enumerate() {
-                for (i, c) in column.iter_mut().enumerate() {
-                    *c = log_obs[i * k_len + k];
-                }
-                *lc = log_sum_exp(&column);
-                for i in 0..n {
-                    weights[i * k_len + k] = (log_obs[i * k_len + k] - *lc).exp();
-                }
-            }
-            let total = log_sum_exp(&log_col);
-            for k in 0..k_len {
-                self.log_mass[k] = log_col[k] - total;
-                self.mass[k] = self.log_mass[k].exp();
-                if self.mass[k] < 1e-4 / k_len as f64 {
-                    for i in 0..n {
-                        weights[i * k_len + k] = 1.0 / n as f64;
-                    }
-                }
-            }
-            for k in 0..k_len {
-                let mu = &mut self.means[k * d..(k + 1) * d];
-                mu.fill(0.0);
-                for (i, p) in points.chunks_exact(d).enumerate() {
-                    let w = weights[i * k_len + k];
-                    for (m, &y) in mu.iter_mut().zip(p) {
-                        *m += w * y;
-                    }
-                }
-                let sigma = &mut self.covariances[k * d * d..(k + 1) * d * d];
-                sigma.fill(0.0);
-                for (i, p) in points.chunks_exact(d).enumerate() {
-                    let w = weights[i * k_len + k];
-                    for a in 0..d {
-                        let wa = w * p[a];
-                        for (s, &yb) in sigma[a * d..(a + 1) * d].iter_mut().zip(p) {
-                            *s += wa * yb;
-                        }
-                    }
-                }
-                for a in 0..d {
-                    for b in 0..d {
-                        sigma[a * d + b] -= mu[a] * mu[b];
-                    }
-                }
-                for a in 0..d {
-                    for b in 0..a {
-                        let s = 0.5 * (sigma[a * d + b] + sigma[b * d + a]);
-                        sigma[a * d + b] = s;
-                        sigma[b * d + a] = s;
-                    }
-                    sigma[a * d + a] += 1e-6;
-                }
-            }
+            self.update_masses(&log_obs, &mut column, &mut log_col, &mut weights);
+            self.refit_clusters(points, &weights);
             self.factor()?;
             self.em_updates += 1;
         }
         Ok(())
+    }
+
+    /// The E-step: ℓ_nk = ln π_k + ln N(y_n; μ_k, Σ_k), then each row normalised in place to
+    /// the log responsibility r_nk = ℓ_nk - lse_k ℓ_nk. Returns the log-likelihood
+    /// ll = Σ_n lse_k ℓ_nk (summed over n in order).
+    fn e_step(&self, points: &[f64], diff: &mut [f64], log_obs: &mut [f64]) -> f64 {
+        self.log_observations(points, diff, log_obs);
+        let mut ll = 0.0;
+        for row in log_obs.chunks_exact_mut(self.clusters) {
+            let total = log_sum_exp(row);
+            ll += total;
+            row.iter_mut().for_each(|v| *v -= total);
+        }
+        ll
+    }
+
+    /// From the log responsibilities r_nk (`log_obs`): ln π_k = lse_n r_nk normalised over
+    /// k, and the refit weights ŵ_nk = exp(r_nk - lse_n r_nk) into `weights`, set to 1/N
+    /// for a cluster with π_k < 10⁻⁴/K (so that a vanishing cluster is refit on all points
+    /// rather than on none). `column` [N] and `log_col` [K] are scratch.
+    fn update_masses(
+        &mut self,
+        log_obs: &[f64],
+        column: &mut [f64],
+        log_col: &mut [f64],
+        weights: &mut [f64],
+    ) {
+        let (n, k_len) = (column.len(), self.clusters);
+        for (k, lc) in log_col.iter_mut().enumerate() {
+            for (i, c) in column.iter_mut().enumerate() {
+                *c = log_obs[i * k_len + k];
+            }
+            *lc = log_sum_exp(column);
+            for i in 0..n {
+                weights[i * k_len + k] = (log_obs[i * k_len + k] - *lc).exp();
+            }
+        }
+        let total = log_sum_exp(log_col);
+        for k in 0..k_len {
+            self.log_mass[k] = log_col[k] - total;
+            self.mass[k] = self.log_mass[k].exp();
+            if self.mass[k] < 1e-4 / k_len as f64 {
+                for i in 0..n {
+                    weights[i * k_len + k] = 1.0 / n as f64;
+                }
+            }
+        }
+    }
+
+    /// The M-step's moments: μ_k = Σ_n ŵ_nk y_n and
+    /// Σ_k = sym(Σ_n ŵ_nk y_n y_nᵀ - μ_k μ_kᵀ) + 10⁻⁶ I, the ridge keeping Σ_k positive
+    /// definite.
+    fn refit_clusters(&mut self, points: &[f64], weights: &[f64]) {
+        let (d, k_len) = (self.dim, self.clusters);
+        for k in 0..k_len {
+            let mu = &mut self.means[k * d..(k + 1) * d];
+            mu.fill(0.0);
+            for (i, p) in points.chunks_exact(d).enumerate() {
+                let w = weights[i * k_len + k];
+                for (m, &y) in mu.iter_mut().zip(p) {
+                    *m += w * y;
+                }
+            }
+            let sigma = &mut self.covariances[k * d * d..(k + 1) * d * d];
+            sigma.fill(0.0);
+            for (i, p) in points.chunks_exact(d).enumerate() {
+                let w = weights[i * k_len + k];
+                for a in 0..d {
+                    let wa = w * p[a];
+                    for (s, &yb) in sigma[a * d..(a + 1) * d].iter_mut().zip(p) {
+                        *s += wa * yb;
+                    }
+                }
+            }
+            for a in 0..d {
+                for b in 0..d {
+                    sigma[a * d + b] -= mu[a] * mu[b];
+                }
+            }
+            for a in 0..d {
+                for b in 0..a {
+                    let s = 0.5 * (sigma[a * d + b] + sigma[b * d + a]);
+                    sigma[a * d + b] = s;
+                    sigma[b * d + a] = s;
+                }
+                sigma[a * d + a] += 1e-6;
+            }
+        }
+    }
+}
+
+/// The initial hard assignment c_n: the given one, or point n to cluster π(n) mod K for a
+/// permutation π drawn by shuffling 0..N with ChaCha8 from the seed (balanced cluster sizes).
+fn initial_assignment(n: usize, clusters: usize, init: GmmInit<'_>) -> Result<Vec<usize>> {
+    match init {
+        GmmInit::Assignment(a) => {
+            if a.len() != n {
+                return Err(LfdError::shape("initial cluster assignment", n, a.len()));
+            }
+            Ok(a.to_vec())
+        }
+        GmmInit::Seeded(seed) => {
+            let mut order: Vec<usize> = (0..n).collect();
+            order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+            let mut a = vec![0; n];
+            for (position, &point) in order.iter().enumerate() {
+                a[point] = position % clusters;
+            }
+            Ok(a)
+        }
+    }
+}
+
+/// One cluster's initial moments from its `members` into the zeroed `mu` and `sigma`:
+/// μ_k = mean of the members, Σ_k = (1/K) Σ_{c_n=k} (y_n - μ_k)(y_n - μ_k)ᵀ + 2·10⁻⁶ I (the
+/// reference's 1/K, not 1/N_k). `diff` [D] is scratch.
+fn initial_moments(
+    members: &[&[f64]],
+    clusters: usize,
+    mu: &mut [f64],
+    sigma: &mut [f64],
+    diff: &mut [f64],
+) {
+    let dim = mu.len();
+    for p in members {
+        for (m, &y) in mu.iter_mut().zip(*p) {
+            *m += y;
+        }
+    }
+    let count = members.len() as f64;
+    mu.iter_mut().for_each(|m| *m /= count);
+    for p in members {
+        for ((d, &y), &m) in diff.iter_mut().zip(*p).zip(&*mu) {
+            *d = y - m;
+        }
+        for a in 0..dim {
+            for b in 0..dim {
+                sigma[a * dim + b] += diff[a] * diff[b];
+            }
+        }
+    }
+    let inv_k = 1.0 / clusters as f64;
+    sigma.iter_mut().for_each(|s| *s *= inv_k);
+    for a in 0..dim {
+        sigma[a * dim + a] += 2e-6;
     }
 }
 
