@@ -290,14 +290,102 @@ fn progress_bar(quiet: bool, iterations: usize, done: usize) -> ProgressBar {
     bar
 }
 
-/// Runs `gps-cli train`.
+/// Runs `gps-cli train`: the checked inputs (`TrainInputs::load`), the run folder taken and
+/// prepared with the state to continue from (`open_run`), then gps's iterations, each
+/// written out (`save_iteration`), then `summary.json` and the plots (`finish_run`).
 pub fn run(args: &TrainRequest) -> Result<TrainSummary, RunError> {
     let started = Instant::now();
-    let config = effective_config(args)?;
-    let scene = hand_sim::Scene::new(config.task, hand_sim::HandParams::default())
-        .map_err(RunError::simulator)?;
-    let train_conditions =
-        crate::conditions::scene_indices(&scene, &config.conditions, config.local_bound)?;
+    let inputs = TrainInputs::load(args)?;
+    let (config, scene) = (&inputs.config, &inputs.scene);
+    let (_lock, mut state, mut log) = open_run(args, &inputs)?;
+    let mut network = PolicyNetwork::from_snapshot(
+        &state.policy,
+        &config.policy.device,
+        state.policy_normalised,
+    )?
+    .with_trainer(config.policy.trainer);
+    let settings = config.gps_settings();
+    let problem = gps::Problem {
+        environment: scene,
+        targets: &inputs.targets,
+        settings: &settings,
+    };
+    let demo_names: Vec<String> = inputs.demos.iter().map(|d| d.name.clone()).collect();
+    let bar = progress_bar(args.quiet, config.iterations, state.completed_iterations);
+    let mut summaries = Vec::new();
+    let mut ran = 0;
+    while state.completed_iterations < config.iterations {
+        if args.stop_after.is_some_and(|s| ran >= s) {
+            break;
+        }
+        let k = state.completed_iterations;
+        let outcome =
+            gps::run_iteration(&problem, &mut state.conditions, &mut network, k, |phase| {
+                bar.set_message(format!(
+                    "{phase}, {} conditions x {} samples",
+                    inputs.train_conditions.len(),
+                    config.samples.per_condition
+                ));
+            })?;
+        state.policy = network.snapshot().clone();
+        state.policy_normalised = network.is_normalised();
+        state.completed_iterations = k + 1;
+        save_iteration(args, &inputs, &state, &outcome, k, &demo_names, &mut log)?;
+        let line = logging::summary_line(&state, &outcome, k, config.iterations);
+        bar.inc(1);
+        show_line(&bar, args.quiet, line);
+        summaries.push(IterationSummary {
+            iteration: k,
+            mean_cost: outcome.conditions.iter().map(|c| c.mean_cost).collect(),
+            policy_loss: outcome.policy_loss,
+            seconds: outcome.seconds,
+        });
+        ran += 1;
+    }
+    bar.finish_and_clear();
+    finish_run(args, config, &state, started, summaries)
+}
+
+/// What a run trains on, checked before the output folder is touched: the effective config,
+/// the scene, the scene indices of the trained conditions, and the configured demonstrations
+/// with their targets.
+struct TrainInputs {
+    config: TrainConfig,
+    scene: hand_sim::Scene,
+    train_conditions: Vec<usize>,
+    demos: Vec<lfd_core::Demo>,
+    targets: DemoTargets,
+}
+
+impl TrainInputs {
+    fn load(args: &TrainRequest) -> Result<TrainInputs, RunError> {
+        let config = effective_config(args)?;
+        let scene = hand_sim::Scene::new(config.task, hand_sim::HandParams::default())
+            .map_err(RunError::simulator)?;
+        let train_conditions =
+            crate::conditions::scene_indices(&scene, &config.conditions, config.local_bound)?;
+        let demos = scaled_demos(&config, &scene)?;
+        let targets = DemoTargets::from_demos(&demos).map_err(|source| RunError::Numerics {
+            context: "demonstrations".into(),
+            source,
+        })?;
+        Ok(TrainInputs {
+            config,
+            scene,
+            train_conditions,
+            demos,
+            targets,
+        })
+    }
+}
+
+/// The configured demonstrations (only the selected one under `Selection::Single`), each
+/// tracking covariance multiplied by `demos.tracking_scale`: a larger scale widens the
+/// targets d_i the controllers are pulled towards.
+fn scaled_demos(
+    config: &TrainConfig,
+    scene: &hand_sim::Scene,
+) -> Result<Vec<lfd_core::Demo>, RunError> {
     let files: Vec<String> = match config.demos.selection {
         Selection::Single { demo } => vec![config.demos.files[demo].clone()],
         _ => config.demos.files.clone(),
@@ -310,37 +398,28 @@ pub fn run(args: &TrainRequest) -> Result<TrainSummary, RunError> {
             }
         }
     }
-    let targets = DemoTargets::from_demos(&demos).map_err(|source| RunError::Numerics {
-        context: "demonstrations".into(),
-        source,
-    })?;
+    Ok(demos)
+}
+
+/// Takes the run lock, reads what a resumed run continues from (the newest checkpoint and
+/// the log of its iterations), and only then writes: the prepared folder with the config,
+/// the lock's holder, and the removal of checkpoints older than the newest. Returns the lock
+/// (held until the run ends), the state to continue from and the log so far.
+fn open_run(
+    args: &TrainRequest,
+    inputs: &TrainInputs,
+) -> Result<(Option<RunLock>, TrainState, runlog::McapLog), RunError> {
+    let (config, scene) = (&inputs.config, &inputs.scene);
     // Checked input first, so that bad input leaves no folder behind; then the lock, before
     // the folder is read (a checkpoint to resume) or written.
     let lock = lock_output(args)?;
-    let mut state = if args.resume {
-        match TrainState::load_latest(&args.out)? {
-            Some(s) => s,
-            None => initial_state(&config, &scene, &train_conditions)?,
-        }
-    } else {
-        initial_state(&config, &scene, &train_conditions)?
-    };
-    if args.resume {
-        check_resumable(&args.out, &config, state.completed_iterations)?;
-        check_same_physics(&args.out, &state, scene.params())?;
-    }
-    if !same_apart_from_iterations(&state.config, &config) {
-        return Err(RunError::file(
-            &args.out,
-            "cannot resume: the checkpoint was written with a different config",
-        ));
-    }
+    let mut state = starting_state(args, inputs)?;
     // The log of the completed iterations, read before anything is written, so that a
     // corrupted run.mcap leaves the folder as it was. (A folder of an earlier version, with
     // log segments, is converted here: `runlog::McapLog::resume`.)
     let completed = state.completed_iterations;
-    let mut log = if args.resume {
-        let end = logging::iteration_start_ns(&scene, completed);
+    let log = if args.resume {
+        let end = logging::iteration_start_ns(scene, completed);
         runlog::McapLog::resume(&args.out, completed, end)?
     } else {
         runlog::McapLog::default()
@@ -354,75 +433,90 @@ pub fn run(args: &TrainRequest) -> Result<TrainSummary, RunError> {
         state::remove_older_checkpoints(&args.out, state.completed_iterations - 1)?;
     }
     state.config.iterations = config.iterations;
-    let mut network = PolicyNetwork::from_snapshot(
-        &state.policy,
-        &config.policy.device,
-        state.policy_normalised,
-    )?
-    .with_trainer(config.policy.trainer);
-    let settings = config.gps_settings();
-    let problem = gps::Problem {
-        environment: &scene,
-        targets: &targets,
-        settings: &settings,
+    Ok((lock, state, log))
+}
+
+/// The state a run starts from: with `--resume` the newest checkpoint (checked against the
+/// saved config and this build's physics), else, or when there is none, the initial state.
+/// Either way its config must equal the effective one apart from `iterations`.
+fn starting_state(args: &TrainRequest, inputs: &TrainInputs) -> Result<TrainState, RunError> {
+    let (config, scene) = (&inputs.config, &inputs.scene);
+    let state = if args.resume {
+        match TrainState::load_latest(&args.out)? {
+            Some(s) => s,
+            None => initial_state(config, scene, &inputs.train_conditions)?,
+        }
+    } else {
+        initial_state(config, scene, &inputs.train_conditions)?
     };
-    let demo_names: Vec<String> = demos.iter().map(|d| d.name.clone()).collect();
-    let bar = progress_bar(args.quiet, config.iterations, state.completed_iterations);
-    let mut summaries = Vec::new();
-    let mut ran = 0;
-    while state.completed_iterations < config.iterations {
-        if args.stop_after.is_some_and(|s| ran >= s) {
-            break;
-        }
-        let k = state.completed_iterations;
-        let outcome =
-            gps::run_iteration(&problem, &mut state.conditions, &mut network, k, |phase| {
-                bar.set_message(format!(
-                    "{phase}, {} conditions x {} samples",
-                    train_conditions.len(),
-                    config.samples.per_condition
-                ));
-            })?;
-        state.policy = network.snapshot().clone();
-        state.policy_normalised = network.is_normalised();
-        state.completed_iterations = k + 1;
-        // The log first, then the checkpoint: run.mcap always holds the newest checkpoint's
-        // iterations (and one more if the run is killed between the two; resume drops it).
-        let mut records = logging::iteration_records(&scene, &state, &outcome, k, &demo_names);
-        if !config.log.keeps_rollouts(k, config.iterations) {
-            records.retain(|r| !r.is_rollout());
-        }
-        log.extend(&records)?;
-        let level = if k + 1 == config.iterations {
-            runlog::Level::Final
-        } else {
-            runlog::Level::DuringRun
-        };
-        log.write(&runlog::mcap_path(&args.out), level)?;
-        state.save(&args.out)?;
-        if !args.keep_checkpoints {
-            state::remove_older_checkpoints(&args.out, k)?;
-        }
-        let policy_text =
-            serde_json::to_vec_pretty(&state.policy).map_err(RunError::json("the policy"))?;
-        write_atomic(&args.out.join("policy.json"), &policy_text)?;
-        let line = logging::summary_line(&state, &outcome, k, config.iterations);
-        bar.inc(1);
-        if args.quiet {
-        } else if bar.is_hidden() {
-            eprintln!("{line}");
-        } else {
-            bar.println(line);
-        }
-        summaries.push(IterationSummary {
-            iteration: k,
-            mean_cost: outcome.conditions.iter().map(|c| c.mean_cost).collect(),
-            policy_loss: outcome.policy_loss,
-            seconds: outcome.seconds,
-        });
-        ran += 1;
+    if args.resume {
+        check_resumable(&args.out, config, state.completed_iterations)?;
+        check_same_physics(&args.out, &state, scene.params())?;
     }
-    bar.finish_and_clear();
+    if !same_apart_from_iterations(&state.config, config) {
+        return Err(RunError::file(
+            &args.out,
+            "cannot resume: the checkpoint was written with a different config",
+        ));
+    }
+    Ok(state)
+}
+
+/// Writes iteration k (section 7 of docs/design.md), each file atomically: the log first
+/// (without the rollout topics in an iteration `[log]` does not keep them for),
+/// then the checkpoint, so that run.mcap always holds the newest checkpoint's iterations
+/// (and one more if the run is killed between the two; resume drops it); then the
+/// checkpoints before it are removed (unless kept) and `policy.json` is written.
+fn save_iteration(
+    args: &TrainRequest,
+    inputs: &TrainInputs,
+    state: &TrainState,
+    outcome: &logging::IterationOutcome,
+    k: usize,
+    demo_names: &[String],
+    log: &mut runlog::McapLog,
+) -> Result<(), RunError> {
+    let config = &inputs.config;
+    let mut records = logging::iteration_records(&inputs.scene, state, outcome, k, demo_names);
+    if !config.log.keeps_rollouts(k, config.iterations) {
+        records.retain(|r| !r.is_rollout());
+    }
+    log.extend(&records)?;
+    let level = if k + 1 == config.iterations {
+        runlog::Level::Final
+    } else {
+        runlog::Level::DuringRun
+    };
+    log.write(&runlog::mcap_path(&args.out), level)?;
+    state.save(&args.out)?;
+    if !args.keep_checkpoints {
+        state::remove_older_checkpoints(&args.out, k)?;
+    }
+    let policy_text =
+        serde_json::to_vec_pretty(&state.policy).map_err(RunError::json("the policy"))?;
+    write_atomic(&args.out.join("policy.json"), &policy_text)
+}
+
+/// An iteration's summary line: nowhere with `--quiet`, on stderr without a visible bar,
+/// else above the bar.
+fn show_line(bar: &ProgressBar, quiet: bool, line: String) {
+    if quiet {
+    } else if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
+}
+
+/// After the loop: `summary.json` with this invocation's iterations, and the plots from
+/// run.mcap when any iteration is complete.
+fn finish_run(
+    args: &TrainRequest,
+    config: &TrainConfig,
+    state: &TrainState,
+    started: Instant,
+    summaries: Vec<IterationSummary>,
+) -> Result<TrainSummary, RunError> {
     let summary = TrainSummary {
         task: config.task,
         run: args.out.display().to_string(),
