@@ -326,133 +326,212 @@ impl TrainState {
     /// Reads the newest checkpoint of a run folder (the newest JSON file; module doc); an
     /// unreadable, corrupted or older-format newest checkpoint is an error naming the file
     /// and what is wrong (not silently skipped).
+    ///
+    /// The stages: the JSON read, its format version (`check_format_version`) and
+    /// checksum (`take_checked_integrity`), the tensors file checked against the
+    /// checksums (`read_checked_tensors`) and put back in place of the JSON's tensor
+    /// references (`restore_tensors`), then the state deserialised and checked
+    /// (`state_from_document`).
     pub fn load_latest(run_dir: &Path) -> Result<Option<TrainState>, RunError> {
         let dir = run_dir.join("checkpoints");
         let Some(k) = checkpoint_iterations(&dir, "json").into_iter().max() else {
             return Ok(None);
         };
         let path = checkpoint_path(run_dir, k);
-        let corrupted =
-            |what: String| RunError::file(&path, format!("corrupted checkpoint: {what}"));
         let bytes = std::fs::read(&path).map_err(|e| RunError::file(&path, e))?;
         let mut doc: Value = serde_json::from_slice(&bytes)
-            .map_err(|e| corrupted(format!("not valid JSON ({e})")))?;
+            .map_err(|e| corrupted(&path, format!("not valid JSON ({e})")))?;
         let Value::Object(map) = &mut doc else {
-            return Err(corrupted("expected a JSON object".into()));
+            return Err(corrupted(&path, "expected a JSON object".into()));
         };
         // The version first, so that an older run's checkpoint is named as such.
-        let version = map.get("format_version");
-        match version.and_then(Value::as_u64) {
-            Some(v)
-                if (u64::from(OLDEST_RESUMABLE_FORMAT_VERSION)
-                    ..=u64::from(CHECKPOINT_FORMAT_VERSION))
-                    .contains(&v) => {}
-            Some(v) => {
-                let by = if v < u64::from(CHECKPOINT_FORMAT_VERSION) {
-                    "an older"
-                } else {
-                    "a newer"
-                };
-                return Err(RunError::file(
-                    &path,
-                    format!(
-                        "field `format_version`: expected {CHECKPOINT_FORMAT_VERSION} (or \
-                         {OLDEST_RESUMABLE_FORMAT_VERSION}), got {v}: \
-                         the checkpoint was written by {by} version of gps-cli, whose runs this \
-                         version cannot resume (train again with --force; `eval` still reads the \
-                         run's policy.json)"
-                    ),
-                ));
-            }
-            None => {
-                return Err(corrupted(format!(
+        check_format_version(map, &path)?;
+        let integrity = take_checked_integrity(&mut doc, k, &path)?;
+        let tensors_path = dir.join(&integrity.tensors_file);
+        let json_name = file_name(k, "json");
+        let tensor_bytes = read_checked_tensors(&tensors_path, &json_name, &integrity)?;
+        restore_tensors(&mut doc, &tensor_bytes, &tensors_path, &json_name)?;
+        state_from_document(doc, k, &path).map(Some)
+    }
+}
+
+/// The error of a checkpoint JSON that is not what this version wrote.
+fn corrupted(path: &Path, what: String) -> RunError {
+    RunError::file(path, format!("corrupted checkpoint: {what}"))
+}
+
+/// The error of a checkpoint's tensors file that does not match its JSON.
+fn bad_tensors(tensors_path: &Path, what: String) -> RunError {
+    RunError::file(
+        tensors_path,
+        format!("corrupted checkpoint tensors: {what}"),
+    )
+}
+
+/// `format_version` must be one this version resumes
+/// (`OLDEST_RESUMABLE_FORMAT_VERSION..=CHECKPOINT_FORMAT_VERSION`); an older or newer one is
+/// named as such, with what to do instead.
+fn check_format_version(map: &Map<String, Value>, path: &Path) -> Result<(), RunError> {
+    let version = map.get("format_version");
+    match version.and_then(Value::as_u64) {
+        Some(v)
+            if (u64::from(OLDEST_RESUMABLE_FORMAT_VERSION)
+                ..=u64::from(CHECKPOINT_FORMAT_VERSION))
+                .contains(&v) =>
+        {
+            Ok(())
+        }
+        Some(v) => {
+            let by = if v < u64::from(CHECKPOINT_FORMAT_VERSION) {
+                "an older"
+            } else {
+                "a newer"
+            };
+            Err(RunError::file(
+                path,
+                format!(
+                    "field `format_version`: expected {CHECKPOINT_FORMAT_VERSION} (or \
+                     {OLDEST_RESUMABLE_FORMAT_VERSION}), got {v}: \
+                     the checkpoint was written by {by} version of gps-cli, whose runs this \
+                     version cannot resume (train again with --force; `eval` still reads the \
+                     run's policy.json)"
+                ),
+            ))
+        }
+        None => Err(corrupted(
+            path,
+            format!(
                 "field `format_version`: expected the number {CHECKPOINT_FORMAT_VERSION}, got {}",
                 version.map_or("nothing".to_string(), Value::to_string)
-            )))
-            }
-        }
-        let integrity = map
-            .remove(INTEGRITY_KEY)
-            .ok_or_else(|| corrupted(format!("no field `{INTEGRITY_KEY}` (the checksums)")))?;
-        let integrity: Integrity = serde_json::from_value(integrity)
-            .map_err(|e| corrupted(format!("field `{INTEGRITY_KEY}`: {e}")))?;
-        let compact = serde_json::to_vec(&doc).map_err(|e| corrupted(e.to_string()))?;
-        let actual = sha256_hex(&compact);
-        if actual != integrity.json_sha256 {
-            return Err(corrupted(format!(
+            ),
+        )),
+    }
+}
+
+/// Removes `integrity` from the checkpoint JSON `doc` and checks it: the SHA-256 of the rest
+/// as compact text must be its `json_sha256` (the JSON was not changed after it was
+/// written), and its `tensors_file` must be iteration k's.
+fn take_checked_integrity(doc: &mut Value, k: usize, path: &Path) -> Result<Integrity, RunError> {
+    let integrity = doc
+        .as_object_mut()
+        .and_then(|map| map.remove(INTEGRITY_KEY))
+        .ok_or_else(|| corrupted(path, format!("no field `{INTEGRITY_KEY}` (the checksums)")))?;
+    let integrity: Integrity = serde_json::from_value(integrity)
+        .map_err(|e| corrupted(path, format!("field `{INTEGRITY_KEY}`: {e}")))?;
+    let compact = serde_json::to_vec(&*doc).map_err(|e| corrupted(path, e.to_string()))?;
+    let actual = sha256_hex(&compact);
+    if actual != integrity.json_sha256 {
+        return Err(corrupted(
+            path,
+            format!(
                 "field `{INTEGRITY_KEY}.json_sha256`: expected {}, but the JSON hashes to \
                  {actual} (the file was changed after it was written)",
                 integrity.json_sha256
-            )));
-        }
-        let expected_name = file_name(k, "safetensors");
-        if integrity.tensors_file != expected_name {
-            return Err(corrupted(format!(
+            ),
+        ));
+    }
+    let expected_name = file_name(k, "safetensors");
+    if integrity.tensors_file != expected_name {
+        return Err(corrupted(
+            path,
+            format!(
                 "field `{INTEGRITY_KEY}.tensors_file`: expected \"{expected_name}\", got {:?}",
                 integrity.tensors_file
-            )));
-        }
-        let tensors_path = dir.join(&expected_name);
-        let json_name = file_name(k, "json");
-        let bad_tensors = |what: String| {
-            RunError::file(
-                &tensors_path,
-                format!("corrupted checkpoint tensors: {what}"),
-            )
+            ),
+        ));
+    }
+    Ok(integrity)
+}
+
+/// The bytes of the tensors file, whose length and SHA-256 must be those `integrity` (of
+/// the JSON `json_name`) records: a truncated, extended or altered file is an error.
+fn read_checked_tensors(
+    tensors_path: &Path,
+    json_name: &str,
+    integrity: &Integrity,
+) -> Result<Vec<u8>, RunError> {
+    let tensor_bytes = std::fs::read(tensors_path).map_err(|e| {
+        RunError::file(
+            tensors_path,
+            format!("cannot read the tensors of {json_name}: {e}"),
+        )
+    })?;
+    let len = tensor_bytes.len() as u64;
+    if len != integrity.tensors_bytes {
+        let how = if len < integrity.tensors_bytes {
+            "truncated"
+        } else {
+            "too long"
         };
-        let tensor_bytes = std::fs::read(&tensors_path).map_err(|e| {
-            RunError::file(
-                &tensors_path,
-                format!("cannot read the tensors of {json_name}: {e}"),
-            )
-        })?;
-        let len = tensor_bytes.len() as u64;
-        if len != integrity.tensors_bytes {
-            let how = if len < integrity.tensors_bytes {
-                "truncated"
-            } else {
-                "too long"
-            };
-            return Err(bad_tensors(format!(
+        return Err(bad_tensors(
+            tensors_path,
+            format!(
                 "{how}: {len} bytes, expected {} (field `{INTEGRITY_KEY}.tensors_bytes` of {json_name})",
                 integrity.tensors_bytes
-            )));
-        }
-        let actual = sha256_hex(&tensor_bytes);
-        if actual != integrity.tensors_sha256 {
-            return Err(bad_tensors(format!(
+            ),
+        ));
+    }
+    let actual = sha256_hex(&tensor_bytes);
+    if actual != integrity.tensors_sha256 {
+        return Err(bad_tensors(
+            tensors_path,
+            format!(
                 "SHA-256 {actual}, expected {} (field `{INTEGRITY_KEY}.tensors_sha256` of \
                  {json_name}): the file was changed after it was written",
                 integrity.tensors_sha256
-            )));
-        }
-        let tensors = SafeTensors::deserialize(&tensor_bytes)
-            .map_err(|e| bad_tensors(format!("not a safetensors file ({e:?})")))?;
-        let mut used = 0;
-        restore(&mut doc, &tensors, &mut used).map_err(&bad_tensors)?;
-        if used != tensors.len() {
-            return Err(bad_tensors(format!(
+            ),
+        ));
+    }
+    Ok(tensor_bytes)
+}
+
+/// Puts every tensor back in place of its `{"$tensor": NAME}` in `doc`; each tensor of the
+/// file must be named exactly once.
+fn restore_tensors(
+    doc: &mut Value,
+    tensor_bytes: &[u8],
+    tensors_path: &Path,
+    json_name: &str,
+) -> Result<(), RunError> {
+    let tensors = SafeTensors::deserialize(tensor_bytes)
+        .map_err(|e| bad_tensors(tensors_path, format!("not a safetensors file ({e:?})")))?;
+    let mut used = 0;
+    restore(doc, &tensors, &mut used).map_err(|what| bad_tensors(tensors_path, what))?;
+    if used != tensors.len() {
+        return Err(bad_tensors(
+            tensors_path,
+            format!(
                 "{} tensors, of which {json_name} names {used}",
                 tensors.len()
-            )));
-        }
-        let mut state: TrainState = serde_path_to_error::deserialize(doc)
-            .map_err(|e| corrupted(format!("field `{}`: {}", e.path(), e.inner())))?;
-        state.config.fill_default_conditions();
-        state.format_version = CHECKPOINT_FORMAT_VERSION;
-        if state.completed_iterations != k + 1 {
-            return Err(corrupted(format!(
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The state from the restored document, brought to this format (conditions filled in,
+/// the current version), whose `completed_iterations` must be k + 1 and whose policy must
+/// be valid.
+fn state_from_document(doc: Value, k: usize, path: &Path) -> Result<TrainState, RunError> {
+    let mut state: TrainState = serde_path_to_error::deserialize(doc)
+        .map_err(|e| corrupted(path, format!("field `{}`: {}", e.path(), e.inner())))?;
+    state.config.fill_default_conditions();
+    state.format_version = CHECKPOINT_FORMAT_VERSION;
+    if state.completed_iterations != k + 1 {
+        return Err(corrupted(
+            path,
+            format!(
                 "field `completed_iterations` is {}, the file name says {}",
                 state.completed_iterations,
                 k + 1
-            )));
-        }
-        state
-            .policy
-            .validate()
-            .map_err(|e| corrupted(format!("policy {e}")))?;
-        Ok(Some(state))
+            ),
+        ));
     }
+    state
+        .policy
+        .validate()
+        .map_err(|e| corrupted(path, format!("policy {e}")))?;
+    Ok(state)
 }
 
 /// The iterations of the checkpoint files `iteration-NNNN.EXTENSION` in `dir`.
