@@ -148,12 +148,53 @@ pub fn iteration_records(
     demo_names: &[String],
 ) -> Vec<LogRecord> {
     let start = iteration_start_ns(scene, k);
-    let dt_ns = (NS / scene.control_rate_hz()) as u64;
-    let layout = scene.layout();
-    let markers = layout.marker_names();
-    let pos = layout.block(BlockKind::MarkerPositions).unwrap_or(0..0);
-    let pressures = layout.block(BlockKind::Pressures).unwrap_or(0..0);
-    let mut records = Vec::new();
+    let mut records = vec![metrics_record(state, outcome, k, start)];
+    for (cond, done) in state.conditions.iter().zip(&outcome.conditions) {
+        records.push(correspondence_record(
+            &cond.name,
+            &done.correspondence,
+            scene.horizon(),
+            k,
+            start,
+            demo_names,
+        ));
+        for (n, s) in done.samples.iter().enumerate() {
+            push_sample_records(&mut records, scene, &cond.name, k, n, s, start);
+        }
+        let recording = done
+            .sample_reports
+            .first()
+            .and_then(|r| r.recording.as_ref());
+        if let Some(recording) = recording {
+            for frame in 0..recording.frames.len() {
+                let time = start + (recording.frames[frame].time_s * NS) as u64;
+                records.push(LogRecord {
+                    topic: format!("/scene/{}", cond.name),
+                    schema: Schema::SceneUpdate,
+                    log_time_ns: time,
+                    message: scene_update(recording, frame, time),
+                });
+            }
+        }
+    }
+    records.push(log_line(
+        start,
+        summary_text(state, outcome, &(k + 1).to_string(), None),
+    ));
+    // A stable sort: records of one time keep the order above.
+    records.sort_by_key(|r| r.log_time_ns);
+    records
+}
+
+/// `/metrics` of iteration k at its start: per condition the cost, the KL and its budget,
+/// the update's acceptance, η, the step multiplier, the policy KL and the mean measures;
+/// the policy loss (null when the policy was not updated) and the wall-clock split.
+fn metrics_record(
+    state: &TrainState,
+    outcome: &IterationOutcome,
+    k: usize,
+    start: u64,
+) -> LogRecord {
     let conditions: Vec<Value> = state
         .conditions
         .iter()
@@ -176,7 +217,7 @@ pub fn iteration_records(
         })
         .collect();
     let t = &outcome.seconds;
-    records.push(LogRecord {
+    LogRecord {
         topic: "/metrics".into(),
         schema: Schema::Metrics,
         log_time_ns: start,
@@ -194,76 +235,79 @@ pub fn iteration_records(
                 "policy_linearisation": t.policy_linearisation,
             },
         }),
-    });
-    let horizon = scene.horizon();
-    for (cond, done) in state.conditions.iter().zip(&outcome.conditions) {
-        let w = &done.correspondence;
-        let d = demo_names.len();
-        let rows: Vec<Vec<f64>> = (0..horizon)
-            .map(|t| w[t * d..(t + 1) * d].to_vec())
-            .collect();
-        let mean: Vec<f64> = (0..d)
-            .map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / horizon as f64)
-            .collect();
+    }
+}
+
+/// `/correspondence/<c>`: the normalised weights ω_it of condition `name`, [T, D] from the
+/// flat `weights`, and their mean over the T steps per demonstration.
+fn correspondence_record(
+    name: &str,
+    weights: &[f64],
+    horizon: usize,
+    k: usize,
+    start: u64,
+    demo_names: &[String],
+) -> LogRecord {
+    let d = demo_names.len();
+    let rows: Vec<Vec<f64>> = (0..horizon)
+        .map(|t| weights[t * d..(t + 1) * d].to_vec())
+        .collect();
+    let mean: Vec<f64> = (0..d)
+        .map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / horizon as f64)
+        .collect();
+    LogRecord {
+        topic: format!("/correspondence/{name}"),
+        schema: Schema::Correspondence,
+        log_time_ns: start,
+        message: json!({
+            "iteration": k,
+            "condition": name,
+            "demos": demo_names,
+            "weights": rows,
+            "mean_weights": mean,
+        }),
+    }
+}
+
+/// `/samples/<c>`: one message per step of sample `n`, stamped with its simulated time,
+/// with the marker positions by name, the pressures and the action at f32 precision.
+fn push_sample_records(
+    records: &mut Vec<LogRecord>,
+    scene: &Scene,
+    name: &str,
+    k: usize,
+    n: usize,
+    s: &lfd_core::Sample,
+    start: u64,
+) {
+    let dt_ns = (NS / scene.control_rate_hz()) as u64;
+    let layout = scene.layout();
+    let markers = layout.marker_names();
+    let pos = layout.block(BlockKind::MarkerPositions).unwrap_or(0..0);
+    let pressures = layout.block(BlockKind::Pressures).unwrap_or(0..0);
+    for step in 0..s.horizon() {
+        let x = s.state(step);
+        let mut marker_map = serde_json::Map::new();
+        for (m, marker) in markers.iter().enumerate() {
+            let p = &x[pos.start + 3 * m..pos.start + 3 * m + 3];
+            marker_map.insert(marker.clone(), json!(f32_precision_all(p)));
+        }
         records.push(LogRecord {
-            topic: format!("/correspondence/{}", cond.name),
-            schema: Schema::Correspondence,
-            log_time_ns: start,
+            topic: format!("/samples/{name}"),
+            schema: Schema::SampleTrajectory,
+            log_time_ns: start + step as u64 * dt_ns,
             message: json!({
                 "iteration": k,
-                "condition": cond.name,
-                "demos": demo_names,
-                "weights": rows,
-                "mean_weights": mean,
+                "condition": name,
+                "sample": n,
+                "seed": s.seed,
+                "step": step,
+                "markers": marker_map,
+                "pressures": f32_precision_all(&x[pressures.clone()]),
+                "action": f32_precision_all(s.action(step)),
             }),
         });
-        for (n, s) in done.samples.iter().enumerate() {
-            for step in 0..s.horizon() {
-                let x = s.state(step);
-                let mut marker_map = serde_json::Map::new();
-                for (m, name) in markers.iter().enumerate() {
-                    let p = &x[pos.start + 3 * m..pos.start + 3 * m + 3];
-                    marker_map.insert(name.clone(), json!(f32_precision_all(p)));
-                }
-                records.push(LogRecord {
-                    topic: format!("/samples/{}", cond.name),
-                    schema: Schema::SampleTrajectory,
-                    log_time_ns: start + step as u64 * dt_ns,
-                    message: json!({
-                        "iteration": k,
-                        "condition": cond.name,
-                        "sample": n,
-                        "seed": s.seed,
-                        "step": step,
-                        "markers": marker_map,
-                        "pressures": f32_precision_all(&x[pressures.clone()]),
-                        "action": f32_precision_all(s.action(step)),
-                    }),
-                });
-            }
-        }
-        let recording = done
-            .sample_reports
-            .first()
-            .and_then(|r| r.recording.as_ref());
-        if let Some(recording) = recording {
-            for frame in 0..recording.frames.len() {
-                let time = start + (recording.frames[frame].time_s * NS) as u64;
-                records.push(LogRecord {
-                    topic: format!("/scene/{}", cond.name),
-                    schema: Schema::SceneUpdate,
-                    log_time_ns: time,
-                    message: scene_update(recording, frame, time),
-                });
-            }
-        }
     }
-    records.push(log_line(
-        start,
-        summary_text(state, outcome, &(k + 1).to_string(), None),
-    ));
-    records.sort_by_key(|r| r.log_time_ns);
-    records
 }
 
 /// "iteration LABEL: cost ... | policy loss ..." with the wall-clock split when `timings`
