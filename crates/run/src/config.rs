@@ -431,35 +431,23 @@ impl TrainConfig {
         toml::to_string(self).expect("a TrainConfig always serialises to TOML")
     }
 
-    /// Range checks; the message names the offending key.
+    /// Range checks; the message names the offending key. The sections are checked in the
+    /// file's order, and the first error is the one reported.
     pub fn validate(&self) -> Result<(), String> {
-        fn positive(key: &str, v: f64) -> Result<(), String> {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("key `{key}`: must be positive and finite, got {v}"))
-            }
-        }
-        fn non_negative(key: &str, v: f64) -> Result<(), String> {
-            if v >= 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!(
-                    "key `{key}`: must be non-negative and finite, got {v}"
-                ))
-            }
-        }
-        fn at_least(key: &str, v: usize, min: usize) -> Result<(), String> {
-            if v >= min {
-                Ok(())
-            } else {
-                Err(format!("key `{key}`: must be at least {min}, got {v}"))
-            }
-        }
+        self.validate_run_and_demos()?;
+        self.validate_controller()?;
+        self.validate_trajectory()?;
+        self.validate_dynamics()?;
+        self.validate_policy()?;
+        self.validate_badmm()
+    }
+
+    /// `iterations`, `samples`, `conditions` (training placements of the task) and `demos`
+    /// (an oracle assignment needs one demonstration per placement).
+    fn validate_run_and_demos(&self) -> Result<(), String> {
         at_least("iterations", self.iterations, 1)?;
         at_least("samples.per_condition", self.samples.per_condition, 2)?;
-        let task = self.task;
-        crate::conditions::validate(task, &self.conditions, self.local_bound)?;
+        crate::conditions::validate(self.task, &self.conditions, self.local_bound)?;
         if let Selection::Oracle { assignment } = &self.demos.selection {
             if assignment.len() != self.conditions.len() {
                 return Err(format!(
@@ -471,7 +459,11 @@ impl TrainConfig {
                 ));
             }
         }
-        positive("demos.tracking_scale", self.demos.tracking_scale)?;
+        positive("demos.tracking_scale", self.demos.tracking_scale)
+    }
+
+    /// `controller`: its variance and noise, and a schedule that covers the task's horizon.
+    fn validate_controller(&self) -> Result<(), String> {
         positive(
             "controller.initial_variance",
             self.controller.initial_variance,
@@ -481,10 +473,16 @@ impl TrainConfig {
             self.controller.smooth_noise_sigma,
         )?;
         self.controller.schedule(
-            hand_sim::scene::horizon(task),
+            hand_sim::scene::horizon(self.task),
             hand_sim::HandParams::default().control_rate_hz,
             hand_sim::CHAMBERS,
         )?;
+        Ok(())
+    }
+
+    /// `trajectory`: the KL step and the step-multiplier range, the inner iterations and
+    /// the cost weights.
+    fn validate_trajectory(&self) -> Result<(), String> {
         positive("trajectory.base_kl_step", self.trajectory.base_kl_step)?;
         positive(
             "trajectory.min_step_multiplier",
@@ -508,7 +506,11 @@ impl TrainConfig {
         non_negative(
             "trajectory.max_entropy_weight",
             self.trajectory.max_entropy_weight,
-        )?;
+        )
+    }
+
+    /// `dynamics`: the regulariser and the prior's mixture sizes and strength.
+    fn validate_dynamics(&self) -> Result<(), String> {
         positive("dynamics.regularization", self.dynamics.regularization)?;
         at_least("dynamics.max_clusters", self.dynamics.max_clusters, 2)?;
         at_least(
@@ -521,7 +523,12 @@ impl TrainConfig {
             self.dynamics.max_trajectories,
             2,
         )?;
-        positive("dynamics.strength", self.dynamics.strength)?;
+        positive("dynamics.strength", self.dynamics.strength)
+    }
+
+    /// `policy`: the network, its training, and a device the trainer supports (CUDA only
+    /// with libtorch).
+    fn validate_policy(&self) -> Result<(), String> {
         if self.policy.hidden.is_empty() || self.policy.hidden.contains(&0) {
             return Err("key `policy.hidden`: one or more positive layer widths".into());
         }
@@ -549,6 +556,11 @@ impl TrainConfig {
                 "key `policy.device`: \"cuda\" needs `policy.trainer = \"libtorch\"`".into(),
             );
         }
+        Ok(())
+    }
+
+    /// `badmm`: the initial policy weight and the dual steps.
+    fn validate_badmm(&self) -> Result<(), String> {
         positive(
             "badmm.initial_policy_weight",
             self.badmm.initial_policy_weight,
@@ -558,6 +570,35 @@ impl TrainConfig {
             return Err("key `badmm.policy_weight_step`: must be non-negative".into());
         }
         Ok(())
+    }
+}
+
+/// `Ok` if `v` is positive and finite, else the error naming `key`.
+fn positive(key: &str, v: f64) -> Result<(), String> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("key `{key}`: must be positive and finite, got {v}"))
+    }
+}
+
+/// `Ok` if `v` is non-negative and finite, else the error naming `key`.
+fn non_negative(key: &str, v: f64) -> Result<(), String> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!(
+            "key `{key}`: must be non-negative and finite, got {v}"
+        ))
+    }
+}
+
+/// `Ok` if `v` is at least `min`, else the error naming `key`.
+fn at_least(key: &str, v: usize, min: usize) -> Result<(), String> {
+    if v >= min {
+        Ok(())
+    } else {
+        Err(format!("key `{key}`: must be at least {min}, got {v}"))
     }
 }
 
