@@ -106,7 +106,7 @@ pub fn draw_series_legend<'a, 'b: 'a>(chart: &mut SvgChart<'a, 'b>) -> Result<()
 /// The SVG text of a grouped box plot: for each group (x axis, labelled `groups`) one box per
 /// series side by side, filled with the series' colour, with median line, whiskers and
 /// outliers; a legend above the boxes names the series. The y range covers every value and
-/// `y_floor`.
+/// `y_floor` (`box_plot_y_range`); each series' glyphs are `BoxGlyphs`.
 pub fn grouped_box_plot_svg(
     title: &str,
     y_label: &str,
@@ -115,30 +115,7 @@ pub fn grouped_box_plot_svg(
     y_floor: f64,
 ) -> Result<String, RunError> {
     let err = |e: String| RunError::Figure(format!("plotting `{title}`: {e}"));
-    if groups.is_empty() || series.is_empty() {
-        return Err(err("no groups or no series to plot".into()));
-    }
-    if let Some(s) = series.iter().find(|s| s.values.len() != groups.len()) {
-        return Err(err(format!(
-            "series `{}` has {} groups, expected {}",
-            s.name,
-            s.values.len(),
-            groups.len()
-        )));
-    }
-    let all = series
-        .iter()
-        .flat_map(|s| s.values.iter().flatten().copied());
-    let (lo, hi) = all.fold((y_floor, y_floor), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    if !(lo.is_finite() && hi.is_finite()) {
-        return Err(err("non-finite values".into()));
-    }
-    // 5 % padding below, and room above the highest box for the legend.
-    let pad = ((hi - lo) * 0.05).max(1.0);
-    let (y_lo, y_hi) = (
-        lo - pad,
-        hi + pad + 0.1 * (series.len() as f64) * (hi - lo).max(1.0),
-    );
+    let (y_lo, y_hi) = box_plot_y_range(groups, series, y_floor).map_err(err)?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (1000, 560)).into_drawing_area();
@@ -163,56 +140,27 @@ pub fn grouped_box_plot_svg(
         let slot = 0.8 / series.len() as f64;
         for (k, s) in series.iter().enumerate() {
             let color = s.color;
-            let mut boxes = Vec::new();
-            let mut lines = Vec::new();
-            let mut dots = Vec::new();
+            let mut glyphs = BoxGlyphs::default();
             for (g, values) in s.values.iter().enumerate() {
                 let Some(b) = BoxStats::new(values) else {
                     continue;
                 };
                 let centre = g as f64 - 0.4 + slot * (k as f64 + 0.5);
-                let (x0, x1) = (centre - 0.4 * slot, centre + 0.4 * slot);
-                boxes.push(Rectangle::new(
-                    [(x0, b.q3), (x1, b.q1)],
-                    color.mix(0.75).filled(),
-                ));
-                boxes.push(Rectangle::new(
-                    [(x0, b.q3), (x1, b.q1)],
-                    BLACK.stroke_width(1),
-                ));
-                lines.push(PathElement::new(
-                    vec![(x0, b.median), (x1, b.median)],
-                    BLACK.stroke_width(2),
-                ));
-                lines.push(PathElement::new(
-                    vec![(centre, b.q3), (centre, b.whisker_high)],
-                    BLACK,
-                ));
-                lines.push(PathElement::new(
-                    vec![(centre, b.q1), (centre, b.whisker_low)],
-                    BLACK,
-                ));
-                for w in [b.whisker_low, b.whisker_high] {
-                    lines.push(PathElement::new(
-                        vec![(centre - 0.2 * slot, w), (centre + 0.2 * slot, w)],
-                        BLACK,
-                    ));
-                }
-                dots.extend(
-                    b.outliers
-                        .iter()
-                        .map(|&v| Circle::new((centre, v), 3, color.stroke_width(1))),
-                );
+                glyphs.add(&b, centre, slot, color);
             }
             chart
-                .draw_series(boxes)
+                .draw_series(glyphs.boxes)
                 .map_err(|e| err(e.to_string()))?
                 .label(s.name.as_str())
                 .legend(move |(x, y)| {
                     Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.mix(0.75).filled())
                 });
-            chart.draw_series(lines).map_err(|e| err(e.to_string()))?;
-            chart.draw_series(dots).map_err(|e| err(e.to_string()))?;
+            chart
+                .draw_series(glyphs.lines)
+                .map_err(|e| err(e.to_string()))?;
+            chart
+                .draw_series(glyphs.dots)
+                .map_err(|e| err(e.to_string()))?;
         }
         // Group names under the axis, centred on each group.
         let label_style = ("sans-serif", 16)
@@ -228,6 +176,89 @@ pub fn grouped_box_plot_svg(
         root.present().map_err(|e| err(e.to_string()))?;
     }
     Ok(svg)
+}
+
+/// The y range of a grouped box plot, after checking that there are groups and series and
+/// that every series has one set of values per group: the values' range and `y_floor`, with
+/// 5 % padding (at least 1) below and, above the highest box, room for the legend
+/// (0.1 · range per series).
+fn box_plot_y_range(
+    groups: &[String],
+    series: &[BoxSeries],
+    y_floor: f64,
+) -> Result<(f64, f64), String> {
+    if groups.is_empty() || series.is_empty() {
+        return Err("no groups or no series to plot".into());
+    }
+    if let Some(s) = series.iter().find(|s| s.values.len() != groups.len()) {
+        return Err(format!(
+            "series `{}` has {} groups, expected {}",
+            s.name,
+            s.values.len(),
+            groups.len()
+        ));
+    }
+    let all = series
+        .iter()
+        .flat_map(|s| s.values.iter().flatten().copied());
+    let (lo, hi) = all.fold((y_floor, y_floor), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err("non-finite values".into());
+    }
+    let pad = ((hi - lo) * 0.05).max(1.0);
+    Ok((
+        lo - pad,
+        hi + pad + 0.1 * (series.len() as f64) * (hi - lo).max(1.0),
+    ))
+}
+
+/// The glyphs of one series' boxes, drawn as three series so that the legend shows the box:
+/// the filled and outlined boxes, the median, whisker and cap lines, and the outlier dots.
+#[derive(Default)]
+struct BoxGlyphs {
+    boxes: Vec<Rectangle<(f64, f64)>>,
+    lines: Vec<PathElement<(f64, f64)>>,
+    dots: Vec<Circle<(f64, f64), i32>>,
+}
+
+impl BoxGlyphs {
+    /// One box at x = `centre`, 0.8 of the series' `slot` wide: q1..q3 filled with `color`
+    /// and outlined, the median as a thick line, whiskers from the box to the whisker ends
+    /// with caps 0.4 slot wide, and each outlier as a circle.
+    fn add(&mut self, b: &BoxStats, centre: f64, slot: f64, color: RGBColor) {
+        let (x0, x1) = (centre - 0.4 * slot, centre + 0.4 * slot);
+        self.boxes.push(Rectangle::new(
+            [(x0, b.q3), (x1, b.q1)],
+            color.mix(0.75).filled(),
+        ));
+        self.boxes.push(Rectangle::new(
+            [(x0, b.q3), (x1, b.q1)],
+            BLACK.stroke_width(1),
+        ));
+        self.lines.push(PathElement::new(
+            vec![(x0, b.median), (x1, b.median)],
+            BLACK.stroke_width(2),
+        ));
+        self.lines.push(PathElement::new(
+            vec![(centre, b.q3), (centre, b.whisker_high)],
+            BLACK,
+        ));
+        self.lines.push(PathElement::new(
+            vec![(centre, b.q1), (centre, b.whisker_low)],
+            BLACK,
+        ));
+        for w in [b.whisker_low, b.whisker_high] {
+            self.lines.push(PathElement::new(
+                vec![(centre - 0.2 * slot, w), (centre + 0.2 * slot, w)],
+                BLACK,
+            ));
+        }
+        self.dots.extend(
+            b.outliers
+                .iter()
+                .map(|&v| Circle::new((centre, v), 3, color.stroke_width(1))),
+        );
+    }
 }
 
 /// Writes [`grouped_box_plot_svg`] to `path` atomically.

@@ -279,8 +279,13 @@ fn solid(lines: Vec<(String, Vec<(f64, f64)>)>) -> Vec<Line> {
         .collect()
 }
 
-/// The panels of the learning curves: title, y axis, lines, log scale.
-fn learning_panels(history: &RunHistory) -> Vec<(String, String, Vec<Line>, bool)> {
+/// A panel of the learning curves: title, y axis, lines, log scale.
+type Panel = (String, String, Vec<Line>, bool);
+
+/// The panels of the learning curves: the samples' cost, the KL of the update against its
+/// budget ([`kl_panel`]), η, the policy loss ([`policy_loss_panel`]), then one panel per
+/// task measure ([`measure_panel`]).
+fn learning_panels(history: &RunHistory) -> Vec<Panel> {
     let mut panels = vec![
         (
             "mean LfD cost of the samples".to_string(),
@@ -288,78 +293,90 @@ fn learning_panels(history: &RunHistory) -> Vec<(String, String, Vec<Line>, bool
             solid(per_condition(history, |c| Some(c.mean_cost))),
             true,
         ),
-        {
-            let mut lines = solid(per_condition(history, |c| Some(c.kl)));
-            for (k, (name, points)) in per_condition(history, |c| Some(c.kl_budget))
-                .into_iter()
-                .enumerate()
-            {
-                lines.push(Line {
-                    name: format!("{name} budget"),
-                    color: series_color(k),
-                    dashed: true,
-                    points,
-                });
-            }
-            (
-                "KL of the trajectory update (dashed: budget)".into(),
-                "KL (nats)".into(),
-                lines,
-                true,
-            )
-        },
+        kl_panel(history),
         (
             "dual variable η".into(),
             "η".into(),
             solid(per_condition(history, |c| Some(c.eta))),
             true,
         ),
-        (
-            "policy loss".into(),
-            "loss".into(),
-            vec![Line {
-                name: "policy".into(),
-                color: series_color(0),
-                dashed: false,
-                points: history
-                    .metrics
-                    .iter()
-                    .filter_map(|m| {
-                        let loss = m.policy_loss.filter(|l| l.is_finite())?;
-                        Some((m.iteration as f64, loss))
-                    })
-                    .collect(),
-            }],
-            true,
-        ),
+        policy_loss_panel(history),
     ];
     for measure in measure_names(history) {
-        let mut lines = solid(per_condition(history, |c| {
-            c.measures.get(&measure).copied()
-        }));
-        for line in &mut lines {
-            line.name = format!("{} samples", line.name);
-        }
-        for (k, (name, points)) in
-            per_condition(history, |c| c.policy_measures.get(&measure).copied())
-                .into_iter()
-                .enumerate()
-        {
-            lines.push(Line {
-                name: format!("{name} policy"),
-                color: series_color(k),
-                dashed: true,
-                points,
-            });
-        }
-        panels.push((
-            format!("{measure} (solid: controller samples, dashed: policy)"),
-            measure_unit(&measure),
-            lines,
-            false,
-        ));
+        panels.push(measure_panel(history, &measure));
     }
     panels
+}
+
+/// `lines` followed by a dashed line per condition, in the condition's colour, named
+/// "NAME SUFFIX".
+fn push_dashed(lines: &mut Vec<Line>, dashed: Vec<(String, Vec<(f64, f64)>)>, suffix: &str) {
+    for (k, (name, points)) in dashed.into_iter().enumerate() {
+        lines.push(Line {
+            name: format!("{name} {suffix}"),
+            color: series_color(k),
+            dashed: true,
+            points,
+        });
+    }
+}
+
+/// Each condition's KL of the trajectory update (solid) against its budget (dashed).
+fn kl_panel(history: &RunHistory) -> Panel {
+    let mut lines = solid(per_condition(history, |c| Some(c.kl)));
+    push_dashed(
+        &mut lines,
+        per_condition(history, |c| Some(c.kl_budget)),
+        "budget",
+    );
+    (
+        "KL of the trajectory update (dashed: budget)".into(),
+        "KL (nats)".into(),
+        lines,
+        true,
+    )
+}
+
+/// The policy loss of the iterations that updated the policy.
+fn policy_loss_panel(history: &RunHistory) -> Panel {
+    (
+        "policy loss".into(),
+        "loss".into(),
+        vec![Line {
+            name: "policy".into(),
+            color: series_color(0),
+            dashed: false,
+            points: history
+                .metrics
+                .iter()
+                .filter_map(|m| {
+                    let loss = m.policy_loss.filter(|l| l.is_finite())?;
+                    Some((m.iteration as f64, loss))
+                })
+                .collect(),
+        }],
+        true,
+    )
+}
+
+/// One task measure per condition: the controller samples' mean (solid) and the policy's
+/// (dashed), on a linear scale.
+fn measure_panel(history: &RunHistory, measure: &str) -> Panel {
+    let mut lines = solid(per_condition(history, |c| c.measures.get(measure).copied()));
+    for line in &mut lines {
+        line.name = format!("{} samples", line.name);
+    }
+    push_dashed(
+        &mut lines,
+        per_condition(history, |c| c.policy_measures.get(measure).copied()),
+        "policy",
+    );
+    (
+        format!("{measure} (solid: controller samples, dashed: policy)"),
+        measure_unit(measure),
+        lines,
+        false,
+    )
 }
 
 /// The axis label of a task measure, with its unit from its name's suffix.
