@@ -152,31 +152,34 @@ impl TrainCli {
     }
 }
 
+/// `gps-cli train`: prints the effective config, or trains and prints the summary (as JSON
+/// with `--json`, as one line unless `--quiet`).
+fn train(train: TrainCli) -> Result<(), CliError> {
+    let args = train.request();
+    if train.print_config {
+        stdout::write(&gps_run::train::effective_config(&args)?.to_toml())?;
+        return Ok(());
+    }
+    let summary = gps_run::train::run(&args)?;
+    if train.json {
+        stdout::write(&format!(
+            "{}\n",
+            serde_json::to_string(&summary).map_err(CliError::json("the training summary"))?
+        ))?;
+    } else if !train.quiet {
+        stdout::write(&format!(
+            "trained {} iterations in {:.1} s; policy at {}\n",
+            summary.completed_iterations,
+            summary.wall_seconds,
+            args.out.join("policy.json").display()
+        ))?;
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
-        Command::Train(train) => {
-            let args = train.request();
-            if train.print_config {
-                stdout::write(&gps_run::train::effective_config(&args)?.to_toml())?;
-                return Ok(());
-            }
-            let summary = gps_run::train::run(&args)?;
-            if train.json {
-                stdout::write(&format!(
-                    "{}\n",
-                    serde_json::to_string(&summary)
-                        .map_err(CliError::json("the training summary"))?
-                ))?;
-            } else if !train.quiet {
-                stdout::write(&format!(
-                    "trained {} iterations in {:.1} s; policy at {}\n",
-                    summary.completed_iterations,
-                    summary.wall_seconds,
-                    args.out.join("policy.json").display()
-                ))?;
-            }
-            Ok(())
-        }
+        Command::Train(args) => train(args),
         Command::Eval {
             task,
             run,
