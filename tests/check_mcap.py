@@ -3,7 +3,7 @@
 and the `jsonschema` validator (both installed into .venv by scripts/setup.sh).
 
     check_mcap.py RUN.mcap --conditions train_cw,train_ccw,train_elsewhere --iterations N \
-        [--foxglove-schemas tests/foxglove/jsonschema]
+        [--rollouts-every K] [--foxglove-schemas tests/foxglove/jsonschema]
 
 Checks:
 - the file reads both through its summary/index (CRCs validated) and as a plain record
@@ -20,7 +20,9 @@ Checks:
   also valid against Foxglove's own schema of that name, not only against the copy the log
   carries;
 - /metrics, /log and each /correspondence/<c> hold one message per iteration, in order;
-  /samples/<c> and /scene/<c> hold at least one message per iteration;
+  /samples/<c> and /scene/<c> hold at least one message per iteration that keeps its rollouts
+  (with --rollouts-every K, the run's `[log] rollouts_every`: the multiples of K and the last;
+  default 1, every iteration);
 - per channel, sequence numbers count up from 0 and log times never decrease.
 
 Prints one JSON line with the message count per topic; exits 1 with a message naming the
@@ -128,7 +130,7 @@ def first_error(v, body):
     return errors[0] if errors else None
 
 
-def check(path, conditions, iterations, foxglove_schemas=None):
+def check(path, conditions, iterations, foxglove_schemas=None, rollouts_every=1):
     summary, messages = indexed_messages(path)
     schemas, channels, stream_messages = streamed(path)
     if sorted(messages) != sorted(stream_messages):
@@ -202,17 +204,19 @@ def check(path, conditions, iterations, foxglove_schemas=None):
         counts[topic] += 1
         if "iteration" in body:
             per_iteration[topic].append(body["iteration"])
+    # The iterations whose rollout topics the run kept (`[log] rollouts_every`).
+    kept = [k for k in range(iterations) if k % rollouts_every == 0 or k == iterations - 1]
     for topic in topics:
         seen = per_iteration[topic]
         if topic in ("/metrics",) or topic.startswith("/correspondence/"):
             if seen != list(range(iterations)):
                 raise CheckFailed(f"{topic}: iterations {seen}, expected 0..{iterations - 1} once each")
-        elif topic.startswith("/samples/") and sorted(set(seen)) != list(range(iterations)):
-            raise CheckFailed(f"{topic}: messages for iterations {sorted(set(seen))}, expected 0..{iterations - 1}")
+        elif topic.startswith("/samples/") and sorted(set(seen)) != kept:
+            raise CheckFailed(f"{topic}: messages for iterations {sorted(set(seen))}, expected {kept}")
         if topic in ("/log",) and counts[topic] != iterations:
             raise CheckFailed(f"{topic}: {counts[topic]} messages, expected one per iteration ({iterations})")
-        if topic.startswith("/scene/") and counts[topic] < iterations:
-            raise CheckFailed(f"{topic}: {counts[topic]} messages, expected at least {iterations}")
+        if topic.startswith("/scene/") and counts[topic] < len(kept):
+            raise CheckFailed(f"{topic}: {counts[topic]} messages, expected at least {len(kept)}")
     return counts, foxglove_version, sorted(set(foxglove) & topics)
 
 
@@ -221,6 +225,7 @@ def main():
     parser.add_argument("mcap")
     parser.add_argument("--conditions", required=True, help="comma-separated training conditions")
     parser.add_argument("--iterations", required=True, type=int)
+    parser.add_argument("--rollouts-every", type=int, default=1)
     parser.add_argument(
         "--foxglove-schemas",
         metavar="DIR",
@@ -229,7 +234,8 @@ def main():
     args = parser.parse_args()
     try:
         counts, foxglove_version, foxglove_topics = check(
-            args.mcap, [c for c in args.conditions.split(",") if c], args.iterations, args.foxglove_schemas
+            args.mcap, [c for c in args.conditions.split(",") if c], args.iterations, args.foxglove_schemas,
+            args.rollouts_every
         )
     except CheckFailed as e:
         print(f"check_mcap: {args.mcap}: {e}", file=sys.stderr)

@@ -37,11 +37,17 @@ fn foxglove_schemas() -> PathBuf {
 
 /// Runs the checker on `mcap` for the valve's training conditions, with Foxglove's schemas.
 fn check_mcap(mcap: &Path) -> Run {
+    check_mcap_of(mcap, ITERATIONS, 1)
+}
+
+/// [`check_mcap`] of a run of `iterations` with `[log] rollouts_every = every`.
+fn check_mcap_of(mcap: &Path, iterations: usize, every: usize) -> Run {
     let output = Command::new(python())
         .arg(project_root().join("tests/check_mcap.py"))
         .arg(mcap)
         .args(["--conditions", &VALVE_TRAIN.join(",")])
-        .args(["--iterations", &ITERATIONS.to_string()])
+        .args(["--iterations", &iterations.to_string()])
+        .args(["--rollouts-every", &every.to_string()])
         .arg("--foxglove-schemas")
         .arg(foxglove_schemas())
         .output()
@@ -498,4 +504,14 @@ fn rollouts_every_keeps_the_rollouts_of_every_nth_and_the_last_iteration() {
         .filter(|(t, _, _)| t.starts_with("/scene/"))
         .count();
     assert_eq!(scene_messages, default_scenes / ITERATIONS * 2);
+    // The independent reader agrees, told the run's rollouts_every, and refuses the log as a
+    // run that kept every iteration's rollouts.
+    check_mcap_of(&out.join("run.mcap"), 3, 2).expect_success("check_mcap.py --rollouts-every 2");
+    let every = check_mcap_of(&out.join("run.mcap"), 3, 1);
+    assert!(!every.status.success());
+    assert!(
+        every.stderr.contains("expected [0, 1, 2]"),
+        "{}",
+        every.stderr
+    );
 }
