@@ -80,14 +80,6 @@ pub struct LogRecord {
     pub message: serde_json::Value,
 }
 
-impl LogRecord {
-    /// Whether this is a rollout message (`/samples/<c>` or `/scene/<c>`), which `[log]
-    /// rollouts_every` may leave out of an iteration ([`crate::log_settings`]).
-    pub fn is_rollout(&self) -> bool {
-        matches!(self.schema, Schema::SampleTrajectory | Schema::SceneUpdate)
-    }
-}
-
 /// A Foxglove timestamp `{sec, nsec}`.
 pub fn timestamp(ns: u64) -> serde_json::Value {
     serde_json::json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})

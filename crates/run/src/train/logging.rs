@@ -139,13 +139,16 @@ fn mean_measures(rollouts: &[EpisodeReport]) -> serde_json::Map<String, Value> {
     means
 }
 
-/// Every record of iteration `k`.
+/// Every record of iteration `k`; the rollout topics only with `rollouts` (`[log]
+/// rollouts_every`, [`crate::log_settings`]), so that an iteration that does not keep them
+/// does not build them.
 pub fn iteration_records(
     scene: &Scene,
     state: &TrainState,
     outcome: &IterationOutcome,
     k: usize,
     demo_names: &[String],
+    rollouts: bool,
 ) -> Vec<LogRecord> {
     let start = iteration_start_ns(scene, k);
     let mut records = vec![metrics_record(state, outcome, k, start)];
@@ -158,23 +161,8 @@ pub fn iteration_records(
             start,
             demo_names,
         ));
-        for (n, s) in done.samples.iter().enumerate() {
-            push_sample_records(&mut records, scene, &cond.name, k, n, s, start);
-        }
-        let recording = done
-            .sample_reports
-            .first()
-            .and_then(|r| r.recording.as_ref());
-        if let Some(recording) = recording {
-            for frame in 0..recording.frames.len() {
-                let time = start + (recording.frames[frame].time_s * NS) as u64;
-                records.push(LogRecord {
-                    topic: format!("/scene/{}", cond.name),
-                    schema: Schema::SceneUpdate,
-                    log_time_ns: time,
-                    message: scene_update(recording, frame, time),
-                });
-            }
+        if rollouts {
+            push_rollout_records(&mut records, scene, &cond.name, done, k, start);
         }
     }
     records.push(log_line(
@@ -266,6 +254,36 @@ fn correspondence_record(
             "weights": rows,
             "mean_weights": mean,
         }),
+    }
+}
+
+/// The rollout records of condition `name` at iteration `k`: every sample's every step
+/// (`/samples/<c>`) and the 3D scene of its first sample (`/scene/<c>`).
+fn push_rollout_records(
+    records: &mut Vec<LogRecord>,
+    scene: &Scene,
+    name: &str,
+    done: &gps::ConditionOutcome<EpisodeReport>,
+    k: usize,
+    start: u64,
+) {
+    for (n, s) in done.samples.iter().enumerate() {
+        push_sample_records(records, scene, name, k, n, s, start);
+    }
+    let recording = done
+        .sample_reports
+        .first()
+        .and_then(|r| r.recording.as_ref());
+    if let Some(recording) = recording {
+        for frame in 0..recording.frames.len() {
+            let time = start + (recording.frames[frame].time_s * NS) as u64;
+            records.push(LogRecord {
+                topic: format!("/scene/{name}"),
+                schema: Schema::SceneUpdate,
+                log_time_ns: time,
+                message: scene_update(recording, frame, time),
+            });
+        }
     }
 }
 

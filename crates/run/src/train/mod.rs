@@ -477,10 +477,9 @@ fn save_iteration(
     log: &mut runlog::McapLog,
 ) -> Result<(), RunError> {
     let config = &inputs.config;
-    let mut records = logging::iteration_records(&inputs.scene, state, outcome, k, demo_names);
-    if !config.log.keeps_rollouts(k, config.iterations) {
-        records.retain(|r| !r.is_rollout());
-    }
+    let rollouts = config.log.keeps_rollouts(k, config.iterations);
+    let records =
+        logging::iteration_records(&inputs.scene, state, outcome, k, demo_names, rollouts);
     log.extend(&records)?;
     let level = if k + 1 == config.iterations {
         runlog::Level::Final
