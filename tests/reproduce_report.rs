@@ -37,7 +37,7 @@ const BOTTLE_METHODS: [&str; 3] = ["ours", "ours_mdgps", "hand_designed"];
 const VALVE_TEST: [&str; 4] = ["test_a", "test_b", "test_c", "test_d"];
 /// The valve is evaluated at every placement: training (the paper's likely protocol),
 /// test (the claims), validation and extra training (ours_dense's), in the scene's order.
-const VALVE_PLACEMENTS: [&str; 17] = [
+const VALVE_PLACEMENTS: [&str; 19] = [
     "train_cw",
     "train_ccw",
     "train_elsewhere",
@@ -55,6 +55,8 @@ const VALVE_PLACEMENTS: [&str; 17] = [
     "extra_b",
     "extra_c",
     "extra_d",
+    "extra_e",
+    "extra_f",
 ];
 const ABACUS_PLACEMENTS: [&str; 3] = ["yellow_at_index", "yellow_at_middle", "yellow_at_ring"];
 /// The bottle is evaluated at its training and validation placements too; its claims use

@@ -134,10 +134,12 @@ fn bottle_placement(name: &str, split: Split, x: f64, y: f64, purpose: &'static 
 /// ±0.8 cm. Settings are chosen on training and validation placements; the test placements
 /// are for the report.
 ///
-/// The valve's extra training placements (`extra_a`-`extra_d`, after the validation ones)
-/// fill the 1.5 cm grid's gaps beyond the paper's three, at -3.375, -1.875, -0.375 and 2.625
-/// cm: half way between a validation and a test offset, so neither split gains a training
-/// placement. Only a method that lists them in `conditions` (`ours_dense`) trains there.
+/// The valve's extra training placements (`extra_a`-`extra_f`, after the validation ones)
+/// fill the gaps between the paper's three, at -3.375, -1.875, -0.375, 2.625, 0.375 and
+/// 3.375 cm (the last two appended later, so the first four keep their indices), so that no
+/// two neighbouring training offsets are more than 1.5 cm apart: each lies half way between a
+/// validation and a test offset, so neither split gains a training placement. Only a method
+/// that lists them in `conditions` (`ours_dense`) trains there.
 pub fn placements(task: Task) -> Vec<Placement> {
     match task {
         Task::Valve => VALVE_PLACEMENTS
@@ -159,7 +161,7 @@ pub fn placements(task: Task) -> Vec<Placement> {
 
 /// The valve's placements, in condition order: (name, split, valve x, the wrist's offset
 /// along the lever, purpose); see [`placements`].
-const VALVE_PLACEMENTS: [(&str, Split, f64, f64, &str); 17] = [
+const VALVE_PLACEMENTS: [(&str, Split, f64, f64, &str); 19] = [
     (
         "train_cw",
         Split::Train,
@@ -298,6 +300,22 @@ const VALVE_PLACEMENTS: [(&str, Split, f64, f64, &str); 17] = [
         0.02625,
         "fingers at x = -0.01875..0.07125: index (-0.01875) clockwise, middle \
          (0.01125) anticlockwise; ring and little miss",
+    ),
+    (
+        "extra_e",
+        Split::ExtraTrain,
+        0.0,
+        0.00375,
+        "fingers at x = -0.04125..0.04875: middle (-0.01125) clockwise, ring \
+         (0.01875) anticlockwise; index and little miss",
+    ),
+    (
+        "extra_f",
+        Split::ExtraTrain,
+        0.0,
+        0.03375,
+        "fingers at x = -0.01125..0.07875: index (-0.01125) clockwise, middle \
+         (0.01875) anticlockwise; ring and little miss",
     ),
 ];
 
@@ -1095,7 +1113,7 @@ mod tests {
         // The extra training placements sit half way between a validation and a test offset,
         // so that neither held-out split gains a training placement nearer than 0.375 cm.
         let extra = offsets_cm(Task::Valve, Split::ExtraTrain);
-        assert_eq!(extra, [-3.38, -1.88, -0.38, 2.63]);
+        assert_eq!(extra, [-3.38, -1.88, -0.38, 2.63, 0.38, 3.38]);
         for held_out in [Split::Validation, Split::Test] {
             for h in offsets_cm(Task::Valve, held_out) {
                 assert!(

@@ -90,6 +90,9 @@ fn valve_rollouts_are_bit_identical_to_the_pinned_ones() {
             0xdbd165bf41bd2090,
             0x57bbe46793fae48d,
             0xaf68df02f66dbcfa,
+            // extra_e and extra_f (appended later, so the others keep their indices).
+            0x30fee13f1756d99b,
+            0xfcb9c810e010a0bd,
             // The noisy feedback policy at condition 0.
             0xe13d99edaac78d0f,
         ],
