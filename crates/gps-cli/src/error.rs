@@ -1,14 +1,13 @@
 //! The errors gps-cli reports to its user: each names the file or key and what was expected,
 //! and keeps the error it comes from (I/O, JSON, the simulator, libtorch, the numerics) as its
-//! source. A training run's and an evaluation's errors are gps-run's [`RunError`] and
-//! gps-eval's [`EvalError`], kept as they are; the variants here are the command line's own
-//! and reproduce's.
+//! source. A training run's, an evaluation's and a reproduce's errors are gps-run's
+//! [`RunError`], gps-eval's [`EvalError`] and gps-reproduce's [`ReproduceError`], kept as they
+//! are; the variants here are the command line's own.
 
-use std::path::PathBuf;
 use thiserror::Error;
 
 use gps_eval::EvalError;
-use gps_run::error::Cause;
+use gps_reproduce::ReproduceError;
 use gps_run::RunError;
 
 #[derive(Debug, Error)]
@@ -19,18 +18,17 @@ pub enum CliError {
     /// An evaluation's error (its settings, the run it reads, its figures), as it is.
     #[error(transparent)]
     Eval(#[from] EvalError),
-    /// A reproduce config is wrong: a sweep file's key, or an overlay (a method's variant, a
-    /// local bound's) that cannot be written as TOML.
-    #[error("{file}: {message}")]
-    Config { file: String, message: String },
+    /// A reproduce's error (its settings, a sweep file, its output folder, a worker, Slurm),
+    /// as it is.
+    #[error(transparent)]
+    Reproduce(#[from] ReproduceError),
     /// A value on the command line is wrong; the message names the flag.
     #[error("{0}")]
     Usage(String),
     /// A motion-capture recording cannot be imported (mocap's error names the file).
     #[error("{0}")]
     Import(#[from] mocap::ImportError),
-    /// A step of the command failed that is none of the above: writing to standard output,
-    /// starting or waiting for a worker process, writing reproduce's JSON or figures.
+    /// A step of the command failed that is none of the above: writing to standard output.
     #[error("{0}")]
     Failed(String),
     /// A reproduce finished with failed jobs; the report names each job's error.
@@ -78,6 +76,18 @@ fn eval_exit_code(error: &EvalError) -> u8 {
     }
 }
 
+/// The exit code of a reproduce's error: a run's or an evaluation's as [`run_exit_code`] and
+/// [`eval_exit_code`] say; a bad setting or config is input to fix; a failed step a runtime
+/// failure.
+fn reproduce_exit_code(error: &ReproduceError) -> u8 {
+    match error {
+        ReproduceError::Run(e) => run_exit_code(e),
+        ReproduceError::Eval(e) => eval_exit_code(e),
+        ReproduceError::Config { .. } | ReproduceError::Usage(_) => exit_code::BAD_INPUT,
+        ReproduceError::Failed(_) => exit_code::RUNTIME,
+    }
+}
+
 impl CliError {
     /// The exit code of the process that ends with this error: the one place that maps errors
     /// to [`exit_code`]s, so that scripts can tell input to fix from a run that broke down.
@@ -85,19 +95,12 @@ impl CliError {
         match self {
             CliError::Run(e) => run_exit_code(e),
             CliError::Eval(e) => eval_exit_code(e),
-            CliError::Config { .. }
-            | CliError::Usage(_)
-            | CliError::Import(_)
-            | CliError::JobsFailed(_) => exit_code::BAD_INPUT,
+            CliError::Reproduce(e) => reproduce_exit_code(e),
+            CliError::Usage(_) | CliError::Import(_) | CliError::JobsFailed(_) => {
+                exit_code::BAD_INPUT
+            }
             CliError::Failed(_) => exit_code::RUNTIME,
         }
-    }
-
-    /// An error about the file or folder at `path` ([`RunError::file`]): `cause` is the
-    /// error met there (I/O, JSON, TOML) or a message saying what was wrong and what was
-    /// expected.
-    pub fn file(path: impl Into<PathBuf>, cause: impl Into<Cause>) -> Self {
-        CliError::Run(RunError::file(path, cause))
     }
 
     /// For `map_err`: a JSON serialisation error while writing `what` ([`RunError::json`]).

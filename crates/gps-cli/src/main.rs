@@ -1,14 +1,15 @@
 //! gps-cli: learn dexterous manipulation for a soft robot hand from object-centric
 //! demonstrations by guided policy search (Gupta, Eppner, Levine, Abbeel, IROS 2016).
 //!
-//! Arguments are parsed once into typed settings here; `train`, `eval` and `plot` hand them
-//! to the library crates (gps-run's `TrainRequest`, gps-eval's `EvalArgs` and
-//! `HandDesignedArgs`), while `reproduce` and `import-demo` are still modules of the binary.
+//! Arguments are parsed once into typed settings here; `train`, `eval`, `plot` and
+//! `reproduce` hand them to the library crates (gps-run's `TrainRequest`, gps-eval's
+//! `EvalArgs` and `HandDesignedArgs`, gps-reproduce's `ReproduceArgs`), while `import-demo`
+//! is still a module of the binary.
 
 mod cli_values;
 mod error;
 mod import_demo;
-mod reproduce;
+mod reproduce_args;
 mod stdout;
 
 use clap::{Args, Parser, Subcommand};
@@ -82,7 +83,7 @@ enum Command {
     },
     /// Train and evaluate every method on every task and write the paper's tables, figure
     /// and claim checks (Markdown, CSV, JSON, SVG), locally or as a Slurm array job.
-    Reproduce(reproduce::cli::ReproduceCli),
+    Reproduce(reproduce_args::ReproduceCli),
     /// Draw a training run's learning curves and correspondence weights (SVG) into
     /// RUN/plots/ (also done at the end of every `train`).
     Plot {
@@ -234,7 +235,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             }
             Ok(())
         }
-        Command::Reproduce(args) => reproduce::cli::run(args),
+        Command::Reproduce(args) => reproduce_args::run(args),
         Command::Plot { run } => {
             for path in gps_run::run_plots::write_plots(&run)? {
                 stdout::write(&format!("{}\n", path.display()))?;

@@ -1,14 +1,15 @@
 //! The `gps-cli reproduce` command line: its arguments, which way of running they select
-//! (a local pool, a Slurm array, one job, collecting a report), and what it prints.
+//! (a local pool, a Slurm array, one job, collecting a report) in gps-reproduce, and what it
+//! prints.
 
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use super::slurm::Resources;
-use super::{Executor, Finished, ReproduceArgs, ReproduceSummary, SlurmRun};
 use crate::error::CliError;
 use crate::stdout;
+use gps_reproduce::slurm::Resources;
+use gps_reproduce::{Executor, Finished, ReproduceArgs, ReproduceSummary, SlurmRun};
 
 /// Train and evaluate every method on every task and write the paper's tables, figure and
 /// claim checks (Markdown, CSV, JSON, SVG).
@@ -32,7 +33,7 @@ pub struct ReproduceCli {
     #[arg(long, default_value_t = 1000)]
     seed: u64,
     /// Training seeds, comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = super::DEFAULT_SEEDS)]
+    #[arg(long, value_delimiter = ',', default_values_t = gps_reproduce::DEFAULT_SEEDS)]
     seeds: Vec<u64>,
     /// Tasks, comma-separated (default: valve,abacus,bottle): the report then has
     /// these tasks' tables and claims only.
@@ -166,16 +167,16 @@ impl ReproduceCli {
 /// Runs `gps-cli reproduce` with these arguments.
 pub fn run(cli: ReproduceCli) -> Result<(), CliError> {
     if let Some(k) = cli.job {
-        return super::run_job(&cli.out, k);
+        return Ok(gps_reproduce::run_job(&cli.out, k)?);
     }
     let slurm = cli.slurm_run()?;
     if cli.collect {
-        return print_report(&cli.out, &super::collect(&cli.out)?);
+        return print_report(&cli.out, &gps_reproduce::collect(&cli.out)?);
     }
     if cli.resubmit_failed {
         return print_finished(
             &cli.out,
-            super::resubmit_failed(&cli.out, &slurm, cli.quiet)?,
+            gps_reproduce::resubmit_failed(&cli.out, &slurm, cli.quiet)?,
         );
     }
     let executor = if cli.slurm {
@@ -187,7 +188,7 @@ pub fn run(cli: ReproduceCli) -> Result<(), CliError> {
             }),
         }
     };
-    let finished = super::run(&ReproduceArgs {
+    let finished = gps_reproduce::run(&ReproduceArgs {
         out: cli.out.clone(),
         samples: cli.samples,
         quick: cli.quick,

@@ -6,8 +6,8 @@
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-use super::plan::{evaluation_placements, Job, Layout, Plan};
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::{evaluation_placements, Job, Layout, Plan};
 use gps_eval::baselines::{evaluate_hand_designed, MethodKind};
 use gps_eval::eval::{evaluate_run, EvalArgs, EvalSettings};
 use gps_eval::report::EvalReport;
@@ -23,7 +23,7 @@ pub struct JobOutcome {
     /// crosses the test placements' offsets) and for the abacus (no placement axis).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curve: Option<EvalReport>,
-    /// A local-bound job ([`super::local_bound`]): the distilled policy at the job's
+    /// A local-bound job ([`crate::local_bound`]): the distilled policy at the job's
     /// placement; `report` then holds its noise-free controller's evaluation there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bound_policy: Option<EvalReport>,
@@ -35,9 +35,9 @@ pub struct JobOutcome {
 
 /// Trains (if the method is trained) and evaluates job `index` of `plan`, then writes its eval
 /// report and its outcome.
-pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, CliError> {
+pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, ReproduceError> {
     let job = plan.jobs.get(index).ok_or_else(|| {
-        CliError::Usage(format!(
+        ReproduceError::Usage(format!(
             "--job {index}: the plan in {} has {} jobs (0 to {})",
             layout.plan().display(),
             plan.jobs.len(),
@@ -85,7 +85,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
             })?;
             let train_seconds = started.elapsed().as_secs_f64();
             if let Some(placement) = &bound_at {
-                let bound = super::local_bound::evaluate(job.task, &run_dir, placement, &settings)?;
+                let bound = crate::local_bound::evaluate(job.task, &run_dir, placement, &settings)?;
                 bound_policy = Some(bound.policy);
                 (bound.controller, None, train_seconds)
             } else {
@@ -111,7 +111,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
         }
     };
     if report.method != method.method {
-        return Err(CliError::Usage(format!(
+        return Err(ReproduceError::Usage(format!(
             "{}: the trained run reports method `{}` (its config does not select the `{}` variant)",
             job.name(),
             report.method,
@@ -126,22 +126,22 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
         train_seconds,
         eval_seconds: started.elapsed().as_secs_f64() - train_seconds,
     };
-    write_atomic(&layout.eval(job), &super::to_json(&outcome.report)?)?;
-    write_atomic(&layout.result(job), &super::to_json(&outcome)?)?;
+    write_atomic(&layout.eval(job), &crate::to_json(&outcome.report)?)?;
+    write_atomic(&layout.result(job), &crate::to_json(&outcome)?)?;
     Ok(outcome)
 }
 
 /// Reads a finished job's outcome, or `None` when the job has not finished.
-pub fn load_outcome(layout: &Layout, job: &Job) -> Result<Option<JobOutcome>, CliError> {
+pub fn load_outcome(layout: &Layout, job: &Job) -> Result<Option<JobOutcome>, ReproduceError> {
     let path = layout.result(job);
     if !path.exists() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| CliError::file(&path, e))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| ReproduceError::file(&path, e))?;
     let outcome: JobOutcome = serde_json::from_str(&text)
-        .map_err(|e| CliError::file(&path, format!("not a job outcome: {e}")))?;
+        .map_err(|e| ReproduceError::file(&path, format!("not a job outcome: {e}")))?;
     if outcome.job != *job {
-        return Err(CliError::file(
+        return Err(ReproduceError::file(
             &path,
             format!(
                 "holds the outcome of job {}, not {}",

@@ -7,8 +7,8 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-use super::sweep::GridPoint;
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::sweep::GridPoint;
 use gps_eval::baselines::{methods, MethodKind, MethodSpec};
 use gps_eval::eval::PlacementSet;
 use gps_eval::method::Method;
@@ -48,12 +48,12 @@ impl Job {
     }
 
     /// The method of the task's experiment this job runs.
-    pub fn method(&self) -> Result<MethodSpec, CliError> {
+    pub fn method(&self) -> Result<MethodSpec, ReproduceError> {
         methods(self.task)
             .into_iter()
             .find(|m| m.method == self.method)
             .ok_or_else(|| {
-                CliError::Usage(format!(
+                ReproduceError::Usage(format!(
                     "job {}: task `{}` has no method `{}`",
                     self.name(),
                     self.task.name(),
@@ -81,7 +81,7 @@ pub struct Plan {
     pub seeds: Vec<u64>,
     /// The jobs in the order the pool starts them (see [`Plan::new`]).
     pub jobs: Vec<Job>,
-    /// A sweep's grid points (see [`super::sweep`]); empty for the paper's reproduce.
+    /// A sweep's grid points (see [`crate::sweep`]); empty for the paper's reproduce.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<GridPoint>,
 }
@@ -275,15 +275,16 @@ impl Layout {
 }
 
 /// Reads the plan a reproduce saved in `path`.
-pub fn load(path: &Path) -> Result<Plan, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError::file(path, e))?;
+pub fn load(path: &Path) -> Result<Plan, ReproduceError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ReproduceError::file(path, e))?;
     serde_json::from_str(&text)
-        .map_err(|e| CliError::file(path, format!("not a reproduce plan: {e}")))
+        .map_err(|e| ReproduceError::file(path, format!("not a reproduce plan: {e}")))
 }
 
 /// Saves `plan` to `path` atomically.
-pub fn save(path: &Path, plan: &Plan) -> Result<(), CliError> {
-    let text = serde_json::to_vec_pretty(plan).map_err(|e| CliError::Failed(e.to_string()))?;
+pub fn save(path: &Path, plan: &Plan) -> Result<(), ReproduceError> {
+    let text =
+        serde_json::to_vec_pretty(plan).map_err(|e| ReproduceError::Failed(e.to_string()))?;
     Ok(write_atomic(path, &text)?)
 }
 

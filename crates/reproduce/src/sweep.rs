@@ -21,8 +21,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::plan::Plan;
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::Plan;
 use gps_eval::baselines::{methods, MethodKind};
 use gps_eval::method::Method;
 
@@ -66,21 +66,21 @@ pub struct GridPoint {
     pub settings: BTreeMap<String, String>,
     /// The point's whole config overlay (variant, `[config]`, iterations and settings).
     pub config: String,
-    /// In a local-bound study ([`super::local_bound`]), the one placement the point trains a
+    /// In a local-bound study ([`crate::local_bound`]), the one placement the point trains a
     /// controller at and evaluates it at; `None` in a sweep.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bound_at: Option<String>,
 }
 
-fn error(file: &Path, message: impl Into<String>) -> CliError {
-    CliError::Config {
+fn error(file: &Path, message: impl Into<String>) -> ReproduceError {
+    ReproduceError::Config {
         file: file.display().to_string(),
         message: message.into(),
     }
 }
 
 /// Reads and checks the sweep file `path` and returns its plan.
-pub fn load(path: &Path) -> Result<Plan, CliError> {
+pub fn load(path: &Path) -> Result<Plan, ReproduceError> {
     let text =
         std::fs::read_to_string(path).map_err(|e| error(path, format!("cannot read: {e}")))?;
     let table = gps_run::config::parse_table(&text, &path.display().to_string())?;
@@ -97,7 +97,7 @@ pub fn load(path: &Path) -> Result<Plan, CliError> {
 }
 
 /// The checks that need more than the types: non-empty, distinct lists, known methods.
-fn check(path: &Path, f: &SweepFile) -> Result<(), CliError> {
+fn check(path: &Path, f: &SweepFile) -> Result<(), ReproduceError> {
     if f.tasks.is_empty() {
         return Err(error(
             path,
@@ -211,7 +211,7 @@ fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) {
 
 /// The grid points of every task and method, each with its config overlay, checked against
 /// the task's preset so that a misspelt or mistyped key is refused before anything runs.
-fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, CliError> {
+fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, ReproduceError> {
     let mut points = Vec::new();
     let combos = combinations(&f.grid);
     for &task in &f.tasks {
@@ -254,10 +254,15 @@ fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, CliError> {
 
 /// Loads `config` over `task`'s preset as `train` would, naming the sweep file and the point
 /// in the error.
-fn validate(path: &Path, task: hand_sim::Task, point: &str, config: &str) -> Result<(), CliError> {
+fn validate(
+    path: &Path,
+    task: hand_sim::Task,
+    point: &str,
+    config: &str,
+) -> Result<(), ReproduceError> {
     let dir = tempfile_dir()?;
     let file = dir.join(format!("{point}.toml"));
-    std::fs::write(&file, config).map_err(|e| CliError::file(&file, e))?;
+    std::fs::write(&file, config).map_err(|e| ReproduceError::file(&file, e))?;
     let result = gps_run::config::TrainConfig::load(task, Some(&file));
     let _ = std::fs::remove_dir_all(&dir);
     result.map(|_| ()).map_err(|e| {
@@ -275,16 +280,16 @@ fn validate(path: &Path, task: hand_sim::Task, point: &str, config: &str) -> Res
 /// A fresh private folder under the system's temporary folder: named by the process, the
 /// second and a per-process count, since calls within one second (parallel tests, grid
 /// points) would otherwise share a folder and read each other's point files.
-fn tempfile_dir() -> Result<std::path::PathBuf, CliError> {
+fn tempfile_dir() -> Result<std::path::PathBuf, ReproduceError> {
     static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!(
         "gps-cli-sweep-{}-{}-{call}",
         std::process::id(),
-        super::slurm::unix_now()
+        crate::slurm::unix_now()
     ));
     std::fs::create_dir_all(&dir)
-        .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
+        .map_err(|e| ReproduceError::file(&dir, format!("cannot create: {e}")))?;
     Ok(dir)
 }
 
@@ -292,7 +297,7 @@ fn tempfile_dir() -> Result<std::path::PathBuf, CliError> {
 mod tests {
     use super::*;
 
-    fn load_text(text: &str) -> Result<Plan, CliError> {
+    fn load_text(text: &str) -> Result<Plan, ReproduceError> {
         let dir =
             std::env::temp_dir().join(format!("sweep-test-{}-{}", std::process::id(), text.len()));
         std::fs::create_dir_all(&dir).unwrap();

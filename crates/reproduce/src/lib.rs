@@ -1,15 +1,22 @@
-//! `gps-cli reproduce`: trains and evaluates every method of the paper's three experiments
-//! (valve, abacus, bottle) at every training seed and writes the complete report: one eval
-//! JSON per task, method and seed, every raw measurement as CSV and JSON, the valve box plot
-//! (SVG), the claim checks per seed and across seeds, the tables with confidence intervals in
-//! Markdown, and the time per job.
+//! gps-reproduce: the paper's reproduce pipeline as a library (what `gps-cli reproduce`
+//! runs): trains and evaluates every method of the paper's three experiments (valve, abacus,
+//! bottle) at every training seed and writes the complete report: one eval JSON per task,
+//! method and seed, every raw measurement as CSV and JSON, the valve box plot (SVG), the claim
+//! checks per seed and across seeds, the tables with confidence intervals in Markdown, and the
+//! time per job.
 //!
 //! The work is a table of independent jobs ([`plan`]), run by a pool of worker processes
-//! ([`pool`], one [`job`] each). A job is done when its outcome file exists, so a reproduce
-//! started again with the same `--out` keeps the finished jobs and resumes the others from
-//! their training checkpoints.
+//! ([`pool`], one [`job`] each) or as a Slurm array ([`on_slurm`]). A job is done when its
+//! outcome file exists, so a reproduce started again with the same `--out` keeps the finished
+//! jobs and resumes the others from their training checkpoints. A worker is the running
+//! binary itself, started as `<binary> reproduce --job K --out OUT` (gps-cli, which calls
+//! [`run_job`]), and its error is read from the last `gps-cli: error: ` line of its log.
+//!
+//! Every fallible function returns [`ReproduceError`]. The crate sits on gps-eval (the
+//! evaluations, the methods, the claims), gps-run (training, configs, atomic writes, figures)
+//! and hand-sim; gps-cli builds on it.
 
-pub mod cli;
+pub mod error;
 pub mod job;
 pub mod local_bound;
 pub mod on_slurm;
@@ -27,7 +34,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::error::CliError;
+pub use error::ReproduceError;
 use gps_eval::baselines::MethodKind;
 use gps_run::atomic::write_atomic;
 pub use on_slurm::{collect, resubmit_failed, SlurmRun};
@@ -196,14 +203,14 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, CliError> {
-    serde_json::to_vec_pretty(value).map_err(|e| CliError::Failed(e.to_string()))
+pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, ReproduceError> {
+    serde_json::to_vec_pretty(value).map_err(|e| ReproduceError::Failed(e.to_string()))
 }
 
 /// The plan these arguments ask for, after checking them.
-fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
+fn requested_plan(args: &ReproduceArgs) -> Result<Plan, ReproduceError> {
     if matches!(args.executor, Executor::Local { jobs: 0 }) {
-        return Err(CliError::Usage("--jobs: expected at least 1".into()));
+        return Err(ReproduceError::Usage("--jobs: expected at least 1".into()));
     }
     if let Some(file) = &args.sweep {
         return sweep::load(file);
@@ -212,10 +219,12 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
         .samples
         .unwrap_or(if args.quick { QUICK_SAMPLES } else { 10 });
     if samples == 0 {
-        return Err(CliError::Usage("--samples: expected at least 1".into()));
+        return Err(ReproduceError::Usage(
+            "--samples: expected at least 1".into(),
+        ));
     }
     if args.seeds.is_empty() {
-        return Err(CliError::Usage(
+        return Err(ReproduceError::Usage(
             "--seeds: expected at least one seed".into(),
         ));
     }
@@ -225,7 +234,7 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
         .enumerate()
         .find_map(|(i, s)| args.seeds[..i].contains(s).then_some(s))
     {
-        return Err(CliError::Usage(format!(
+        return Err(ReproduceError::Usage(format!(
             "--seeds: seed {s} is given twice (expected distinct seeds)"
         )));
     }
@@ -253,16 +262,16 @@ fn requested_plan(args: &ReproduceArgs) -> Result<Plan, CliError> {
 }
 
 /// The tasks `--tasks` names, in the paper's order; none named means every task.
-fn requested_tasks(names: &[String]) -> Result<Vec<hand_sim::Task>, CliError> {
+fn requested_tasks(names: &[String]) -> Result<Vec<hand_sim::Task>, ReproduceError> {
     if names.is_empty() {
         return Ok(plan::TASKS.to_vec());
     }
     let mut tasks = Vec::new();
     for name in names {
         let task = hand_sim::Task::from_name(name)
-            .map_err(|e| CliError::Usage(format!("--tasks: {e}")))?;
+            .map_err(|e| ReproduceError::Usage(format!("--tasks: {e}")))?;
         if tasks.contains(&task) {
-            return Err(CliError::Usage(format!(
+            return Err(ReproduceError::Usage(format!(
                 "--tasks: task `{name}` is given twice (expected distinct tasks)"
             )));
         }
@@ -275,11 +284,11 @@ fn requested_tasks(names: &[String]) -> Result<Vec<hand_sim::Task>, CliError> {
 }
 
 /// Removes everything an earlier reproduce wrote into `layout.out`.
-fn clear(layout: &Layout) -> Result<(), CliError> {
+fn clear(layout: &Layout) -> Result<(), ReproduceError> {
     for dir in layout.folders() {
         if dir.exists() {
             std::fs::remove_dir_all(&dir)
-                .map_err(|e| CliError::file(&dir, format!("cannot remove: {e}")))?;
+                .map_err(|e| ReproduceError::file(&dir, format!("cannot remove: {e}")))?;
         }
     }
     for file in OUTPUT_FILES
@@ -289,7 +298,7 @@ fn clear(layout: &Layout) -> Result<(), CliError> {
     {
         if file.exists() {
             std::fs::remove_file(&file)
-                .map_err(|e| CliError::file(&file, format!("cannot remove: {e}")))?;
+                .map_err(|e| ReproduceError::file(&file, format!("cannot remove: {e}")))?;
         }
     }
     Ok(())
@@ -303,18 +312,18 @@ fn prepare(
     plan: &Plan,
     force: bool,
     sweep: Option<&Path>,
-) -> Result<(), CliError> {
+) -> Result<(), ReproduceError> {
     let non_empty = std::fs::read_dir(&layout.out).is_ok_and(|mut d| d.next().is_some());
     if non_empty && !force {
         let path = layout.plan();
         if !path.exists() {
-            return Err(CliError::file(
+            return Err(ReproduceError::file(
                 &layout.out,
                 "the output folder exists, is not empty and holds no reproduce (plan.json) to resume (use --force to replace its contents)",
             ));
         }
         if plan::load(&path)? != *plan {
-            return Err(CliError::file(
+            return Err(ReproduceError::file(
                 &path,
                 "the output folder holds a reproduce with other settings (tasks, seeds, samples, --seed or --quick); use the same settings to resume it, or --force to replace it",
             ));
@@ -324,10 +333,10 @@ fn prepare(
     clear(layout)?;
     for dir in layout.folders() {
         std::fs::create_dir_all(&dir)
-            .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
+            .map_err(|e| ReproduceError::file(&dir, format!("cannot create: {e}")))?;
     }
     if let Some(file) = sweep {
-        let text = std::fs::read(file).map_err(|e| CliError::file(file, e))?;
+        let text = std::fs::read(file).map_err(|e| ReproduceError::file(file, e))?;
         write_atomic(&layout.out.join(SWEEP_COPY), &text)?;
     }
     for point in &plan.points {
@@ -362,7 +371,7 @@ pub fn job_config(
     method: gps_eval::method::Method,
     variant: Option<&str>,
     quick: bool,
-) -> Result<Option<String>, CliError> {
+) -> Result<Option<String>, ReproduceError> {
     if !quick {
         return Ok(variant.map(str::to_string));
     }
@@ -374,14 +383,14 @@ pub fn job_config(
     );
     toml::to_string(&table)
         .map(Some)
-        .map_err(|e| CliError::Config {
+        .map_err(|e| ReproduceError::Config {
             file: source,
             message: e.to_string(),
         })
 }
 
 /// Runs `gps-cli reproduce --job K --out OUT`: job K of the plan saved in OUT.
-pub fn run_job(out: &Path, index: usize) -> Result<(), CliError> {
+pub fn run_job(out: &Path, index: usize) -> Result<(), ReproduceError> {
     let layout = Layout { out: out.into() };
     let plan = plan::load(&layout.plan())?;
     job::run(&plan, &layout, index).map(|_| ())
@@ -412,7 +421,7 @@ pub enum Finished {
 fn finished_outcomes(
     layout: &Layout,
     plan: &Plan,
-) -> Result<BTreeMap<usize, job::JobOutcome>, CliError> {
+) -> Result<BTreeMap<usize, job::JobOutcome>, ReproduceError> {
     let mut outcomes = BTreeMap::new();
     for (k, job) in plan.jobs.iter().enumerate() {
         if let Some(outcome) = job::load_outcome(layout, job)? {
@@ -424,7 +433,7 @@ fn finished_outcomes(
 
 /// Runs `gps-cli reproduce`: plans, prepares (or resumes) the output folder and runs the
 /// unfinished jobs where `args.executor` says.
-pub fn run(args: &ReproduceArgs) -> Result<Finished, CliError> {
+pub fn run(args: &ReproduceArgs) -> Result<Finished, ReproduceError> {
     let started = Instant::now();
     // The tree as the run found it: edits made while it runs do not change what it ran.
     let commit = current_commit();
@@ -466,7 +475,7 @@ fn run_locally(
     plan: &Plan,
     jobs: usize,
     quiet: bool,
-) -> Result<BTreeMap<usize, String>, CliError> {
+) -> Result<BTreeMap<usize, String>, ReproduceError> {
     let outcomes = finished_outcomes(layout, plan)?;
     let pending: Vec<usize> = (0..plan.jobs.len())
         .filter(|k| !outcomes.contains_key(k))
@@ -503,7 +512,7 @@ fn report(
     started: Instant,
     how: &RunInfo,
     failure: &dyn Fn(&Layout, &Plan, usize) -> FailedJob,
-) -> Result<ReproduceSummary, CliError> {
+) -> Result<ReproduceSummary, ReproduceError> {
     let outcomes = finished_outcomes(layout, plan)?;
     let failed_jobs: Vec<FailedJob> = (0..plan.jobs.len())
         .filter(|k| !outcomes.contains_key(k))
@@ -662,7 +671,11 @@ fn curves(finished: &[&job::JobOutcome]) -> Vec<gps_eval::generalization::TaskCu
     out
 }
 
-fn write_outputs(layout: &Layout, plan: &Plan, summary: &ReproduceSummary) -> Result<(), CliError> {
+fn write_outputs(
+    layout: &Layout,
+    plan: &Plan,
+    summary: &ReproduceSummary,
+) -> Result<(), ReproduceError> {
     let out = &layout.out;
     write_atomic(
         &out.join("measurements.csv"),

@@ -6,9 +6,9 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::verdicts::ClaimOverSeeds;
-use super::{FailedJob, RanOn, ReproduceSummary};
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::verdicts::ClaimOverSeeds;
+use crate::{FailedJob, RanOn, ReproduceSummary};
 use gps_eval::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use gps_eval::method::Method;
 use gps_eval::report::{EvalReport, PlacementReport};
@@ -130,13 +130,13 @@ pub fn cell_intervals(reports: &[SeededReport]) -> Vec<CellInterval> {
 
 /// The valve box plot: rotation per test placement (groups) for each valve method (series),
 /// every seed's samples together.
-pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), CliError> {
+pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), ReproduceError> {
     let valve: Vec<_> = by_method(reports)
         .into_iter()
         .filter(|((task, _), _)| *task == Task::Valve)
         .collect();
     let Some((_, first)) = valve.first() else {
-        return Err(CliError::Failed("no valve reports to plot".into()));
+        return Err(ReproduceError::Failed("no valve reports to plot".into()));
     };
     let placements: Vec<String> = first[0]
         .report

@@ -6,9 +6,9 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::plan::Plan;
-use super::report::SeededReport;
-use super::ReproduceSummary;
+use crate::plan::Plan;
+use crate::report::SeededReport;
+use crate::ReproduceSummary;
 use gps_eval::stats::{seed_sample_bootstrap, Interval};
 
 /// One grid point's results.
@@ -114,7 +114,7 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
     }
     if !summary.failed_jobs.is_empty() {
         let _ = writeln!(s, "## Failed jobs\n\n| job | error | log |\n|---|---|---|");
-        super::report::failed_job_rows(&mut s, &summary.failed_jobs);
+        crate::report::failed_job_rows(&mut s, &summary.failed_jobs);
     }
     s
 }

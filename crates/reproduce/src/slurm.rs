@@ -5,7 +5,7 @@
 //! runs, so a job's results are the same wherever it ran. The output folder is assumed to be
 //! on a filesystem the submitting machine and the compute nodes share. Accounting (`sacct`) is
 //! often not set up on small clusters, so nothing here relies on it: a task's end is read
-//! from the queue (`squeue`, see [`super::queue`]) together with the exit marker the batch
+//! from the queue (`squeue`, see [`crate::queue`]) together with the exit marker the batch
 //! script writes into `OUT/slurm/exit/K` after the job.
 
 use serde::{Deserialize, Serialize};
@@ -13,8 +13,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use super::plan::{Layout, Plan};
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::{Layout, Plan};
 use gps_run::atomic::write_atomic;
 
 /// The resources asked for each array task (`--partition`, `--cpus-per-task`, `--mem`,
@@ -146,11 +146,11 @@ pub fn write_files(
     layout: &Layout,
     binary: &Path,
     resources: &Resources,
-) -> Result<PathBuf, CliError> {
+) -> Result<PathBuf, ReproduceError> {
     let sl = SlurmLayout::new(layout);
     for dir in [sl.dir.join("logs"), sl.dir.join("exit")] {
         std::fs::create_dir_all(&dir)
-            .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
+            .map_err(|e| ReproduceError::file(&dir, format!("cannot create: {e}")))?;
     }
     let out = absolute(&layout.out)?;
     let path = sl.script();
@@ -160,16 +160,16 @@ pub fn write_files(
 }
 
 /// `path` made absolute (the array tasks may start in another folder).
-pub fn absolute(path: &Path) -> Result<PathBuf, CliError> {
+pub fn absolute(path: &Path) -> Result<PathBuf, ReproduceError> {
     std::path::absolute(path)
-        .map_err(|e| CliError::file(path, format!("cannot make absolute: {e}")))
+        .map_err(|e| ReproduceError::file(path, format!("cannot make absolute: {e}")))
 }
 
 /// The binary the array tasks run: this one, by its absolute path, which must be on the
 /// shared filesystem too.
-pub fn binary() -> Result<PathBuf, CliError> {
+pub fn binary() -> Result<PathBuf, ReproduceError> {
     std::env::current_exe()
-        .map_err(|e| CliError::Usage(format!("cannot find the gps-cli binary: {e}")))
+        .map_err(|e| ReproduceError::Usage(format!("cannot find the gps-cli binary: {e}")))
 }
 
 /// Array indices as `sbatch --array` takes them: `0-3,7,9-10`.
@@ -196,13 +196,13 @@ pub fn array_spec(tasks: &[usize]) -> String {
 
 /// Submits array tasks `tasks` of the script with `sbatch --parsable --array=...` and
 /// records the submission in `OUT/slurm/submissions.json`.
-pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, CliError> {
+pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, ReproduceError> {
     let sl = SlurmLayout::new(layout);
     for &k in tasks {
         let marker = sl.exit_marker(k);
         if marker.exists() {
             std::fs::remove_file(&marker)
-                .map_err(|e| CliError::file(&marker, format!("cannot remove: {e}")))?;
+                .map_err(|e| ReproduceError::file(&marker, format!("cannot remove: {e}")))?;
         }
     }
     let output = Command::new("sbatch")
@@ -211,14 +211,14 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, CliError> 
         .arg(sl.script())
         .output()
         .map_err(|e| {
-            CliError::Usage(format!(
+            ReproduceError::Usage(format!(
                 "cannot run sbatch ({e}): --slurm needs Slurm's sbatch and squeue on PATH (the script is at {})",
                 sl.script().display()
             ))
         })?;
     let stdout = String::from_utf8_lossy(&output.stdout);
     if !output.status.success() {
-        return Err(CliError::Usage(format!(
+        return Err(ReproduceError::Usage(format!(
             "sbatch {} failed ({}): {}",
             sl.script().display(),
             output.status,
@@ -228,7 +228,7 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, CliError> 
     // `--parsable` prints `jobid` or `jobid;cluster`.
     let job_id = stdout.trim().split(';').next().unwrap_or("").to_string();
     if job_id.is_empty() || !job_id.chars().all(|c| c.is_ascii_digit()) {
-        return Err(CliError::Usage(format!(
+        return Err(ReproduceError::Usage(format!(
             "sbatch {}: expected a job id on its output, got `{}`",
             sl.script().display(),
             stdout.trim()
@@ -241,7 +241,7 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, CliError> 
     };
     let mut all = submissions(layout)?;
     all.push(submission.clone());
-    write_atomic(&sl.submissions(), &super::to_json(&all)?)?;
+    write_atomic(&sl.submissions(), &crate::to_json(&all)?)?;
     Ok(submission)
 }
 
@@ -252,14 +252,14 @@ pub fn unix_now() -> u64 {
 }
 
 /// Every submission recorded in `OUT/slurm/submissions.json`, oldest first (none if absent).
-pub fn submissions(layout: &Layout) -> Result<Vec<Submission>, CliError> {
+pub fn submissions(layout: &Layout) -> Result<Vec<Submission>, ReproduceError> {
     let path = SlurmLayout::new(layout).submissions();
     if !path.exists() {
         return Ok(Vec::new());
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| CliError::file(&path, e))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| ReproduceError::file(&path, e))?;
     serde_json::from_str(&text)
-        .map_err(|e| CliError::file(&path, format!("not a list of Slurm submissions: {e}")))
+        .map_err(|e| ReproduceError::file(&path, format!("not a list of Slurm submissions: {e}")))
 }
 
 /// Why array task `index` has no outcome: its job's exit status and last error line, or that

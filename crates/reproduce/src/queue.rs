@@ -3,16 +3,16 @@
 //!
 //! Only `squeue` is asked, not `sacct`: clusters without a Slurm database (accounting
 //! disabled) have no `sacct`, and how a job ended is known from the output folder anyway (its
-//! outcome file, else the exit marker and log of [`super::slurm`]). Interrupting the wait
+//! outcome file, else the exit marker and log of [`crate::slurm`]). Interrupting the wait
 //! leaves the array running; `gps-cli reproduce --collect` writes the report later.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use super::plan::{Layout, Plan};
-use super::slurm::{failure_message, Submission};
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::{Layout, Plan};
+use crate::slurm::{failure_message, Submission};
 
 /// Consecutive failed `squeue` calls tolerated while waiting.
 const MAX_SQUEUE_FAILURES: u32 = 5;
@@ -34,18 +34,18 @@ const ACTIVE_STATES: [&str; 12] = [
 ];
 
 /// The array tasks of Slurm job `job_id` that are still queued or running, with their state.
-pub fn active_tasks(job_id: &str) -> Result<BTreeMap<usize, String>, CliError> {
+pub fn active_tasks(job_id: &str) -> Result<BTreeMap<usize, String>, ReproduceError> {
     let output = Command::new("squeue")
         .args(["--noheader", "--array", "--jobs", job_id, "--format=%K|%T"])
         .output()
-        .map_err(|e| CliError::Usage(format!("cannot run squeue ({e}): waiting for Slurm job {job_id} needs Slurm's squeue on PATH")))?;
+        .map_err(|e| ReproduceError::Usage(format!("cannot run squeue ({e}): waiting for Slurm job {job_id} needs Slurm's squeue on PATH")))?;
     let stderr = String::from_utf8_lossy(&output.stderr);
     if !output.status.success() {
         // A job that left the controller's memory is no longer known: nothing of it is active.
         if stderr.contains("Invalid job id") {
             return Ok(BTreeMap::new());
         }
-        return Err(CliError::Usage(format!(
+        return Err(ReproduceError::Usage(format!(
             "squeue --jobs {job_id} failed ({}): {}",
             output.status,
             stderr.trim()
@@ -93,8 +93,8 @@ pub fn wait(
     already_done: usize,
     poll: Duration,
     quiet: bool,
-) -> Result<(), CliError> {
-    let bar = super::pool::progress(quiet, plan.jobs.len(), already_done);
+) -> Result<(), ReproduceError> {
+    let bar = crate::pool::progress(quiet, plan.jobs.len(), already_done);
     let started = Instant::now();
     let mut open: BTreeSet<usize> = submission.tasks.iter().copied().collect();
     // A task gone from the queue whose outcome is not there yet gets one more poll: a shared
@@ -132,12 +132,12 @@ pub fn wait(
                 format!(
                     "{}: FAILED (array task {k}, log {}): {}",
                     job.name(),
-                    super::slurm::SlurmLayout::log_name(k),
+                    crate::slurm::SlurmLayout::log_name(k),
                     failure_message(layout, k)
                 )
             };
             open.remove(&k);
-            super::pool::say(&bar, quiet, &line);
+            crate::pool::say(&bar, quiet, &line);
             bar.inc(1);
         }
         if open.is_empty() {

@@ -1,17 +1,17 @@
 //! Running a reproduce's plan on Slurm: submit its unfinished jobs as an array
-//! ([`super::slurm`]), wait for them ([`super::queue`]), and end with the same report step as
+//! ([`crate::slurm`]), wait for them ([`crate::queue`]), and end with the same report step as
 //! a local run; and the two commands that act on a folder already submitted,
 //! `--resubmit-failed` and `--collect`.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use super::plan::{self, Layout, Plan};
-use super::{
+use crate::error::ReproduceError;
+use crate::plan::{self, Layout, Plan};
+use crate::{
     current_commit, finished_outcomes, queue, report, slurm, FailedJob, Finished, RanOn,
     ReproduceSummary, RunInfo,
 };
-use crate::error::CliError;
 
 /// The settings of `--slurm` (and `--resubmit-failed`).
 pub struct SlurmRun {
@@ -43,7 +43,7 @@ pub(super) fn run_on_slurm(
     commit: String,
     started: Instant,
     quiet: bool,
-) -> Result<Finished, CliError> {
+) -> Result<Finished, ReproduceError> {
     let script = match &run.resources {
         Some(resources) => slurm::write_files(plan, layout, &slurm::binary()?, resources)?,
         None => slurm::SlurmLayout::new(layout).script(),
@@ -94,11 +94,11 @@ pub(super) fn run_on_slurm(
 
 /// Refuses to act on a folder whose last Slurm submission still has tasks in the queue:
 /// submitting its jobs again would run them twice into the same folders.
-fn ensure_nothing_queued(layout: &Layout) -> Result<(), CliError> {
+fn ensure_nothing_queued(layout: &Layout) -> Result<(), ReproduceError> {
     if let Some(last) = slurm::submissions(layout)?.last() {
         let active = queue::active_tasks(&last.job_id)?;
         if !active.is_empty() {
-            return Err(CliError::file(
+            return Err(ReproduceError::file(
                 &layout.out,
                 format!(
                     "Slurm job {} still has {} array tasks queued or running; wait for them (or scancel {}) first",
@@ -114,14 +114,18 @@ fn ensure_nothing_queued(layout: &Layout) -> Result<(), CliError> {
 
 /// Runs `gps-cli reproduce --resubmit-failed --out OUT`: submits again, as a new array job,
 /// the jobs of the plan in OUT that have no outcome, then waits and reports as `--slurm` does.
-pub fn resubmit_failed(out: &Path, run: &SlurmRun, quiet: bool) -> Result<Finished, CliError> {
+pub fn resubmit_failed(
+    out: &Path,
+    run: &SlurmRun,
+    quiet: bool,
+) -> Result<Finished, ReproduceError> {
     let started = Instant::now();
     let commit = current_commit();
     let layout = Layout { out: out.into() };
     let plan = plan::load(&layout.plan())?;
     let script = slurm::SlurmLayout::new(&layout).script();
     if run.resources.is_none() && !script.exists() {
-        return Err(CliError::file(
+        return Err(ReproduceError::file(
             &script,
             "no Slurm script to resubmit (run `gps-cli reproduce --slurm` first)",
         ));
@@ -131,7 +135,7 @@ pub fn resubmit_failed(out: &Path, run: &SlurmRun, quiet: bool) -> Result<Finish
 
 /// Runs `gps-cli reproduce --collect --out OUT`: writes the report of the plan in OUT from
 /// the jobs finished so far (after a `--slurm --no-wait`), listing the others as failed.
-pub fn collect(out: &Path) -> Result<ReproduceSummary, CliError> {
+pub fn collect(out: &Path) -> Result<ReproduceSummary, ReproduceError> {
     let commit = current_commit();
     let layout = Layout { out: out.into() };
     let plan = plan::load(&layout.plan())?;
@@ -139,7 +143,7 @@ pub fn collect(out: &Path) -> Result<ReproduceSummary, CliError> {
     // The wall time runs from the first submission; without one (a local reproduce, which
     // writes its own report) there is nothing to measure it from.
     let Some(first) = submissions.first().map(|s| s.submitted_at) else {
-        return Err(CliError::file(
+        return Err(ReproduceError::file(
             slurm::SlurmLayout::new(&layout).submissions(),
             "--collect reports a reproduce submitted with --slurm, and this folder records no \
              Slurm submission; a local reproduce writes its own report (run it again with the \

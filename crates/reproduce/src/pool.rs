@@ -15,8 +15,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use super::plan::{Job, Layout, Plan};
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::{Job, Layout, Plan};
 
 /// How a job ended in this pool.
 #[derive(Debug, Clone)]
@@ -33,10 +33,17 @@ struct Running {
 }
 
 /// Starts the worker of job `index`, its stdout and stderr going to the job's log.
-fn spawn(exe: &PathBuf, layout: &Layout, plan: &Plan, index: usize) -> Result<Child, CliError> {
+fn spawn(
+    exe: &PathBuf,
+    layout: &Layout,
+    plan: &Plan,
+    index: usize,
+) -> Result<Child, ReproduceError> {
     let log_path = layout.log(&plan.jobs[index]);
-    let log = File::create(&log_path).map_err(|e| CliError::file(&log_path, e))?;
-    let err = log.try_clone().map_err(|e| CliError::file(&log_path, e))?;
+    let log = File::create(&log_path).map_err(|e| ReproduceError::file(&log_path, e))?;
+    let err = log
+        .try_clone()
+        .map_err(|e| ReproduceError::file(&log_path, e))?;
     let mut command = Command::new(exe);
     command
         .args(["reproduce", "--job", &index.to_string(), "--out"])
@@ -59,19 +66,19 @@ fn spawn(exe: &PathBuf, layout: &Layout, plan: &Plan, index: usize) -> Result<Ch
     }
     command
         .spawn()
-        .map_err(|e| CliError::file(exe, format!("cannot start a reproduce worker: {e}")))
+        .map_err(|e| ReproduceError::file(exe, format!("cannot start a reproduce worker: {e}")))
 }
 
 /// The binary the workers run: this very one. On Linux `/proc/self/exe` names the running
 /// file even after a rebuild has replaced it at its path, so a pool started before a `cargo
 /// build` does not hand its remaining jobs to the new binary.
-fn worker_binary() -> Result<PathBuf, CliError> {
+fn worker_binary() -> Result<PathBuf, ReproduceError> {
     let this = PathBuf::from("/proc/self/exe");
     if cfg!(target_os = "linux") && this.exists() {
         return Ok(this);
     }
     std::env::current_exe()
-        .map_err(|e| CliError::Failed(format!("cannot find the gps-cli binary: {e}")))
+        .map_err(|e| ReproduceError::Failed(format!("cannot find the gps-cli binary: {e}")))
 }
 
 /// The worker's error message: the last `gps-cli: error:` line of its log, or its status.
@@ -157,7 +164,7 @@ pub fn run(
     already_done: usize,
     workers: usize,
     quiet: bool,
-) -> Result<BTreeMap<usize, Ended>, CliError> {
+) -> Result<BTreeMap<usize, Ended>, ReproduceError> {
     let exe = worker_binary()?;
     let bar = progress(quiet, plan.jobs.len(), already_done);
     let mut queue: VecDeque<usize> = pending.iter().copied().collect();
@@ -179,10 +186,9 @@ pub fn run(
         std::thread::sleep(Duration::from_millis(100));
         let mut still = Vec::with_capacity(running.len());
         for mut r in running {
-            let status = r
-                .child
-                .try_wait()
-                .map_err(|e| CliError::Failed(format!("waiting for a reproduce worker: {e}")))?;
+            let status = r.child.try_wait().map_err(|e| {
+                ReproduceError::Failed(format!("waiting for a reproduce worker: {e}"))
+            })?;
             let Some(status) = status else {
                 still.push(r);
                 continue;

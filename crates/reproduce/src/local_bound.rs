@@ -22,10 +22,10 @@ use std::path::Path;
 
 use lfd_core::{Environment as _, Split};
 
-use super::plan::Plan;
-use super::sweep::GridPoint;
-use super::ReproduceSummary;
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::Plan;
+use crate::sweep::GridPoint;
+use crate::ReproduceSummary;
 use gps_eval::eval::EvalSettings;
 use gps_eval::method::Method;
 use gps_eval::report::EvalReport;
@@ -40,7 +40,7 @@ const BOUND_SPLITS: [Split; 2] = [Split::Validation, Split::Test];
 pub fn points(
     tasks: &[hand_sim::Task],
     quick_overlay: Option<&str>,
-) -> Result<Vec<GridPoint>, CliError> {
+) -> Result<Vec<GridPoint>, ReproduceError> {
     let mut points = Vec::new();
     for &task in tasks {
         let held_out: Vec<String> = hand_sim::scene::placements(task)
@@ -49,7 +49,7 @@ pub fn points(
             .map(|p| p.name)
             .collect();
         if held_out.is_empty() {
-            return Err(CliError::Usage(format!(
+            return Err(ReproduceError::Usage(format!(
                 "--local-bound --tasks: task `{}` has no validation or test placements to bound \
                  (expected valve or bottle)",
                 task.name()
@@ -64,7 +64,7 @@ pub fn points(
                     gps_run::config::parse_table(quick, "the quick overlay")?,
                 );
             }
-            let config = toml::to_string(&config).map_err(|e| CliError::Config {
+            let config = toml::to_string(&config).map_err(|e| ReproduceError::Config {
                 file: "the local-bound overlay".into(),
                 message: e.to_string(),
             })?;
@@ -99,9 +99,9 @@ pub fn evaluate(
     run_dir: &Path,
     placement: &str,
     settings: &EvalSettings,
-) -> Result<BoundReports, CliError> {
+) -> Result<BoundReports, ReproduceError> {
     let state = gps_run::train::state::TrainState::load_latest(run_dir)?.ok_or_else(|| {
-        CliError::file(
+        ReproduceError::file(
             run_dir,
             "holds no training checkpoint to take the controller from",
         )
@@ -111,7 +111,7 @@ pub fn evaluate(
         .iter()
         .find(|c| c.name == placement)
         .ok_or_else(|| {
-            CliError::file(
+            ReproduceError::file(
                 gps_run::train::state::checkpoint_path(run_dir, state.completed_iterations),
                 format!("has no controller trained at placement `{placement}`"),
             )
@@ -122,7 +122,7 @@ pub fn evaluate(
         .iter()
         .position(|c| c.name == placement)
         .ok_or_else(|| {
-            CliError::Usage(format!(
+            ReproduceError::Usage(format!(
                 "task `{}` has no placement `{placement}`",
                 task.name()
             ))
@@ -267,7 +267,7 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
     }
     if !summary.failed_jobs.is_empty() {
         let _ = writeln!(s, "## Failed jobs\n\n| job | error | log |\n|---|---|---|");
-        super::report::failed_job_rows(&mut s, &summary.failed_jobs);
+        crate::report::failed_job_rows(&mut s, &summary.failed_jobs);
     }
     s
 }
