@@ -126,8 +126,8 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Rep
         train_seconds,
         eval_seconds: started.elapsed().as_secs_f64() - train_seconds,
     };
-    write_atomic(&layout.eval(job), &crate::to_json(&outcome.report)?)?;
-    write_atomic(&layout.result(job), &crate::to_json(&outcome)?)?;
+    write_atomic(&layout.eval(job), &crate::plan::to_json(&outcome.report)?)?;
+    write_atomic(&layout.result(job), &crate::plan::to_json(&outcome)?)?;
     Ok(outcome)
 }
 

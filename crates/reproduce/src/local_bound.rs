@@ -23,9 +23,8 @@ use std::path::Path;
 use lfd_core::{Environment as _, Split};
 
 use crate::error::ReproduceError;
-use crate::plan::Plan;
-use crate::sweep::GridPoint;
-use crate::ReproduceSummary;
+use crate::plan::{GridPoint, Plan};
+use crate::summary::{BoundRow, ReproduceSummary};
 use gps_eval::eval::EvalSettings;
 use gps_eval::method::Method;
 use gps_eval::report::EvalReport;
@@ -146,20 +145,6 @@ pub fn evaluate(
         &[index],
     )?;
     Ok(BoundReports { controller, policy })
-}
-
-/// One placement's bound over the finished seeds.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct BoundRow {
-    pub task: hand_sim::Task,
-    pub placement: String,
-    pub split: Split,
-    pub seeds: Vec<u64>,
-    /// The task measure of the noise-free controller, per seed (mean over samples).
-    pub controller_per_seed: Vec<f64>,
-    pub controller: Option<Interval>,
-    /// The task measure of the policy distilled from it, at the same placement.
-    pub policy: Option<Interval>,
 }
 
 /// The task measure a bound is read in (what the claims use): the valve's |rotation| in

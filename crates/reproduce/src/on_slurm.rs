@@ -7,11 +7,10 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use crate::error::ReproduceError;
+use crate::finish::{current_commit, finished_outcomes, report, Finished, RunInfo};
 use crate::plan::{self, Layout, Plan};
-use crate::{
-    current_commit, finished_outcomes, queue, report, slurm, FailedJob, Finished, RanOn,
-    ReproduceSummary, RunInfo,
-};
+use crate::summary::{FailedJob, RanOn, ReproduceSummary};
+use crate::{queue, slurm};
 
 /// The settings of `--slurm` (and `--resubmit-failed`).
 pub struct SlurmRun {
@@ -36,7 +35,7 @@ fn slurm_failure(layout: &Layout, plan: &Plan, k: usize) -> FailedJob {
 
 /// Submits the plan's unfinished jobs as a Slurm array (after writing the script), waits for
 /// them unless told not to, and writes the report.
-pub(super) fn run_on_slurm(
+pub(crate) fn run_on_slurm(
     layout: &Layout,
     plan: &Plan,
     run: &SlurmRun,

@@ -5,10 +5,10 @@
 //! folder holds the same experiment.
 
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::ReproduceError;
-use crate::sweep::GridPoint;
 use gps_eval::baselines::{methods, MethodKind, MethodSpec};
 use gps_eval::eval::PlacementSet;
 use gps_eval::method::Method;
@@ -84,6 +84,23 @@ pub struct Plan {
     /// A sweep's grid points (see [`crate::sweep`]); empty for the paper's reproduce.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<GridPoint>,
+}
+
+/// One grid point: a task, a trained method and one value of every grid key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridPoint {
+    /// `<task>_<method>_g<i>`, i the index of the grid combination.
+    pub name: String,
+    pub task: hand_sim::Task,
+    pub method: Method,
+    /// The grid's value at this point, by dotted key, as TOML.
+    pub settings: BTreeMap<String, String>,
+    /// The point's whole config overlay (variant, `[config]`, iterations and settings).
+    pub config: String,
+    /// In a local-bound study ([`crate::local_bound`]), the one placement the point trains a
+    /// controller at and evaluates it at; `None` in a sweep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bound_at: Option<String>,
 }
 
 fn every_task() -> Vec<hand_sim::Task> {
@@ -272,6 +289,14 @@ impl Layout {
     pub fn folders(&self) -> [PathBuf; 5] {
         ["configs", "runs", "eval", "jobs", "logs"].map(|d| self.out.join(d))
     }
+}
+
+/// The copy of the sweep file a sweep's output folder keeps (what its jobs were planned from).
+pub(crate) const SWEEP_COPY: &str = "sweep.toml";
+
+/// `value` as pretty JSON, as reproduce writes its files.
+pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, ReproduceError> {
+    serde_json::to_vec_pretty(value).map_err(|e| ReproduceError::Failed(e.to_string()))
 }
 
 /// Reads the plan a reproduce saved in `path`.

@@ -128,7 +128,7 @@ fn eta_seconds(
 
 /// A line about a job that ended, above the progress bar; on stderr when the bar draws
 /// nothing (not a terminal: a log file, CI); nothing with `quiet`.
-pub(super) fn say(bar: &ProgressBar, quiet: bool, line: &str) {
+pub(crate) fn say(bar: &ProgressBar, quiet: bool, line: &str) {
     if quiet {
         return;
     }
@@ -141,7 +141,7 @@ pub(super) fn say(bar: &ProgressBar, quiet: bool, line: &str) {
 
 /// The jobs' progress bar (hidden with `quiet`), `done` of `total` finished already: the
 /// local pool's and the Slurm queue's.
-pub(super) fn progress(quiet: bool, total: usize, done: usize) -> ProgressBar {
+pub(crate) fn progress(quiet: bool, total: usize, done: usize) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }

@@ -2,13 +2,12 @@
 //! plot over all seeds (SVG), the cell intervals, and the Markdown report.
 
 use hand_sim::{Measure, Task};
-use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::error::ReproduceError;
+use crate::summary::{CellInterval, FailedJob, RanOn, ReproduceSummary, SeededReport};
 use crate::verdicts::ClaimOverSeeds;
-use crate::{FailedJob, RanOn, ReproduceSummary};
 use gps_eval::claims::{abacus_yellow_only, bottle_successes, ClaimCheck};
 use gps_eval::method::Method;
 use gps_eval::report::{EvalReport, PlacementReport};
@@ -17,31 +16,6 @@ use gps_run::plots::{series_color, write_grouped_box_plot, BoxSeries};
 
 /// The abacus target: the yellow bead pushed 8.4 cm, the others left in place (cm).
 pub const ABACUS_TARGET_CM: [f64; 3] = [8.4, 0.0, 0.0];
-
-/// One method's evaluation at one training seed.
-#[derive(Debug, Clone, Serialize)]
-pub struct SeededReport {
-    pub seed: u64,
-    /// In a sweep, the grid point the report is of (several points share a method).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub point: Option<String>,
-    #[serde(flatten)]
-    pub report: EvalReport,
-}
-
-/// One cell of the across-seeds tables: a measure's mean over every seed's samples at one
-/// placement, with its 95% interval (see [`seed_sample_bootstrap`]).
-#[derive(Debug, Clone, Serialize)]
-pub struct CellInterval {
-    pub task: Task,
-    pub method: Method,
-    pub placement: String,
-    pub measure: String,
-    /// The seeds whose samples it pools.
-    pub seeds: Vec<u64>,
-    #[serde(flatten)]
-    pub interval: Interval,
-}
 
 fn split_name(p: &PlacementReport) -> &'static str {
     p.split.name()

@@ -241,7 +241,7 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, ReproduceE
     };
     let mut all = submissions(layout)?;
     all.push(submission.clone());
-    write_atomic(&sl.submissions(), &crate::to_json(&all)?)?;
+    write_atomic(&sl.submissions(), &crate::plan::to_json(&all)?)?;
     Ok(submission)
 }
 

@@ -17,12 +17,12 @@
 //! "policy.hidden" = [[16, 16], [64, 64]]
 //! ```
 
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::error::ReproduceError;
-use crate::plan::Plan;
+use crate::plan::{GridPoint, Plan};
 use gps_eval::baselines::{methods, MethodKind};
 use gps_eval::method::Method;
 
@@ -53,23 +53,6 @@ fn default_samples() -> usize {
 }
 fn default_eval_seed() -> u64 {
     1000
-}
-
-/// One grid point: a task, a trained method and one value of every grid key.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GridPoint {
-    /// `<task>_<method>_g<i>`, i the index of the grid combination.
-    pub name: String,
-    pub task: hand_sim::Task,
-    pub method: Method,
-    /// The grid's value at this point, by dotted key, as TOML.
-    pub settings: BTreeMap<String, String>,
-    /// The point's whole config overlay (variant, `[config]`, iterations and settings).
-    pub config: String,
-    /// In a local-bound study ([`crate::local_bound`]), the one placement the point trains a
-    /// controller at and evaluates it at; `None` in a sweep.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bound_at: Option<String>,
 }
 
 fn error(file: &Path, message: impl Into<String>) -> ReproduceError {

@@ -2,28 +2,12 @@
 //! samples at every evaluated placement, with its 95% seed-then-sample bootstrap interval
 //! (`results.json`'s `points`, and `sweep.md`).
 
-use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use crate::plan::Plan;
-use crate::report::SeededReport;
-use crate::ReproduceSummary;
-use gps_eval::stats::{seed_sample_bootstrap, Interval};
-
-/// One grid point's results.
-#[derive(Debug, Clone, Serialize)]
-pub struct PointResult {
-    pub point: String,
-    pub task: String,
-    pub method: String,
-    /// The grid's values at this point, by dotted config key (TOML).
-    pub settings: BTreeMap<String, String>,
-    /// The training seeds whose jobs finished.
-    pub seeds: Vec<u64>,
-    /// Per measure, pooled over the evaluated placements.
-    pub measures: BTreeMap<String, Interval>,
-}
+use crate::summary::{PointResult, ReproduceSummary, SeededReport};
+use gps_eval::stats::seed_sample_bootstrap;
 
 /// The results of every grid point of `plan` from the finished jobs' reports.
 pub fn point_results(plan: &Plan, reports: &[SeededReport]) -> Vec<PointResult> {
