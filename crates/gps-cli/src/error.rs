@@ -77,14 +77,25 @@ fn eval_exit_code(error: &EvalError) -> u8 {
 }
 
 /// The exit code of a reproduce's error: a run's or an evaluation's as [`run_exit_code`] and
-/// [`eval_exit_code`] say; a bad setting or config is input to fix; a failed step a runtime
-/// failure.
+/// [`eval_exit_code`] say; a bad setting, sweep file or overlay, a file or folder of the output
+/// folder and what Slurm answered are input to fix; a local worker process that cannot be
+/// found or waited for, and a figure with nothing to draw, a runtime failure.
 fn reproduce_exit_code(error: &ReproduceError) -> u8 {
     match error {
         ReproduceError::Run(e) => run_exit_code(e),
         ReproduceError::Eval(e) => eval_exit_code(e),
-        ReproduceError::Config { .. } | ReproduceError::Usage(_) => exit_code::BAD_INPUT,
-        ReproduceError::Failed(_) => exit_code::RUNTIME,
+        ReproduceError::Usage(_)
+        | ReproduceError::Tasks { .. }
+        | ReproduceError::Sweep { .. }
+        | ReproduceError::SweepKey { .. }
+        | ReproduceError::GridPoint { .. }
+        | ReproduceError::Overlay { .. }
+        | ReproduceError::Io { .. }
+        | ReproduceError::Corrupt { .. }
+        | ReproduceError::SlurmCommand { .. }
+        | ReproduceError::Slurm(_)
+        | ReproduceError::SlurmBinary { .. } => exit_code::BAD_INPUT,
+        ReproduceError::Worker { .. } | ReproduceError::NothingToPlot { .. } => exit_code::RUNTIME,
     }
 }
 

@@ -269,14 +269,20 @@ fn write_outputs(
         report::measurements_csv(&summary.reports).as_bytes(),
     )?;
     if local_bound::is_local_bound(plan) {
-        write_atomic(&out.join("results.json"), &to_json(summary)?)?;
+        write_atomic(
+            &out.join("results.json"),
+            &to_json(summary, "the reproduce summary")?,
+        )?;
         return Ok(write_atomic(
             &out.join("local_bound.md"),
             local_bound::markdown(summary).as_bytes(),
         )?);
     }
     if !plan.points.is_empty() {
-        write_atomic(&out.join("results.json"), &to_json(summary)?)?;
+        write_atomic(
+            &out.join("results.json"),
+            &to_json(summary, "the reproduce summary")?,
+        )?;
         return Ok(write_atomic(
             &out.join("sweep.md"),
             sweep_report::markdown(summary).as_bytes(),
@@ -302,7 +308,10 @@ fn write_outputs(
             &curves.series,
         )?;
     }
-    write_atomic(&out.join("results.json"), &to_json(summary)?)?;
+    write_atomic(
+        &out.join("results.json"),
+        &to_json(summary, "the reproduce summary")?,
+    )?;
     Ok(write_atomic(
         &out.join("report.md"),
         report::markdown(summary).as_bytes(),

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 use crate::error::ReproduceError;
-use crate::plan::{evaluation_placements, Job, Layout, Plan};
+use crate::plan::{evaluation_placements, to_json, Job, Layout, Plan};
 use gps_eval::baselines::{evaluate_hand_designed, MethodKind};
 use gps_eval::eval::{evaluate_run, EvalArgs, EvalSettings};
 use gps_eval::report::EvalReport;
@@ -126,8 +126,11 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Rep
         train_seconds,
         eval_seconds: started.elapsed().as_secs_f64() - train_seconds,
     };
-    write_atomic(&layout.eval(job), &crate::plan::to_json(&outcome.report)?)?;
-    write_atomic(&layout.result(job), &crate::plan::to_json(&outcome)?)?;
+    write_atomic(
+        &layout.eval(job),
+        &to_json(&outcome.report, "a job's eval report")?,
+    )?;
+    write_atomic(&layout.result(job), &to_json(&outcome, "a job's outcome")?)?;
     Ok(outcome)
 }
 
@@ -138,8 +141,8 @@ pub fn load_outcome(layout: &Layout, job: &Job) -> Result<Option<JobOutcome>, Re
         return Ok(None);
     }
     let text = std::fs::read_to_string(&path).map_err(|e| ReproduceError::file(&path, e))?;
-    let outcome: JobOutcome = serde_json::from_str(&text)
-        .map_err(|e| ReproduceError::file(&path, format!("not a job outcome: {e}")))?;
+    let outcome: JobOutcome =
+        serde_json::from_str(&text).map_err(ReproduceError::corrupt(&path, "a job outcome"))?;
     if outcome.job != *job {
         return Err(ReproduceError::file(
             &path,

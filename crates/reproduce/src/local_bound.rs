@@ -63,9 +63,9 @@ pub fn points(
                     gps_run::config::parse_table(quick, "the quick overlay")?,
                 );
             }
-            let config = toml::to_string(&config).map_err(|e| ReproduceError::Config {
+            let config = toml::to_string(&config).map_err(|source| ReproduceError::Overlay {
                 file: "the local-bound overlay".into(),
-                message: e.to_string(),
+                source,
             })?;
             points.push(GridPoint {
                 name: format!("{}_local_bound_{placement}", task.name()),

@@ -128,8 +128,8 @@ fn requested_tasks(names: &[String]) -> Result<Vec<hand_sim::Task>, ReproduceErr
     }
     let mut tasks = Vec::new();
     for name in names {
-        let task = hand_sim::Task::from_name(name)
-            .map_err(|e| ReproduceError::Usage(format!("--tasks: {e}")))?;
+        let task =
+            hand_sim::Task::from_name(name).map_err(|source| ReproduceError::Tasks { source })?;
         if tasks.contains(&task) {
             return Err(ReproduceError::Usage(format!(
                 "--tasks: task `{name}` is given twice (expected distinct tasks)"
@@ -147,8 +147,7 @@ fn requested_tasks(names: &[String]) -> Result<Vec<hand_sim::Task>, ReproduceErr
 fn clear(layout: &Layout) -> Result<(), ReproduceError> {
     for dir in layout.folders() {
         if dir.exists() {
-            std::fs::remove_dir_all(&dir)
-                .map_err(|e| ReproduceError::file(&dir, format!("cannot remove: {e}")))?;
+            std::fs::remove_dir_all(&dir).map_err(ReproduceError::io(&dir, "cannot remove"))?;
         }
     }
     for file in OUTPUT_FILES
@@ -157,8 +156,7 @@ fn clear(layout: &Layout) -> Result<(), ReproduceError> {
         .chain([layout.plan()])
     {
         if file.exists() {
-            std::fs::remove_file(&file)
-                .map_err(|e| ReproduceError::file(&file, format!("cannot remove: {e}")))?;
+            std::fs::remove_file(&file).map_err(ReproduceError::io(&file, "cannot remove"))?;
         }
     }
     Ok(())
@@ -192,8 +190,7 @@ fn prepare(
     }
     clear(layout)?;
     for dir in layout.folders() {
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| ReproduceError::file(&dir, format!("cannot create: {e}")))?;
+        std::fs::create_dir_all(&dir).map_err(ReproduceError::io(&dir, "cannot create"))?;
     }
     if let Some(file) = sweep {
         let text = std::fs::read(file).map_err(|e| ReproduceError::file(file, e))?;
@@ -243,9 +240,9 @@ pub fn job_config(
     );
     toml::to_string(&table)
         .map(Some)
-        .map_err(|e| ReproduceError::Config {
+        .map_err(|e| ReproduceError::Overlay {
             file: source,
-            message: e.to_string(),
+            source: e,
         })
 }
 

@@ -294,23 +294,23 @@ impl Layout {
 /// The copy of the sweep file a sweep's output folder keeps (what its jobs were planned from).
 pub(crate) const SWEEP_COPY: &str = "sweep.toml";
 
-/// `value` as pretty JSON, as reproduce writes its files.
-pub(crate) fn to_json<T: Serialize>(value: &T) -> Result<Vec<u8>, ReproduceError> {
-    serde_json::to_vec_pretty(value).map_err(|e| ReproduceError::Failed(e.to_string()))
+/// `value` (`what`, for the error) as pretty JSON, as reproduce writes its files.
+pub(crate) fn to_json<T: Serialize>(
+    value: &T,
+    what: &'static str,
+) -> Result<Vec<u8>, ReproduceError> {
+    Ok(serde_json::to_vec_pretty(value).map_err(gps_run::RunError::json(what))?)
 }
 
 /// Reads the plan a reproduce saved in `path`.
 pub fn load(path: &Path) -> Result<Plan, ReproduceError> {
     let text = std::fs::read_to_string(path).map_err(|e| ReproduceError::file(path, e))?;
-    serde_json::from_str(&text)
-        .map_err(|e| ReproduceError::file(path, format!("not a reproduce plan: {e}")))
+    serde_json::from_str(&text).map_err(ReproduceError::corrupt(path, "a reproduce plan"))
 }
 
 /// Saves `plan` to `path` atomically.
 pub fn save(path: &Path, plan: &Plan) -> Result<(), ReproduceError> {
-    let text =
-        serde_json::to_vec_pretty(plan).map_err(|e| ReproduceError::Failed(e.to_string()))?;
-    Ok(write_atomic(path, &text)?)
+    Ok(write_atomic(path, &to_json(plan, "the reproduce plan")?)?)
 }
 
 #[cfg(test)]

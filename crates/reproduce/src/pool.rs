@@ -66,7 +66,7 @@ fn spawn(
     }
     command
         .spawn()
-        .map_err(|e| ReproduceError::file(exe, format!("cannot start a reproduce worker: {e}")))
+        .map_err(ReproduceError::io(exe, "cannot start a reproduce worker"))
 }
 
 /// The binary the workers run: this very one. On Linux `/proc/self/exe` names the running
@@ -77,8 +77,10 @@ fn worker_binary() -> Result<PathBuf, ReproduceError> {
     if cfg!(target_os = "linux") && this.exists() {
         return Ok(this);
     }
-    std::env::current_exe()
-        .map_err(|e| ReproduceError::Failed(format!("cannot find the gps-cli binary: {e}")))
+    std::env::current_exe().map_err(|source| ReproduceError::Worker {
+        what: "cannot find the gps-cli binary",
+        source,
+    })
 }
 
 /// The worker's error message: the last `gps-cli: error:` line of its log, or its status.
@@ -186,9 +188,13 @@ pub fn run(
         std::thread::sleep(Duration::from_millis(100));
         let mut still = Vec::with_capacity(running.len());
         for mut r in running {
-            let status = r.child.try_wait().map_err(|e| {
-                ReproduceError::Failed(format!("waiting for a reproduce worker: {e}"))
-            })?;
+            let status = r
+                .child
+                .try_wait()
+                .map_err(|source| ReproduceError::Worker {
+                    what: "waiting for a reproduce worker",
+                    source,
+                })?;
             let Some(status) = status else {
                 still.push(r);
                 continue;

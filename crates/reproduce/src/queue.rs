@@ -38,14 +38,18 @@ pub fn active_tasks(job_id: &str) -> Result<BTreeMap<usize, String>, ReproduceEr
     let output = Command::new("squeue")
         .args(["--noheader", "--array", "--jobs", job_id, "--format=%K|%T"])
         .output()
-        .map_err(|e| ReproduceError::Usage(format!("cannot run squeue ({e}): waiting for Slurm job {job_id} needs Slurm's squeue on PATH")))?;
+        .map_err(|source| ReproduceError::SlurmCommand {
+            program: "squeue",
+            needs: format!("waiting for Slurm job {job_id} needs Slurm's squeue on PATH"),
+            source,
+        })?;
     let stderr = String::from_utf8_lossy(&output.stderr);
     if !output.status.success() {
         // A job that left the controller's memory is no longer known: nothing of it is active.
         if stderr.contains("Invalid job id") {
             return Ok(BTreeMap::new());
         }
-        return Err(ReproduceError::Usage(format!(
+        return Err(ReproduceError::Slurm(format!(
             "squeue --jobs {job_id} failed ({}): {}",
             output.status,
             stderr.trim()

@@ -110,7 +110,9 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Rep
         .filter(|((task, _), _)| *task == Task::Valve)
         .collect();
     let Some((_, first)) = valve.first() else {
-        return Err(ReproduceError::Failed("no valve reports to plot".into()));
+        return Err(ReproduceError::NothingToPlot {
+            what: "valve reports",
+        });
     };
     let placements: Vec<String> = first[0]
         .report

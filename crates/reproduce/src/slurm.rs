@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::error::ReproduceError;
-use crate::plan::{Layout, Plan};
+use crate::plan::{to_json, Layout, Plan};
 use gps_run::atomic::write_atomic;
 
 /// The resources asked for each array task (`--partition`, `--cpus-per-task`, `--mem`,
@@ -149,8 +149,7 @@ pub fn write_files(
 ) -> Result<PathBuf, ReproduceError> {
     let sl = SlurmLayout::new(layout);
     for dir in [sl.dir.join("logs"), sl.dir.join("exit")] {
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| ReproduceError::file(&dir, format!("cannot create: {e}")))?;
+        std::fs::create_dir_all(&dir).map_err(ReproduceError::io(&dir, "cannot create"))?;
     }
     let out = absolute(&layout.out)?;
     let path = sl.script();
@@ -161,15 +160,13 @@ pub fn write_files(
 
 /// `path` made absolute (the array tasks may start in another folder).
 pub fn absolute(path: &Path) -> Result<PathBuf, ReproduceError> {
-    std::path::absolute(path)
-        .map_err(|e| ReproduceError::file(path, format!("cannot make absolute: {e}")))
+    std::path::absolute(path).map_err(ReproduceError::io(path, "cannot make absolute"))
 }
 
 /// The binary the array tasks run: this one, by its absolute path, which must be on the
 /// shared filesystem too.
 pub fn binary() -> Result<PathBuf, ReproduceError> {
-    std::env::current_exe()
-        .map_err(|e| ReproduceError::Usage(format!("cannot find the gps-cli binary: {e}")))
+    std::env::current_exe().map_err(|source| ReproduceError::SlurmBinary { source })
 }
 
 /// Array indices as `sbatch --array` takes them: `0-3,7,9-10`.
@@ -201,8 +198,7 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, ReproduceE
     for &k in tasks {
         let marker = sl.exit_marker(k);
         if marker.exists() {
-            std::fs::remove_file(&marker)
-                .map_err(|e| ReproduceError::file(&marker, format!("cannot remove: {e}")))?;
+            std::fs::remove_file(&marker).map_err(ReproduceError::io(&marker, "cannot remove"))?;
         }
     }
     let output = Command::new("sbatch")
@@ -210,15 +206,17 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, ReproduceE
         .arg(format!("--array={}", array_spec(tasks)))
         .arg(sl.script())
         .output()
-        .map_err(|e| {
-            ReproduceError::Usage(format!(
-                "cannot run sbatch ({e}): --slurm needs Slurm's sbatch and squeue on PATH (the script is at {})",
+        .map_err(|source| ReproduceError::SlurmCommand {
+            program: "sbatch",
+            needs: format!(
+                "--slurm needs Slurm's sbatch and squeue on PATH (the script is at {})",
                 sl.script().display()
-            ))
+            ),
+            source,
         })?;
     let stdout = String::from_utf8_lossy(&output.stdout);
     if !output.status.success() {
-        return Err(ReproduceError::Usage(format!(
+        return Err(ReproduceError::Slurm(format!(
             "sbatch {} failed ({}): {}",
             sl.script().display(),
             output.status,
@@ -228,7 +226,7 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, ReproduceE
     // `--parsable` prints `jobid` or `jobid;cluster`.
     let job_id = stdout.trim().split(';').next().unwrap_or("").to_string();
     if job_id.is_empty() || !job_id.chars().all(|c| c.is_ascii_digit()) {
-        return Err(ReproduceError::Usage(format!(
+        return Err(ReproduceError::Slurm(format!(
             "sbatch {}: expected a job id on its output, got `{}`",
             sl.script().display(),
             stdout.trim()
@@ -241,7 +239,7 @@ pub fn submit(layout: &Layout, tasks: &[usize]) -> Result<Submission, ReproduceE
     };
     let mut all = submissions(layout)?;
     all.push(submission.clone());
-    write_atomic(&sl.submissions(), &crate::plan::to_json(&all)?)?;
+    write_atomic(&sl.submissions(), &to_json(&all, "the Slurm submissions")?)?;
     Ok(submission)
 }
 
@@ -258,8 +256,10 @@ pub fn submissions(layout: &Layout) -> Result<Vec<Submission>, ReproduceError> {
         return Ok(Vec::new());
     }
     let text = std::fs::read_to_string(&path).map_err(|e| ReproduceError::file(&path, e))?;
-    serde_json::from_str(&text)
-        .map_err(|e| ReproduceError::file(&path, format!("not a list of Slurm submissions: {e}")))
+    serde_json::from_str(&text).map_err(ReproduceError::corrupt(
+        &path,
+        "a list of Slurm submissions",
+    ))
 }
 
 /// Why array task `index` has no outcome: its job's exit status and last error line, or that

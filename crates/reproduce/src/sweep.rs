@@ -56,19 +56,24 @@ fn default_eval_seed() -> u64 {
 }
 
 fn error(file: &Path, message: impl Into<String>) -> ReproduceError {
-    ReproduceError::Config {
-        file: file.display().to_string(),
+    ReproduceError::Sweep {
+        file: file.into(),
         message: message.into(),
     }
 }
 
 /// Reads and checks the sweep file `path` and returns its plan.
 pub fn load(path: &Path) -> Result<Plan, ReproduceError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| error(path, format!("cannot read: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(ReproduceError::io(path, "cannot read"))?;
     let table = gps_run::config::parse_table(&text, &path.display().to_string())?;
-    let file: SweepFile = serde_path_to_error::deserialize(toml::Value::Table(table))
-        .map_err(|e| error(path, format!("key `{}`: {}", e.path(), e.inner())))?;
+    let file: SweepFile =
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            ReproduceError::SweepKey {
+                file: path.into(),
+                key: e.path().to_string(),
+                source: e.into_inner(),
+            }
+        })?;
     check(path, &file)?;
     let points = grid_points(path, &file)?;
     Ok(Plan::sweep(
@@ -215,7 +220,10 @@ fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, ReproduceEr
                 for (key, value) in combo {
                     set_dotted(&mut table, key, value.clone());
                 }
-                let config = toml::to_string(&table).map_err(|e| error(path, e.to_string()))?;
+                let config = toml::to_string(&table).map_err(|source| ReproduceError::Overlay {
+                    file: path.display().to_string(),
+                    source,
+                })?;
                 let name = format!("{}_{m}_g{i}", task.name());
                 validate(path, task, &name, &config)?;
                 points.push(GridPoint {
@@ -248,16 +256,13 @@ fn validate(
     std::fs::write(&file, config).map_err(|e| ReproduceError::file(&file, e))?;
     let result = gps_run::config::TrainConfig::load(task, Some(&file));
     let _ = std::fs::remove_dir_all(&dir);
-    result.map(|_| ()).map_err(|e| {
-        let message = match e {
-            gps_run::RunError::Config { message, .. } => message,
-            other => other.to_string(),
-        };
-        error(
-            path,
-            format!("grid point {point} (`[config]`, `iterations` or `[grid]`): {message}"),
-        )
-    })
+    result
+        .map(|_| ())
+        .map_err(|source| ReproduceError::GridPoint {
+            file: path.into(),
+            point: point.into(),
+            source,
+        })
 }
 
 /// A fresh private folder under the system's temporary folder: named by the process, the
@@ -271,8 +276,7 @@ fn tempfile_dir() -> Result<std::path::PathBuf, ReproduceError> {
         std::process::id(),
         crate::slurm::unix_now()
     ));
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| ReproduceError::file(&dir, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(&dir).map_err(ReproduceError::io(&dir, "cannot create"))?;
     Ok(dir)
 }
 
