@@ -31,9 +31,6 @@ pub enum CliError {
     /// A step of the command failed that is none of the above: writing to standard output.
     #[error("{0}")]
     Failed(String),
-    /// A reproduce finished with failed jobs; the report names each job's error.
-    #[error("{0}")]
-    JobsFailed(String),
 }
 
 /// The process exit codes, one per kind of failure (README, "Exit codes").
@@ -94,7 +91,8 @@ fn reproduce_exit_code(error: &ReproduceError) -> u8 {
         | ReproduceError::Corrupt { .. }
         | ReproduceError::SlurmCommand { .. }
         | ReproduceError::Slurm(_)
-        | ReproduceError::SlurmBinary { .. } => exit_code::BAD_INPUT,
+        | ReproduceError::SlurmBinary { .. }
+        | ReproduceError::JobsFailed(_) => exit_code::BAD_INPUT,
         ReproduceError::Worker { .. } | ReproduceError::NothingToPlot { .. } => exit_code::RUNTIME,
     }
 }
@@ -107,9 +105,7 @@ impl CliError {
             CliError::Run(e) => run_exit_code(e),
             CliError::Eval(e) => eval_exit_code(e),
             CliError::Reproduce(e) => reproduce_exit_code(e),
-            CliError::Usage(_) | CliError::Import(_) | CliError::JobsFailed(_) => {
-                exit_code::BAD_INPUT
-            }
+            CliError::Usage(_) | CliError::Import(_) => exit_code::BAD_INPUT,
             CliError::Failed(_) => exit_code::RUNTIME,
         }
     }

@@ -1,6 +1,6 @@
-//! The `gps-cli reproduce` command line: its arguments, which way of running they select
-//! (a local pool, a Slurm array, one job, collecting a report) in gps-reproduce, and what it
-//! prints.
+//! The `gps-cli reproduce` command line: its arguments, and which way of running they select
+//! in gps-reproduce (a local pool, a Slurm array, one job, collecting a report), whose closing
+//! line it prints.
 
 use clap::Args;
 use std::path::PathBuf;
@@ -9,7 +9,7 @@ use std::time::Duration;
 use crate::error::CliError;
 use crate::stdout;
 use gps_reproduce::slurm::Resources;
-use gps_reproduce::{Executor, Finished, ReproduceArgs, ReproduceSummary, SlurmRun};
+use gps_reproduce::{Executor, ReproduceArgs, SlurmRun};
 
 /// Train and evaluate every method on every task and write the paper's tables, figure and
 /// claim checks (Markdown, CSV, JSON, SVG).
@@ -171,13 +171,12 @@ pub fn run(cli: ReproduceCli) -> Result<(), CliError> {
     }
     let slurm = cli.slurm_run()?;
     if cli.collect {
-        return print_report(&cli.out, &gps_reproduce::collect(&cli.out)?);
+        let summary = gps_reproduce::collect(&cli.out)?;
+        return stdout::write(&summary.closing_line(&cli.out)?);
     }
     if cli.resubmit_failed {
-        return print_finished(
-            &cli.out,
-            gps_reproduce::resubmit_failed(&cli.out, &slurm, cli.quiet)?,
-        );
+        let finished = gps_reproduce::resubmit_failed(&cli.out, &slurm, cli.quiet)?;
+        return stdout::write(&finished.closing_line(&cli.out)?);
     }
     let executor = if cli.slurm {
         Executor::Slurm(slurm)
@@ -201,71 +200,5 @@ pub fn run(cli: ReproduceCli) -> Result<(), CliError> {
         executor,
         quiet: cli.quiet,
     })?;
-    print_finished(&cli.out, finished)
-}
-
-fn print_finished(out: &std::path::Path, finished: Finished) -> Result<(), CliError> {
-    match finished {
-        Finished::Report(summary) => print_report(out, &summary),
-        Finished::Submitted { submission, script } => stdout::write(&format!(
-            "submitted {} jobs as Slurm job {} ({}); `gps-cli reproduce --collect --out {}` writes the report once they have ended\n",
-            submission.tasks.len(),
-            submission.job_id,
-            script.display(),
-            out.display()
-        )),
-        Finished::DryRun { script, tasks } => stdout::write(&format!(
-            "wrote {} ({tasks} jobs to submit; nothing submitted)\n",
-            script.display()
-        )),
-    }
-}
-
-/// The closing line of a reproduce, or the error naming its failed jobs.
-fn print_report(out: &std::path::Path, summary: &ReproduceSummary) -> Result<(), CliError> {
-    let report = out.join(if !summary.local_bound.is_empty() {
-        "local_bound.md"
-    } else if summary.points.is_empty() {
-        "report.md"
-    } else {
-        "sweep.md"
-    });
-    if !summary.failed_jobs.is_empty() {
-        let names: Vec<&str> = summary.failed_jobs.iter().map(|f| f.job.as_str()).collect();
-        let logs: Vec<&str> = summary.failed_jobs.iter().map(|f| f.log.as_str()).collect();
-        return Err(CliError::JobsFailed(format!(
-            "{} of {} jobs failed ({}; logs {}); the report at {} marks their cells and names the errors; run the same command again (or, on Slurm, `reproduce --resubmit-failed --out {}`) to retry them",
-            names.len(),
-            summary.reports.len() + names.len(),
-            names.join(", "),
-            logs.join(", "),
-            report.display(),
-            out.display()
-        )));
-    }
-    if !summary.local_bound.is_empty() {
-        return stdout::write(&format!(
-            "bounded {} placements at {} seeds in {:.1} min; table at {}\n",
-            summary.local_bound.len(),
-            summary.seeds.len(),
-            summary.wall_seconds / 60.0,
-            report.display()
-        ));
-    }
-    if !summary.points.is_empty() {
-        return stdout::write(&format!(
-            "swept {} grid points at {} seeds in {:.1} min; table at {}\n",
-            summary.points.len(),
-            summary.seeds.len(),
-            summary.wall_seconds / 60.0,
-            out.join("sweep.md").display()
-        ));
-    }
-    let robust = summary.claims.iter().filter(|c| c.holds).count();
-    stdout::write(&format!(
-        "reproduced in {:.1} min: {robust} of {} claims hold at every seed; report at {}\n",
-        summary.wall_seconds / 60.0,
-        summary.claims.len(),
-        report.display()
-    ))
+    stdout::write(&finished.closing_line(&cli.out)?)
 }

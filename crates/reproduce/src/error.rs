@@ -106,6 +106,10 @@ pub enum ReproduceError {
         #[source]
         source: std::io::Error,
     },
+    /// A reproduce ended with failed jobs; the message names them and their logs, and says
+    /// where the report (written all the same) is and how to retry them.
+    #[error("{0}")]
+    JobsFailed(String),
     /// A figure has nothing to draw.
     #[error("no {what} to plot")]
     NothingToPlot { what: &'static str },

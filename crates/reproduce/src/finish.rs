@@ -39,6 +39,28 @@ pub enum Finished {
     DryRun { script: PathBuf, tasks: usize },
 }
 
+impl Finished {
+    /// The line a reproduce into `out` ends with ([`ReproduceSummary::closing_line`] once the
+    /// report is written, which is an error when jobs failed), or what was submitted or
+    /// written for Slurm.
+    pub fn closing_line(&self, out: &Path) -> Result<String, ReproduceError> {
+        match self {
+            Finished::Report(summary) => summary.closing_line(out),
+            Finished::Submitted { submission, script } => Ok(format!(
+                "submitted {} jobs as Slurm job {} ({}); `gps-cli reproduce --collect --out {}` writes the report once they have ended\n",
+                submission.tasks.len(),
+                submission.job_id,
+                script.display(),
+                out.display()
+            )),
+            Finished::DryRun { script, tasks } => Ok(format!(
+                "wrote {} ({tasks} jobs to submit; nothing submitted)\n",
+                script.display()
+            )),
+        }
+    }
+}
+
 /// The commit of the working directory's git checkout (with `-dirty` when tracked files
 /// changed), or `unknown` outside one.
 pub(crate) fn current_commit() -> String {

@@ -3,7 +3,9 @@
 //! training seed, the cells' intervals, a sweep's point results and a local bound's rows.
 
 use serde::Serialize;
+use std::path::Path;
 
+use crate::error::ReproduceError;
 use crate::verdicts::ClaimOverSeeds;
 use gps_eval::method::Method;
 use gps_eval::report::EvalReport;
@@ -72,6 +74,59 @@ pub struct ReproduceSummary {
     /// A local-bound study's rows, one per placement (none otherwise).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub local_bound: Vec<BoundRow>,
+}
+
+impl ReproduceSummary {
+    /// The line a reproduce into `out` ends with: what it did in how long and where its report
+    /// is (`report.md`, `sweep.md` or `local_bound.md`); or, when jobs failed, the error
+    /// naming them, their logs and how to retry them.
+    pub fn closing_line(&self, out: &Path) -> Result<String, ReproduceError> {
+        let report = out.join(if !self.local_bound.is_empty() {
+            "local_bound.md"
+        } else if self.points.is_empty() {
+            "report.md"
+        } else {
+            "sweep.md"
+        });
+        if !self.failed_jobs.is_empty() {
+            let names: Vec<&str> = self.failed_jobs.iter().map(|f| f.job.as_str()).collect();
+            let logs: Vec<&str> = self.failed_jobs.iter().map(|f| f.log.as_str()).collect();
+            return Err(ReproduceError::JobsFailed(format!(
+                "{} of {} jobs failed ({}; logs {}); the report at {} marks their cells and names the errors; run the same command again (or, on Slurm, `reproduce --resubmit-failed --out {}`) to retry them",
+                names.len(),
+                self.reports.len() + names.len(),
+                names.join(", "),
+                logs.join(", "),
+                report.display(),
+                out.display()
+            )));
+        }
+        if !self.local_bound.is_empty() {
+            return Ok(format!(
+                "bounded {} placements at {} seeds in {:.1} min; table at {}\n",
+                self.local_bound.len(),
+                self.seeds.len(),
+                self.wall_seconds / 60.0,
+                report.display()
+            ));
+        }
+        if !self.points.is_empty() {
+            return Ok(format!(
+                "swept {} grid points at {} seeds in {:.1} min; table at {}\n",
+                self.points.len(),
+                self.seeds.len(),
+                self.wall_seconds / 60.0,
+                out.join("sweep.md").display()
+            ));
+        }
+        let robust = self.claims.iter().filter(|c| c.holds).count();
+        Ok(format!(
+            "reproduced in {:.1} min: {robust} of {} claims hold at every seed; report at {}\n",
+            self.wall_seconds / 60.0,
+            self.claims.len(),
+            report.display()
+        ))
+    }
 }
 
 /// One method's evaluation at one training seed.
