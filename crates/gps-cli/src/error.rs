@@ -28,9 +28,12 @@ pub enum CliError {
     /// A motion-capture recording cannot be imported (mocap's error names the file).
     #[error("{0}")]
     Import(#[from] mocap::ImportError),
-    /// A step of the command failed that is none of the above: writing to standard output.
-    #[error("{0}")]
-    Failed(String),
+    /// Writing a result to standard output failed (a closed pipe is not an error).
+    #[error("writing to standard output: {source}")]
+    Stdout {
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// The process exit codes, one per kind of failure (README, "Exit codes").
@@ -106,7 +109,7 @@ impl CliError {
             CliError::Eval(e) => eval_exit_code(e),
             CliError::Reproduce(e) => reproduce_exit_code(e),
             CliError::Usage(_) | CliError::Import(_) => exit_code::BAD_INPUT,
-            CliError::Failed(_) => exit_code::RUNTIME,
+            CliError::Stdout { .. } => exit_code::RUNTIME,
         }
     }
 

@@ -9,9 +9,7 @@ use crate::error::CliError;
 pub fn write(text: &str) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() != ErrorKind::BrokenPipe => {
-            Err(CliError::Failed(format!("writing to standard output: {e}")))
-        }
+        Err(source) if source.kind() != ErrorKind::BrokenPipe => Err(CliError::Stdout { source }),
         _ => Ok(()),
     }
 }
