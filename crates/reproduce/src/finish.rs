@@ -167,39 +167,8 @@ fn summarise(
     for r in &reports {
         by_seed.entry(r.seed).or_default().push(r.report.clone());
     }
-    let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
-    let mut command = format!(
-        "gps-cli reproduce --out {} --samples {} --seeds {} {}",
-        out.display(),
-        plan.samples,
-        seeds.join(","),
-        how.flags
-    );
-    if local_bound::is_local_bound(plan) {
-        let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
-        command = format!(
-            "gps-cli reproduce --local-bound --tasks {} --out {} --samples {} --seeds {} {}",
-            tasks.join(","),
-            out.display(),
-            plan.samples,
-            seeds.join(","),
-            how.flags
-        );
-    } else if !plan.points.is_empty() {
-        command = format!(
-            "gps-cli reproduce --sweep {} --out {} {}",
-            out.join(SWEEP_COPY).display(),
-            out.display(),
-            how.flags
-        );
-    } else if plan.tasks != plan::TASKS {
-        let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
-        command.push_str(&format!(" --tasks {}", tasks.join(",")));
-    }
+    let command = command_line(out, plan, &how.flags);
     let quick = plan.quick_iterations.is_some();
-    if quick {
-        command.push_str(" --quick");
-    }
     ReproduceSummary {
         command,
         commit,
@@ -243,6 +212,44 @@ fn summarise(
         failed_jobs,
         reports,
     }
+}
+
+/// The command that runs `plan` into `out` again (`flags` say how its jobs ran), as the
+/// report gives it.
+fn command_line(out: &Path, plan: &Plan, flags: &str) -> String {
+    let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
+    let mut command = format!(
+        "gps-cli reproduce --out {} --samples {} --seeds {} {}",
+        out.display(),
+        plan.samples,
+        seeds.join(","),
+        flags
+    );
+    if local_bound::is_local_bound(plan) {
+        let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
+        command = format!(
+            "gps-cli reproduce --local-bound --tasks {} --out {} --samples {} --seeds {} {}",
+            tasks.join(","),
+            out.display(),
+            plan.samples,
+            seeds.join(","),
+            flags
+        );
+    } else if !plan.points.is_empty() {
+        command = format!(
+            "gps-cli reproduce --sweep {} --out {} {}",
+            out.join(SWEEP_COPY).display(),
+            out.display(),
+            flags
+        );
+    } else if plan.tasks != plan::TASKS {
+        let tasks: Vec<&str> = plan.tasks.iter().map(|t| t.name()).collect();
+        command.push_str(&format!(" --tasks {}", tasks.join(",")));
+    }
+    if plan.quick_iterations.is_some() {
+        command.push_str(" --quick");
+    }
+    command
 }
 
 /// The generalization curves of every task and method whose jobs evaluated one, in report

@@ -4,6 +4,7 @@
 //! exists, and that file is written last, atomically.
 
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::error::ReproduceError;
@@ -45,20 +46,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Rep
         ))
     })?;
     let method = job.method()?;
-    let settings = EvalSettings {
-        samples: plan.samples,
-        placements: evaluation_placements(plan),
-        offsets: None,
-        vent: Default::default(),
-        seed: plan.eval_seed,
-        trace: false,
-    };
-    let curve_settings = gps_eval::generalization::reproduce_offsets(job.task)
-        .filter(|_| plan.points.is_empty())
-        .map(|offsets| EvalSettings {
-            offsets: Some(offsets),
-            ..settings.clone()
-        });
+    let (settings, curve_settings) = eval_settings(plan, job);
     let bound_at = plan
         .points
         .iter()
@@ -68,21 +56,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Rep
     let mut bound_policy = None;
     let (report, curve, train_seconds) = match method.kind {
         MethodKind::Trained { variant } => {
-            let run_dir = layout.run(job);
-            // A run folder with a saved config was started by an earlier worker: continue it.
-            let resume = run_dir.join("config.toml").exists();
-            gps_run::train::run(&gps_run::TrainRequest {
-                task: job.task,
-                config_file: layout.job_config(job, variant, plan.quick_iterations.is_some()),
-                seed: Some(job.seed),
-                iterations: plan.quick_iterations,
-                out: run_dir.clone(),
-                resume,
-                force: !resume,
-                quiet: true,
-                stop_after: None,
-                keep_checkpoints: false,
-            })?;
+            let run_dir = train(plan, layout, job, variant)?;
             let train_seconds = started.elapsed().as_secs_f64();
             if let Some(placement) = &bound_at {
                 let bound = crate::local_bound::evaluate(job.task, &run_dir, placement, &settings)?;
@@ -132,6 +106,53 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Rep
     )?;
     write_atomic(&layout.result(job), &to_json(&outcome, "a job's outcome")?)?;
     Ok(outcome)
+}
+
+/// The settings `job` is evaluated with: at the plan's placements ([`evaluation_placements`]),
+/// and in the paper's reproduce, for the valve and the bottle, also at the generalization
+/// curve's offsets.
+fn eval_settings(plan: &Plan, job: &Job) -> (EvalSettings, Option<EvalSettings>) {
+    let settings = EvalSettings {
+        samples: plan.samples,
+        placements: evaluation_placements(plan),
+        offsets: None,
+        vent: Default::default(),
+        seed: plan.eval_seed,
+        trace: false,
+    };
+    let curve_settings = gps_eval::generalization::reproduce_offsets(job.task)
+        .filter(|_| plan.points.is_empty())
+        .map(|offsets| EvalSettings {
+            offsets: Some(offsets),
+            ..settings.clone()
+        });
+    (settings, curve_settings)
+}
+
+/// Trains `job`'s method (its `variant` of the preset) in the job's run folder and returns
+/// the folder.
+fn train(
+    plan: &Plan,
+    layout: &Layout,
+    job: &Job,
+    variant: Option<&str>,
+) -> Result<PathBuf, ReproduceError> {
+    let run_dir = layout.run(job);
+    // A run folder with a saved config was started by an earlier worker: continue it.
+    let resume = run_dir.join("config.toml").exists();
+    gps_run::train::run(&gps_run::TrainRequest {
+        task: job.task,
+        config_file: layout.job_config(job, variant, plan.quick_iterations.is_some()),
+        seed: Some(job.seed),
+        iterations: plan.quick_iterations,
+        out: run_dir.clone(),
+        resume,
+        force: !resume,
+        quiet: true,
+        stop_after: None,
+        keep_checkpoints: false,
+    })?;
+    Ok(run_dir)
 }
 
 /// Reads a finished job's outcome, or `None` when the job has not finished.
