@@ -346,31 +346,44 @@ fn claims_over_seeds(s: &mut String, seeds: &[u64], claims: &[ClaimOverSeeds]) {
     );
 }
 
+/// The methods of `task` that have reports, in report order.
+fn methods_of(summary: &ReproduceSummary, task: Task) -> Vec<Method> {
+    by_method(&summary.reports)
+        .into_iter()
+        .filter(|((t, _), _)| *t == task)
+        .map(|((_, m), _)| m)
+        .collect()
+}
+
+/// The placements (name, split) of `task`'s first report.
+fn placements_of(summary: &ReproduceSummary, task: Task) -> Vec<(String, &'static str)> {
+    summary
+        .reports
+        .iter()
+        .find(|r| r.report.task == task)
+        .map(|r| {
+            r.report
+                .placements
+                .iter()
+                .map(|p| (p.name.clone(), split_name(p)))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The across-seeds tables: the valve's (with its box plot), the generalization curves, the
+/// abacus's and the bottle's.
 fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
-    let iv = &summary.intervals;
-    let methods = |task: Task| -> Vec<Method> {
-        by_method(&summary.reports)
-            .into_iter()
-            .filter(|((t, _), _)| *t == task)
-            .map(|((_, m), _)| m)
-            .collect()
-    };
-    let placements = |task: Task| -> Vec<(String, &'static str)> {
-        summary
-            .reports
-            .iter()
-            .find(|r| r.report.task == task)
-            .map(|r| {
-                r.report
-                    .placements
-                    .iter()
-                    .map(|p| (p.name.clone(), split_name(p)))
-                    .collect()
-            })
-            .unwrap_or_default()
-    };
     let _ = writeln!(s, "## Across seeds: mean [95% interval]\n");
-    let valve = methods(Task::Valve);
+    valve_across_seeds(s, summary);
+    generalization_section(s, &summary.generalization);
+    abacus_across_seeds(s, summary);
+    bottle_across_seeds(s, summary);
+}
+
+fn valve_across_seeds(s: &mut String, summary: &ReproduceSummary) {
+    let iv = &summary.intervals;
+    let valve = methods_of(summary, Task::Valve);
     if !valve.is_empty() {
         let _ = writeln!(s, "### Valve: rotation from centre (degrees)\n");
         let _ = writeln!(s, "![valve rotation box plot](valve_rotation.svg)\n");
@@ -384,7 +397,7 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
                 .join(" | "),
             "---|".repeat(valve.len())
         );
-        for (p, split) in placements(Task::Valve) {
+        for (p, split) in placements_of(summary, Task::Valve) {
             let cells: Vec<String> = valve
                 .iter()
                 .map(|&m| interval_cell(iv, (Task::Valve, m, &p, Measure::RotationDeg), 1.0, 1))
@@ -393,15 +406,18 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
         }
         s.push('\n');
     }
-    generalization_section(s, &summary.generalization);
-    let abacus = methods(Task::Abacus);
+}
+
+fn abacus_across_seeds(s: &mut String, summary: &ReproduceSummary) {
+    let iv = &summary.intervals;
+    let abacus = methods_of(summary, Task::Abacus);
     if !abacus.is_empty() {
         let _ = writeln!(s, "### Abacus: bead displacement (cm)\n");
         let _ = writeln!(
             s,
             "| placement | method | yellow | orange | red |\n|---|---|---|---|---|"
         );
-        for (p, _) in placements(Task::Abacus) {
+        for (p, _) in placements_of(summary, Task::Abacus) {
             for &m in &abacus {
                 let c = |bead| interval_cell(iv, (Task::Abacus, m, &p, bead), 1.0, 1);
                 let _ = writeln!(
@@ -415,9 +431,13 @@ fn across_seeds(s: &mut String, summary: &ReproduceSummary) {
         }
         s.push('\n');
     }
-    let bottle = methods(Task::Bottle);
+}
+
+fn bottle_across_seeds(s: &mut String, summary: &ReproduceSummary) {
+    let iv = &summary.intervals;
+    let bottle = methods_of(summary, Task::Bottle);
     if !bottle.is_empty() {
-        let ps = placements(Task::Bottle);
+        let ps = placements_of(summary, Task::Bottle);
         let _ = writeln!(
             s,
             "### Bottle: grasped and held through the lift (% of samples)\n"
@@ -509,7 +529,13 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
     let of = |task: Task| -> Vec<&EvalReport> {
         reports.iter().copied().filter(|r| r.task == task).collect()
     };
-    let valve = of(Task::Valve);
+    valve_seed_table(s, &of(Task::Valve));
+    abacus_seed_tables(s, &of(Task::Abacus));
+    bottle_seed_table(s, &of(Task::Bottle));
+}
+
+/// One seed's valve table: rotation per test placement, a column per method.
+fn valve_seed_table(s: &mut String, valve: &[&EvalReport]) {
     if let Some(first) = valve.first() {
         let _ = writeln!(
             s,
@@ -538,7 +564,11 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
         }
         s.push('\n');
     }
-    let abacus = of(Task::Abacus);
+}
+
+/// One seed's abacus tables: per placement the beads' displacements per method, with the
+/// target.
+fn abacus_seed_tables(s: &mut String, abacus: &[&EvalReport]) {
     if let Some(first) = abacus.first() {
         for (i, p) in first.placements.iter().enumerate() {
             let _ = writeln!(
@@ -548,7 +578,7 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
             );
             let [y, o, r] = ABACUS_TARGET_CM;
             let _ = writeln!(s, "| target | {y:.1} | {o:.1} | {r:.1} | |");
-            for rep in &abacus {
+            for rep in abacus {
                 if let Some(q) = rep.placements.get(i) {
                     let _ = writeln!(
                         s,
@@ -564,7 +594,10 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
             s.push('\n');
         }
     }
-    let bottle = of(Task::Bottle);
+}
+
+/// One seed's bottle table: per method and placement the samples that held the bottle.
+fn bottle_seed_table(s: &mut String, bottle: &[&EvalReport]) {
     if let Some(first) = bottle.first() {
         let _ = writeln!(
             s,
@@ -581,7 +614,7 @@ fn seed_tables(s: &mut String, reports: &[&EvalReport]) {
                 .join(" | "),
             "---|".repeat(first.placements.len())
         );
-        for rep in &bottle {
+        for rep in bottle {
             let cells: Vec<String> = rep
                 .placements
                 .iter()
