@@ -40,7 +40,7 @@ pub enum ReproduceError {
         file: PathBuf,
         key: String,
         #[source]
-        source: toml::de::Error,
+        source: Box<toml::de::Error>,
     },
     /// A grid point's config overlay does not load over its task's preset; the message is the
     /// config's own (which names the key), without the temporary file it was checked in.
@@ -53,7 +53,7 @@ pub enum ReproduceError {
         file: PathBuf,
         point: String,
         #[source]
-        source: RunError,
+        source: Box<RunError>,
     },
     /// A config overlay (a method's variant with the quick settings, a local bound's, a grid
     /// point's) cannot be written as TOML; `file` names where it comes from.

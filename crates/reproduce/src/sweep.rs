@@ -71,7 +71,7 @@ pub fn load(path: &Path) -> Result<Plan, ReproduceError> {
             ReproduceError::SweepKey {
                 file: path.into(),
                 key: e.path().to_string(),
-                source: e.into_inner(),
+                source: Box::new(e.into_inner()),
             }
         })?;
     check(path, &file)?;
@@ -261,7 +261,7 @@ fn validate(
         .map_err(|source| ReproduceError::GridPoint {
             file: path.into(),
             point: point.into(),
-            source,
+            source: Box::new(source),
         })
 }
 
