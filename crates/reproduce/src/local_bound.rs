@@ -22,10 +22,9 @@ use std::path::Path;
 
 use lfd_core::{Environment as _, Split};
 
-use super::plan::Plan;
-use super::sweep::GridPoint;
-use super::ReproduceSummary;
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::{GridPoint, Plan};
+use crate::summary::{BoundRow, ReproduceSummary};
 use gps_eval::eval::EvalSettings;
 use gps_eval::method::Method;
 use gps_eval::report::EvalReport;
@@ -40,7 +39,7 @@ const BOUND_SPLITS: [Split; 2] = [Split::Validation, Split::Test];
 pub fn points(
     tasks: &[hand_sim::Task],
     quick_overlay: Option<&str>,
-) -> Result<Vec<GridPoint>, CliError> {
+) -> Result<Vec<GridPoint>, ReproduceError> {
     let mut points = Vec::new();
     for &task in tasks {
         let held_out: Vec<String> = hand_sim::scene::placements(task)
@@ -49,7 +48,7 @@ pub fn points(
             .map(|p| p.name)
             .collect();
         if held_out.is_empty() {
-            return Err(CliError::Usage(format!(
+            return Err(ReproduceError::Usage(format!(
                 "--local-bound --tasks: task `{}` has no validation or test placements to bound \
                  (expected valve or bottle)",
                 task.name()
@@ -64,9 +63,9 @@ pub fn points(
                     gps_run::config::parse_table(quick, "the quick overlay")?,
                 );
             }
-            let config = toml::to_string(&config).map_err(|e| CliError::Config {
+            let config = toml::to_string(&config).map_err(|source| ReproduceError::Overlay {
                 file: "the local-bound overlay".into(),
-                message: e.to_string(),
+                source,
             })?;
             points.push(GridPoint {
                 name: format!("{}_local_bound_{placement}", task.name()),
@@ -99,9 +98,9 @@ pub fn evaluate(
     run_dir: &Path,
     placement: &str,
     settings: &EvalSettings,
-) -> Result<BoundReports, CliError> {
+) -> Result<BoundReports, ReproduceError> {
     let state = gps_run::train::state::TrainState::load_latest(run_dir)?.ok_or_else(|| {
-        CliError::file(
+        ReproduceError::file(
             run_dir,
             "holds no training checkpoint to take the controller from",
         )
@@ -111,7 +110,7 @@ pub fn evaluate(
         .iter()
         .find(|c| c.name == placement)
         .ok_or_else(|| {
-            CliError::file(
+            ReproduceError::file(
                 gps_run::train::state::checkpoint_path(run_dir, state.completed_iterations),
                 format!("has no controller trained at placement `{placement}`"),
             )
@@ -122,7 +121,7 @@ pub fn evaluate(
         .iter()
         .position(|c| c.name == placement)
         .ok_or_else(|| {
-            CliError::Usage(format!(
+            ReproduceError::Usage(format!(
                 "task `{}` has no placement `{placement}`",
                 task.name()
             ))
@@ -146,20 +145,6 @@ pub fn evaluate(
         &[index],
     )?;
     Ok(BoundReports { controller, policy })
-}
-
-/// One placement's bound over the finished seeds.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct BoundRow {
-    pub task: hand_sim::Task,
-    pub placement: String,
-    pub split: Split,
-    pub seeds: Vec<u64>,
-    /// The task measure of the noise-free controller, per seed (mean over samples).
-    pub controller_per_seed: Vec<f64>,
-    pub controller: Option<Interval>,
-    /// The task measure of the policy distilled from it, at the same placement.
-    pub policy: Option<Interval>,
 }
 
 /// The task measure a bound is read in (what the claims use): the valve's |rotation| in
@@ -267,7 +252,7 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
     }
     if !summary.failed_jobs.is_empty() {
         let _ = writeln!(s, "## Failed jobs\n\n| job | error | log |\n|---|---|---|");
-        super::report::failed_job_rows(&mut s, &summary.failed_jobs);
+        crate::report::failed_job_rows(&mut s, &summary.failed_jobs);
     }
     s
 }

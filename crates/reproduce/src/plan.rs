@@ -5,10 +5,10 @@
 //! folder holds the same experiment.
 
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::sweep::GridPoint;
-use crate::error::CliError;
+use crate::error::ReproduceError;
 use gps_eval::baselines::{methods, MethodKind, MethodSpec};
 use gps_eval::eval::PlacementSet;
 use gps_eval::method::Method;
@@ -48,12 +48,12 @@ impl Job {
     }
 
     /// The method of the task's experiment this job runs.
-    pub fn method(&self) -> Result<MethodSpec, CliError> {
+    pub fn method(&self) -> Result<MethodSpec, ReproduceError> {
         methods(self.task)
             .into_iter()
             .find(|m| m.method == self.method)
             .ok_or_else(|| {
-                CliError::Usage(format!(
+                ReproduceError::Usage(format!(
                     "job {}: task `{}` has no method `{}`",
                     self.name(),
                     self.task.name(),
@@ -81,9 +81,26 @@ pub struct Plan {
     pub seeds: Vec<u64>,
     /// The jobs in the order the pool starts them (see [`Plan::new`]).
     pub jobs: Vec<Job>,
-    /// A sweep's grid points (see [`super::sweep`]); empty for the paper's reproduce.
+    /// A sweep's grid points (see [`crate::sweep`]); empty for the paper's reproduce.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<GridPoint>,
+}
+
+/// One grid point: a task, a trained method and one value of every grid key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridPoint {
+    /// `<task>_<method>_g<i>`, i the index of the grid combination.
+    pub name: String,
+    pub task: hand_sim::Task,
+    pub method: Method,
+    /// The grid's value at this point, by dotted key, as TOML.
+    pub settings: BTreeMap<String, String>,
+    /// The point's whole config overlay (variant, `[config]`, iterations and settings).
+    pub config: String,
+    /// In a local-bound study ([`crate::local_bound`]), the one placement the point trains a
+    /// controller at and evaluates it at; `None` in a sweep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bound_at: Option<String>,
 }
 
 fn every_task() -> Vec<hand_sim::Task> {
@@ -274,17 +291,26 @@ impl Layout {
     }
 }
 
+/// The copy of the sweep file a sweep's output folder keeps (what its jobs were planned from).
+pub(crate) const SWEEP_COPY: &str = "sweep.toml";
+
+/// `value` (`what`, for the error) as pretty JSON, as reproduce writes its files.
+pub(crate) fn to_json<T: Serialize>(
+    value: &T,
+    what: &'static str,
+) -> Result<Vec<u8>, ReproduceError> {
+    Ok(serde_json::to_vec_pretty(value).map_err(gps_run::RunError::json(what))?)
+}
+
 /// Reads the plan a reproduce saved in `path`.
-pub fn load(path: &Path) -> Result<Plan, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError::file(path, e))?;
-    serde_json::from_str(&text)
-        .map_err(|e| CliError::file(path, format!("not a reproduce plan: {e}")))
+pub fn load(path: &Path) -> Result<Plan, ReproduceError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ReproduceError::file(path, e))?;
+    serde_json::from_str(&text).map_err(ReproduceError::corrupt(path, "a reproduce plan"))
 }
 
 /// Saves `plan` to `path` atomically.
-pub fn save(path: &Path, plan: &Plan) -> Result<(), CliError> {
-    let text = serde_json::to_vec_pretty(plan).map_err(|e| CliError::Failed(e.to_string()))?;
-    Ok(write_atomic(path, &text)?)
+pub fn save(path: &Path, plan: &Plan) -> Result<(), ReproduceError> {
+    Ok(write_atomic(path, &to_json(plan, "the reproduce plan")?)?)
 }
 
 #[cfg(test)]

@@ -4,10 +4,11 @@
 //! exists, and that file is written last, atomically.
 
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use super::plan::{evaluation_placements, Job, Layout, Plan};
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::{evaluation_placements, to_json, Job, Layout, Plan};
 use gps_eval::baselines::{evaluate_hand_designed, MethodKind};
 use gps_eval::eval::{evaluate_run, EvalArgs, EvalSettings};
 use gps_eval::report::EvalReport;
@@ -23,7 +24,7 @@ pub struct JobOutcome {
     /// crosses the test placements' offsets) and for the abacus (no placement axis).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curve: Option<EvalReport>,
-    /// A local-bound job ([`super::local_bound`]): the distilled policy at the job's
+    /// A local-bound job ([`crate::local_bound`]): the distilled policy at the job's
     /// placement; `report` then holds its noise-free controller's evaluation there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bound_policy: Option<EvalReport>,
@@ -35,9 +36,9 @@ pub struct JobOutcome {
 
 /// Trains (if the method is trained) and evaluates job `index` of `plan`, then writes its eval
 /// report and its outcome.
-pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, CliError> {
+pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, ReproduceError> {
     let job = plan.jobs.get(index).ok_or_else(|| {
-        CliError::Usage(format!(
+        ReproduceError::Usage(format!(
             "--job {index}: the plan in {} has {} jobs (0 to {})",
             layout.plan().display(),
             plan.jobs.len(),
@@ -45,20 +46,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
         ))
     })?;
     let method = job.method()?;
-    let settings = EvalSettings {
-        samples: plan.samples,
-        placements: evaluation_placements(plan),
-        offsets: None,
-        vent: Default::default(),
-        seed: plan.eval_seed,
-        trace: false,
-    };
-    let curve_settings = gps_eval::generalization::reproduce_offsets(job.task)
-        .filter(|_| plan.points.is_empty())
-        .map(|offsets| EvalSettings {
-            offsets: Some(offsets),
-            ..settings.clone()
-        });
+    let (settings, curve_settings) = eval_settings(plan, job);
     let bound_at = plan
         .points
         .iter()
@@ -68,24 +56,10 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
     let mut bound_policy = None;
     let (report, curve, train_seconds) = match method.kind {
         MethodKind::Trained { variant } => {
-            let run_dir = layout.run(job);
-            // A run folder with a saved config was started by an earlier worker: continue it.
-            let resume = run_dir.join("config.toml").exists();
-            gps_run::train::run(&gps_run::TrainRequest {
-                task: job.task,
-                config_file: layout.job_config(job, variant, plan.quick_iterations.is_some()),
-                seed: Some(job.seed),
-                iterations: plan.quick_iterations,
-                out: run_dir.clone(),
-                resume,
-                force: !resume,
-                quiet: true,
-                stop_after: None,
-                keep_checkpoints: false,
-            })?;
+            let run_dir = train(plan, layout, job, variant)?;
             let train_seconds = started.elapsed().as_secs_f64();
             if let Some(placement) = &bound_at {
-                let bound = super::local_bound::evaluate(job.task, &run_dir, placement, &settings)?;
+                let bound = crate::local_bound::evaluate(job.task, &run_dir, placement, &settings)?;
                 bound_policy = Some(bound.policy);
                 (bound.controller, None, train_seconds)
             } else {
@@ -111,7 +85,7 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
         }
     };
     if report.method != method.method {
-        return Err(CliError::Usage(format!(
+        return Err(ReproduceError::Usage(format!(
             "{}: the trained run reports method `{}` (its config does not select the `{}` variant)",
             job.name(),
             report.method,
@@ -126,22 +100,72 @@ pub fn run(plan: &Plan, layout: &Layout, index: usize) -> Result<JobOutcome, Cli
         train_seconds,
         eval_seconds: started.elapsed().as_secs_f64() - train_seconds,
     };
-    write_atomic(&layout.eval(job), &super::to_json(&outcome.report)?)?;
-    write_atomic(&layout.result(job), &super::to_json(&outcome)?)?;
+    write_atomic(
+        &layout.eval(job),
+        &to_json(&outcome.report, "a job's eval report")?,
+    )?;
+    write_atomic(&layout.result(job), &to_json(&outcome, "a job's outcome")?)?;
     Ok(outcome)
 }
 
+/// The settings `job` is evaluated with: at the plan's placements ([`evaluation_placements`]),
+/// and in the paper's reproduce, for the valve and the bottle, also at the generalization
+/// curve's offsets.
+fn eval_settings(plan: &Plan, job: &Job) -> (EvalSettings, Option<EvalSettings>) {
+    let settings = EvalSettings {
+        samples: plan.samples,
+        placements: evaluation_placements(plan),
+        offsets: None,
+        vent: Default::default(),
+        seed: plan.eval_seed,
+        trace: false,
+    };
+    let curve_settings = gps_eval::generalization::reproduce_offsets(job.task)
+        .filter(|_| plan.points.is_empty())
+        .map(|offsets| EvalSettings {
+            offsets: Some(offsets),
+            ..settings.clone()
+        });
+    (settings, curve_settings)
+}
+
+/// Trains `job`'s method (its `variant` of the preset) in the job's run folder and returns
+/// the folder.
+fn train(
+    plan: &Plan,
+    layout: &Layout,
+    job: &Job,
+    variant: Option<&str>,
+) -> Result<PathBuf, ReproduceError> {
+    let run_dir = layout.run(job);
+    // A run folder with a saved config was started by an earlier worker: continue it.
+    let resume = run_dir.join("config.toml").exists();
+    gps_run::train::run(&gps_run::TrainRequest {
+        task: job.task,
+        config_file: layout.job_config(job, variant, plan.quick_iterations.is_some()),
+        seed: Some(job.seed),
+        iterations: plan.quick_iterations,
+        out: run_dir.clone(),
+        resume,
+        force: !resume,
+        quiet: true,
+        stop_after: None,
+        keep_checkpoints: false,
+    })?;
+    Ok(run_dir)
+}
+
 /// Reads a finished job's outcome, or `None` when the job has not finished.
-pub fn load_outcome(layout: &Layout, job: &Job) -> Result<Option<JobOutcome>, CliError> {
+pub fn load_outcome(layout: &Layout, job: &Job) -> Result<Option<JobOutcome>, ReproduceError> {
     let path = layout.result(job);
     if !path.exists() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| CliError::file(&path, e))?;
-    let outcome: JobOutcome = serde_json::from_str(&text)
-        .map_err(|e| CliError::file(&path, format!("not a job outcome: {e}")))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| ReproduceError::file(&path, e))?;
+    let outcome: JobOutcome =
+        serde_json::from_str(&text).map_err(ReproduceError::corrupt(&path, "a job outcome"))?;
     if outcome.job != *job {
-        return Err(CliError::file(
+        return Err(ReproduceError::file(
             &path,
             format!(
                 "holds the outcome of job {}, not {}",

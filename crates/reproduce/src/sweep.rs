@@ -17,12 +17,12 @@
 //! "policy.hidden" = [[16, 16], [64, 64]]
 //! ```
 
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::plan::Plan;
-use crate::error::CliError;
+use crate::error::ReproduceError;
+use crate::plan::{GridPoint, Plan};
 use gps_eval::baselines::{methods, MethodKind};
 use gps_eval::method::Method;
 
@@ -55,37 +55,25 @@ fn default_eval_seed() -> u64 {
     1000
 }
 
-/// One grid point: a task, a trained method and one value of every grid key.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GridPoint {
-    /// `<task>_<method>_g<i>`, i the index of the grid combination.
-    pub name: String,
-    pub task: hand_sim::Task,
-    pub method: Method,
-    /// The grid's value at this point, by dotted key, as TOML.
-    pub settings: BTreeMap<String, String>,
-    /// The point's whole config overlay (variant, `[config]`, iterations and settings).
-    pub config: String,
-    /// In a local-bound study ([`super::local_bound`]), the one placement the point trains a
-    /// controller at and evaluates it at; `None` in a sweep.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bound_at: Option<String>,
-}
-
-fn error(file: &Path, message: impl Into<String>) -> CliError {
-    CliError::Config {
-        file: file.display().to_string(),
+fn error(file: &Path, message: impl Into<String>) -> ReproduceError {
+    ReproduceError::Sweep {
+        file: file.into(),
         message: message.into(),
     }
 }
 
 /// Reads and checks the sweep file `path` and returns its plan.
-pub fn load(path: &Path) -> Result<Plan, CliError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| error(path, format!("cannot read: {e}")))?;
+pub fn load(path: &Path) -> Result<Plan, ReproduceError> {
+    let text = std::fs::read_to_string(path).map_err(ReproduceError::io(path, "cannot read"))?;
     let table = gps_run::config::parse_table(&text, &path.display().to_string())?;
-    let file: SweepFile = serde_path_to_error::deserialize(toml::Value::Table(table))
-        .map_err(|e| error(path, format!("key `{}`: {}", e.path(), e.inner())))?;
+    let file: SweepFile =
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            ReproduceError::SweepKey {
+                file: path.into(),
+                key: e.path().to_string(),
+                source: Box::new(e.into_inner()),
+            }
+        })?;
     check(path, &file)?;
     let points = grid_points(path, &file)?;
     Ok(Plan::sweep(
@@ -97,7 +85,7 @@ pub fn load(path: &Path) -> Result<Plan, CliError> {
 }
 
 /// The checks that need more than the types: non-empty, distinct lists, known methods.
-fn check(path: &Path, f: &SweepFile) -> Result<(), CliError> {
+fn check(path: &Path, f: &SweepFile) -> Result<(), ReproduceError> {
     if f.tasks.is_empty() {
         return Err(error(
             path,
@@ -211,7 +199,7 @@ fn set_dotted(table: &mut toml::Table, key: &str, value: toml::Value) {
 
 /// The grid points of every task and method, each with its config overlay, checked against
 /// the task's preset so that a misspelt or mistyped key is refused before anything runs.
-fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, CliError> {
+fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, ReproduceError> {
     let mut points = Vec::new();
     let combos = combinations(&f.grid);
     for &task in &f.tasks {
@@ -232,7 +220,10 @@ fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, CliError> {
                 for (key, value) in combo {
                     set_dotted(&mut table, key, value.clone());
                 }
-                let config = toml::to_string(&table).map_err(|e| error(path, e.to_string()))?;
+                let config = toml::to_string(&table).map_err(|source| ReproduceError::Overlay {
+                    file: path.display().to_string(),
+                    source,
+                })?;
                 let name = format!("{}_{m}_g{i}", task.name());
                 validate(path, task, &name, &config)?;
                 points.push(GridPoint {
@@ -254,37 +245,38 @@ fn grid_points(path: &Path, f: &SweepFile) -> Result<Vec<GridPoint>, CliError> {
 
 /// Loads `config` over `task`'s preset as `train` would, naming the sweep file and the point
 /// in the error.
-fn validate(path: &Path, task: hand_sim::Task, point: &str, config: &str) -> Result<(), CliError> {
+fn validate(
+    path: &Path,
+    task: hand_sim::Task,
+    point: &str,
+    config: &str,
+) -> Result<(), ReproduceError> {
     let dir = tempfile_dir()?;
     let file = dir.join(format!("{point}.toml"));
-    std::fs::write(&file, config).map_err(|e| CliError::file(&file, e))?;
+    std::fs::write(&file, config).map_err(|e| ReproduceError::file(&file, e))?;
     let result = gps_run::config::TrainConfig::load(task, Some(&file));
     let _ = std::fs::remove_dir_all(&dir);
-    result.map(|_| ()).map_err(|e| {
-        let message = match e {
-            gps_run::RunError::Config { message, .. } => message,
-            other => other.to_string(),
-        };
-        error(
-            path,
-            format!("grid point {point} (`[config]`, `iterations` or `[grid]`): {message}"),
-        )
-    })
+    result
+        .map(|_| ())
+        .map_err(|source| ReproduceError::GridPoint {
+            file: path.into(),
+            point: point.into(),
+            source: Box::new(source),
+        })
 }
 
 /// A fresh private folder under the system's temporary folder: named by the process, the
 /// second and a per-process count, since calls within one second (parallel tests, grid
 /// points) would otherwise share a folder and read each other's point files.
-fn tempfile_dir() -> Result<std::path::PathBuf, CliError> {
+fn tempfile_dir() -> Result<std::path::PathBuf, ReproduceError> {
     static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!(
         "gps-cli-sweep-{}-{}-{call}",
         std::process::id(),
-        super::slurm::unix_now()
+        crate::slurm::unix_now()
     ));
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| CliError::file(&dir, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(&dir).map_err(ReproduceError::io(&dir, "cannot create"))?;
     Ok(dir)
 }
 
@@ -292,7 +284,7 @@ fn tempfile_dir() -> Result<std::path::PathBuf, CliError> {
 mod tests {
     use super::*;
 
-    fn load_text(text: &str) -> Result<Plan, CliError> {
+    fn load_text(text: &str) -> Result<Plan, ReproduceError> {
         let dir =
             std::env::temp_dir().join(format!("sweep-test-{}-{}", std::process::id(), text.len()));
         std::fs::create_dir_all(&dir).unwrap();
