@@ -49,7 +49,17 @@ impl Method {
     /// Whether the method goes beyond the paper's experiments (its reports mark it so, and
     /// no claim is attached to it).
     pub fn beyond_paper(self) -> bool {
-        matches!(self, Method::OursMdgps | Method::OursDense)
+        self.extension().is_some()
+    }
+
+    /// What a method beyond the paper changes in the paper's method, for the reports
+    /// ([`Method::beyond_paper`]); `None` for the paper's own methods and baselines.
+    pub fn extension(self) -> Option<&'static str> {
+        match self {
+            Method::OursMdgps => Some("ours trained by mirror-descent GPS instead of BADMM"),
+            Method::OursDense => Some("ours with controllers at the extra training placements too"),
+            _ => None,
+        }
     }
 
     /// The method of a name; an unknown name is an error listing the forms.

@@ -301,16 +301,19 @@ fn header(s: &mut String, summary: &ReproduceSummary) {
     }
     let mut beyond: Vec<String> = Vec::new();
     for r in &summary.reports {
-        let name = r.report.method.name();
-        if r.report.method.beyond_paper() && !beyond.contains(&name) {
-            beyond.push(name);
+        let method = r.report.method;
+        if let Some(what) = method.extension() {
+            let entry = format!("`{}` ({what})", method.name());
+            if !beyond.contains(&entry) {
+                beyond.push(entry);
+            }
         }
     }
     if !beyond.is_empty() {
         let _ = writeln!(
             s,
-            "- beyond the paper: {} (ours trained by mirror-descent GPS instead of BADMM); no claim of the paper is attached to it",
-            beyond.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")
+            "- beyond the paper: {}; no claim of the paper is attached to them",
+            beyond.join(", ")
         );
     }
     let _ = writeln!(s, "- raw measurements: `measurements.csv`, `results.json`; per job: `eval/<task>_<method>_seed<S>.json`, `runs/<task>_<method>_seed<S>/`, `logs/<task>_<method>_seed<S>.log`\n");
