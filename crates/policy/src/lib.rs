@@ -11,6 +11,7 @@
 //!
 //! The modules, each using only those above it:
 //! - `error`: [`PolicyError`];
+//! - `device`: [`Device`], where the libtorch trainer runs (`policy.device`);
 //! - `snapshot`: [`PolicySnapshot`] and its layers, the observation ([`HandRelative`]),
 //!   [`MeanPolicy`]; gps's `GlobalPolicy`;
 //! - `epochs`: the update's rows ([`epochs::RegressionRows`]) and the epoch loop with early
@@ -21,8 +22,9 @@
 //!
 //! With the `libtorch` feature (on by default) the crate also has `libtorch_cpu`, libtorch's
 //! CPU kernels pinned to one instruction set. Without it, `Trainer::Libtorch` and
-//! `device = "cuda"` are refused with a [`PolicyError::Invalid`].
+//! [`Device::Cuda`] are refused with a [`PolicyError::Invalid`].
 
+pub mod device;
 pub mod epochs;
 pub mod error;
 #[cfg(feature = "libtorch")]
@@ -33,6 +35,7 @@ pub mod native_mlp;
 pub mod network;
 pub mod snapshot;
 
+pub use device::{Device, UnknownDevice};
 pub use error::PolicyError;
 pub use network::{PolicyNetwork, Trainer};
 pub use snapshot::{DenseLayer, HandRelative, MeanPolicy, PolicySnapshot, POLICY_FORMAT_VERSION};

@@ -17,14 +17,14 @@ pub(crate) struct TorchMlp {
     hidden: Vec<usize>,
 }
 
-fn device_from_name(name: &str) -> Result<Device, PolicyError> {
-    match name {
-        "cpu" => Ok(Device::Cpu),
-        "cuda" if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
-        "cuda" => Err(PolicyError::Invalid(
+/// libtorch's device of `device`; CUDA is an error when libtorch sees no CUDA device.
+fn torch_device(device: crate::Device) -> Result<Device, PolicyError> {
+    match device {
+        crate::Device::Cpu => Ok(Device::Cpu),
+        crate::Device::Cuda if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
+        crate::Device::Cuda => Err(PolicyError::Invalid(
             "policy.device = \"cuda\" but no CUDA device is available to libtorch".into(),
         )),
-        other => Err(PolicyError::Invalid(format!("unknown device `{other}`"))),
     }
 }
 
@@ -51,15 +51,15 @@ fn build_mlp(root: &nn::Path, dx: usize, du: usize, hidden: &[usize]) -> nn::Seq
 }
 
 impl TorchMlp {
-    /// The MLP dX-hidden-dU on `device` ("cpu" or "cuda"), with libtorch's initial weights
-    /// (which the caller overwrites).
+    /// The MLP dX-hidden-dU on `device`, with libtorch's initial weights (which the caller
+    /// overwrites).
     pub(crate) fn new(
         state_dim: usize,
         action_dim: usize,
         hidden: &[usize],
-        device: &str,
+        device: crate::Device,
     ) -> Result<TorchMlp, PolicyError> {
-        let device = device_from_name(device)?;
+        let device = torch_device(device)?;
         let vars = nn::VarStore::new(device);
         let mlp = build_mlp(&vars.root(), state_dim, action_dim, hidden);
         Ok(TorchMlp {

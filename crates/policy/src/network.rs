@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use gps::{FitSettings, PolicyLearner, RegressionBatch};
 
+use crate::device::Device;
 use crate::epochs::RegressionRows;
 use crate::error::PolicyError;
 #[cfg(feature = "libtorch")]
@@ -42,14 +43,13 @@ pub enum Trainer {
 
 /// Refuses what only libtorch provides when the crate is built without it.
 #[cfg(not(feature = "libtorch"))]
-fn check_device_without_libtorch(name: &str) -> Result<(), PolicyError> {
-    match name {
-        "cpu" => Ok(()),
-        "cuda" => Err(PolicyError::Invalid(
+fn check_device_without_libtorch(device: Device) -> Result<(), PolicyError> {
+    match device {
+        Device::Cpu => Ok(()),
+        Device::Cuda => Err(PolicyError::Invalid(
             "policy.device = \"cuda\" needs libtorch (gps-policy built without its `libtorch` feature)"
                 .into(),
         )),
-        other => Err(PolicyError::Invalid(format!("unknown device `{other}`"))),
     }
 }
 
@@ -89,7 +89,7 @@ impl PolicyNetwork {
         action_dim: usize,
         hidden: &[usize],
         seed: u64,
-        device: &str,
+        device: Device,
         hand_relative: Option<HandRelative>,
     ) -> Result<PolicyNetwork, PolicyError> {
         #[cfg(feature = "libtorch")]
@@ -125,7 +125,7 @@ impl PolicyNetwork {
     /// normalisation was fitted if `normalised`.
     pub fn from_snapshot(
         snapshot: &PolicySnapshot,
-        device: &str,
+        device: Device,
         normalised: bool,
     ) -> Result<Self, PolicyError> {
         snapshot.validate().map_err(PolicyError::Invalid)?;
@@ -364,7 +364,7 @@ mod tests {
             precisions,
             weights: vec![1.0; n],
         };
-        let mut net = PolicyNetwork::new(dx, du, &[32, 32], 7, "cpu", None).unwrap();
+        let mut net = PolicyNetwork::new(dx, du, &[32, 32], 7, Device::Cpu, None).unwrap();
         net.fit_normalisation(&batch);
         let settings = FitSettings {
             epochs: 200,
@@ -383,7 +383,7 @@ mod tests {
         snap.mean_action(&batch.states[..3], &mut u);
         assert!((u[0] - batch.targets[0]).abs() < 0.1, "{u:?}");
         // Restoring the snapshot gives a network with the same weights.
-        let restored = PolicyNetwork::from_snapshot(&snap, "cpu", true).unwrap();
+        let restored = PolicyNetwork::from_snapshot(&snap, Device::Cpu, true).unwrap();
         assert_eq!(restored.snapshot(), &snap);
         assert_eq!(restored.torch.read_layers().unwrap(), snap.layers);
     }
@@ -396,7 +396,7 @@ mod tests {
             1,
             &[4],
             5,
-            "cpu",
+            Device::Cpu,
             Some(HandRelative {
                 marker_positions_start: 0,
                 markers: 2,
@@ -454,7 +454,7 @@ mod tests {
             patience: 3,
         });
         let fit = |settings: &FitSettings| {
-            let mut net = PolicyNetwork::new(2, 1, &[16], 3, "cpu", None).unwrap();
+            let mut net = PolicyNetwork::new(2, 1, &[16], 3, Device::Cpu, None).unwrap();
             net.fit_normalisation(&batch);
             let (_, epochs) = net.train_counted(&batch, settings).unwrap();
             (net.snapshot().clone(), epochs)
@@ -525,7 +525,7 @@ mod tests {
             early_stopping: None,
         };
         let fit = |trainer: Trainer| {
-            let mut net = PolicyNetwork::new(dx, du, &[16, 12], 2, "cpu", None)
+            let mut net = PolicyNetwork::new(dx, du, &[16, 12], 2, Device::Cpu, None)
                 .unwrap()
                 .with_trainer(trainer);
             net.fit_normalisation(&batch);
@@ -562,7 +562,7 @@ mod tests {
         assert!(largest < 1e-5, "weights differ by up to {largest}");
         assert_ne!(
             torch.layers,
-            PolicyNetwork::new(dx, du, &[16, 12], 2, "cpu", None)
+            PolicyNetwork::new(dx, du, &[16, 12], 2, Device::Cpu, None)
                 .unwrap()
                 .snapshot()
                 .layers
@@ -588,7 +588,7 @@ mod tests {
             }),
         };
         let fit = |trainer: Trainer| {
-            let mut net = PolicyNetwork::new(4, 2, &[32], 8, "cpu", None)
+            let mut net = PolicyNetwork::new(4, 2, &[32], 8, Device::Cpu, None)
                 .unwrap()
                 .with_trainer(trainer);
             net.fit_normalisation(&batch);
@@ -617,7 +617,7 @@ mod tests {
             early_stopping: None,
         };
         let run = |trainer| {
-            let mut net = PolicyNetwork::new(2, 1, &[8], 11, "cpu", None)
+            let mut net = PolicyNetwork::new(2, 1, &[8], 11, Device::Cpu, None)
                 .unwrap()
                 .with_trainer(trainer);
             net.fit_normalisation(&batch);

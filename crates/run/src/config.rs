@@ -7,7 +7,7 @@ use std::path::Path;
 
 use crate::error::RunError;
 
-use gps_policy::Trainer;
+use gps_policy::{Device, Trainer};
 use hand_sim::Task;
 
 /// Everything a training run depends on, apart from the demonstrations' contents.
@@ -262,9 +262,10 @@ pub struct PolicyConfig {
     /// as they trained) or "native" (plain Rust on the CPU; docs/design.md 4.5).
     #[serde(default)]
     pub trainer: Trainer,
-    /// "cpu" or "cuda" (falls back to an error when CUDA is asked for and absent); "cuda" needs
-    /// the libtorch trainer.
-    pub device: String,
+    /// Where the libtorch trainer runs: "cpu" or "cuda" ([`Device`]; any other name is refused
+    /// when the config is read; building the network is an error when CUDA is asked for and
+    /// absent); "cuda" needs the libtorch trainer.
+    pub device: Device,
     // Kept last: TOML writes this table after the plain keys.
     /// `[policy.early_stopping]`: stop each update once a held-out share of its rows stops
     /// improving; absent (the default), every update runs all `epochs`.
@@ -527,7 +528,7 @@ impl TrainConfig {
     }
 
     /// `policy`: the network, its training, and a device the trainer supports (CUDA only
-    /// with libtorch).
+    /// with libtorch; an unknown device name is already refused by deserialisation).
     fn validate_policy(&self) -> Result<(), String> {
         if self.policy.hidden.is_empty() || self.policy.hidden.contains(&0) {
             return Err("key `policy.hidden`: one or more positive layer widths".into());
@@ -545,13 +546,7 @@ impl TrainConfig {
             }
         }
         non_negative("policy.weight_decay", self.policy.weight_decay)?;
-        if !matches!(self.policy.device.as_str(), "cpu" | "cuda") {
-            return Err(format!(
-                "key `policy.device`: expected \"cpu\" or \"cuda\", got \"{}\"",
-                self.policy.device
-            ));
-        }
-        if self.policy.device == "cuda" && self.policy.trainer != Trainer::Libtorch {
+        if self.policy.device == Device::Cuda && self.policy.trainer != Trainer::Libtorch {
             return Err(
                 "key `policy.device`: \"cuda\" needs `policy.trainer = \"libtorch\"`".into(),
             );
@@ -697,8 +692,37 @@ mod tests {
         assert!(policy.remove("trainer").is_some());
         let saved: TrainConfig = toml::Value::Table(table).try_into().unwrap();
         assert_eq!(saved.policy.trainer, Trainer::Libtorch);
-        valve.policy.device = "cuda".into();
+        valve.policy.device = Device::Cuda;
         let message = valve.validate().unwrap_err();
         assert!(message.contains("policy.trainer"), "{message}");
+    }
+
+    /// `policy.device` reads and writes the config files' text ("cpu" in every preset), and
+    /// a name that is not a device is refused when the config is read, with the key and the
+    /// valid names.
+    #[test]
+    fn device_keeps_its_text_and_an_unknown_one_is_refused_naming_the_key() {
+        for task in Task::ALL {
+            let config = TrainConfig::load(task, None).unwrap();
+            assert_eq!(config.policy.device, Device::Cpu);
+            let text = config.to_toml();
+            assert!(text.contains("\ndevice = \"cpu\"\n"), "{text}");
+            let table = parse_table(&text, "saved").unwrap();
+            let saved: TrainConfig = toml::Value::Table(table).try_into().unwrap();
+            assert_eq!(saved, config);
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("gpu.toml");
+        std::fs::write(&path, "[policy]\ndevice = \"gpu\"\n").unwrap();
+        let message = match TrainConfig::load(Task::Valve, Some(&path)) {
+            Err(RunError::Config { message, .. }) => message,
+            other => panic!("expected a config error, got {other:?}"),
+        };
+        // The text the check after deserialisation gave before `Device` (toml then adds the
+        // key's path on a line of its own, as to every deserialisation error).
+        assert!(
+            message.starts_with("key `policy.device`: expected \"cpu\" or \"cuda\", got \"gpu\""),
+            "{message}"
+        );
     }
 }

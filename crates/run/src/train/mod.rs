@@ -148,7 +148,7 @@ fn initial_state(
         du,
         &config.policy.hidden,
         derive(config.seed, Stream::PolicyInit, 0, 0, 0),
-        &config.policy.device,
+        config.policy.device,
         hand_relative,
     )?
     .with_trainer(config.policy.trainer);
@@ -298,12 +298,9 @@ pub fn run(args: &TrainRequest) -> Result<TrainSummary, RunError> {
     let inputs = TrainInputs::load(args)?;
     let (config, scene) = (&inputs.config, &inputs.scene);
     let (_lock, mut state, mut log) = open_run(args, &inputs)?;
-    let mut network = PolicyNetwork::from_snapshot(
-        &state.policy,
-        &config.policy.device,
-        state.policy_normalised,
-    )?
-    .with_trainer(config.policy.trainer);
+    let mut network =
+        PolicyNetwork::from_snapshot(&state.policy, config.policy.device, state.policy_normalised)?
+            .with_trainer(config.policy.trainer);
     let settings = config.gps_settings();
     let problem = gps::Problem {
         environment: scene,
