@@ -23,7 +23,7 @@ use std::collections::BTreeMap;
 
 use crate::error::EvalError;
 use crate::report::RolloutTrace;
-use hand_sim::{BodyShape, RecordedFrame, RolloutRecording};
+use hand_sim::{BodyRole, BodyShape, RecordedFrame, RolloutRecording};
 
 /// The page's template: `__TITLE__` and `__DATA__` are replaced.
 const TEMPLATE: &str = include_str!("trace_page.html");
@@ -49,11 +49,12 @@ struct PageData<'a> {
     ghosts: Vec<GhostData<'a>>,
 }
 
-/// A body to draw: its name, what it is (`hand`, `object` or `fixture`) and its shape.
+/// A body to draw: its name, what it is (hand-sim's role, `hand`, `object` or `fixture`,
+/// which the page colours, and frames and outlines a fixture by) and its shape.
 #[derive(Serialize)]
 struct BodyData<'a> {
     name: &'a str,
-    role: &'static str,
+    role: BodyRole,
     shape: &'a BodyShape,
 }
 
@@ -62,20 +63,6 @@ struct BodyData<'a> {
 struct GhostData<'a> {
     name: &'a str,
     positions: &'a [Vec<[f64; 3]>],
-}
-
-/// A recorded body's role, from hand-sim's names: the hand's links are `palm` and
-/// `<finger>_<link index>`, the bottle's `table` is a fixture, anything else the object.
-fn role(name: &str) -> &'static str {
-    let hand_link = name
-        .rsplit_once('_')
-        .is_some_and(|(_, j)| !j.is_empty() && j.bytes().all(|b| b.is_ascii_digit()));
-    match name {
-        "palm" => "hand",
-        "table" => "fixture",
-        _ if hand_link => "hand",
-        _ => "object",
-    }
 }
 
 /// `text` with the characters that are special in HTML text and attributes escaped.
@@ -104,7 +91,7 @@ pub fn render(page: &Page) -> Result<String, EvalError> {
             .iter()
             .map(|b| BodyData {
                 name: &b.name,
-                role: role(&b.name),
+                role: b.role,
                 shape: &b.shape,
             })
             .collect(),
@@ -132,18 +119,6 @@ pub fn render(page: &Page) -> Result<String, EvalError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn roles_follow_hand_sims_body_names() {
-        assert_eq!(role("palm"), "hand");
-        assert_eq!(role("index_0"), "hand");
-        assert_eq!(role("thumb_12"), "hand");
-        assert_eq!(role("valve_lever"), "object");
-        assert_eq!(role("bead_yellow"), "object");
-        assert_eq!(role("bottle"), "object");
-        assert_eq!(role("table"), "fixture");
-        assert_eq!(role("index_"), "object");
-    }
 
     #[test]
     fn embedded_data_cannot_close_its_script_element() {

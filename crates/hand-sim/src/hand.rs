@@ -14,7 +14,7 @@ use rapier3d::prelude::*;
 
 use crate::params::HandParams;
 use crate::pneumatics::Pneumatics;
-use crate::recording::{BodyShape, RecordedBody};
+use crate::recording::{BodyRole, BodyShape, RecordedBody};
 
 /// Collision group of the hand's links and palm (they collide with objects only).
 pub const HAND_GROUP: Group = Group::GROUP_1;
@@ -104,6 +104,7 @@ fn insert_palm(
     );
     let drawn = RecordedBody {
         name: "palm".into(),
+        role: BodyRole::Hand,
         shape: BodyShape::Cuboid {
             half_extents_m: palm_half,
             offset_m: palm_offset,
@@ -240,6 +241,7 @@ impl Hand {
                 body,
                 RecordedBody {
                     name: format!("{}_{j}", spec.name),
+                    role: BodyRole::Hand,
                     shape: BodyShape::CapsuleZ {
                         half_height_m: half_height,
                         radius_m: r,

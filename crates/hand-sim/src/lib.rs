@@ -20,7 +20,7 @@ pub use measure::Measure;
 pub use objects::Measures;
 pub use params::HandParams;
 pub use pneumatics::{CHAMBERS, CHAMBER_NAMES};
-pub use recording::{BodyPose, BodyShape, RecordedBody, RecordedFrame, RolloutRecording};
+pub use recording::{BodyPose, BodyRole, BodyShape, RecordedBody, RecordedFrame, RolloutRecording};
 pub use scene::{EpisodeReport, Placement, Scene};
 pub use scripted::OpenLoop;
 pub use task::Task;

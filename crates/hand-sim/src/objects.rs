@@ -10,7 +10,7 @@ use rapier3d::prelude::*;
 
 use crate::hand::{ENVIRONMENT_GROUP, OBJECT_GROUP};
 use crate::measure::Measure;
-use crate::recording::{BodyShape, RecordedBody};
+use crate::recording::{BodyRole, BodyShape, RecordedBody};
 use crate::task::Task;
 
 /// A task's success measures by [`Measure::name`] (valve `rotation_deg`; abacus `yellow_cm`,
@@ -237,6 +237,7 @@ fn build_valve(
             lever,
             RecordedBody {
                 name: "valve_lever".into(),
+                role: BodyRole::Object,
                 shape: BodyShape::Cuboid {
                     half_extents_m: LEVER_HALF_EXTENTS_M,
                     offset_m: [0.0; 3],
@@ -286,6 +287,7 @@ fn build_abacus(
             bead,
             RecordedBody {
                 name: format!("bead_{name}"),
+                role: BodyRole::Object,
                 shape: BodyShape::Cuboid {
                     half_extents_m: BEAD_HALF_EXTENTS_M,
                     offset_m: [0.0; 3],
@@ -337,6 +339,7 @@ fn build_bottle(
                 ground,
                 RecordedBody {
                     name: "table".into(),
+                    role: BodyRole::Fixture,
                     shape: BodyShape::Cuboid {
                         half_extents_m: TABLE_DRAWN_HALF_EXTENTS_M,
                         offset_m: [0.0, 0.0, -TABLE_DRAWN_HALF_EXTENTS_M[2]],
@@ -347,6 +350,7 @@ fn build_bottle(
                 bottle,
                 RecordedBody {
                     name: "bottle".into(),
+                    role: BodyRole::Object,
                     shape: BodyShape::CylinderZ {
                         half_height_m: h,
                         radius_m: BOTTLE_RADIUS_M,

@@ -28,11 +28,28 @@ pub enum BodyShape {
     },
 }
 
+/// What a recorded body is in the scene, given where hand-sim builds it (`hand.rs`,
+/// `objects.rs`), so that what draws a recording tells the hand, the object and the
+/// surroundings apart by this role, never by guessing from the body's name. The run log
+/// colours the object apart from the rest; the trace page colours each role and only
+/// outlines a fixture. Serialised as `hand`, `object`, `fixture`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BodyRole {
+    /// A link of the hand: the palm, or a link of a finger or of the thumb.
+    Hand,
+    /// What the task manipulates: the valve's lever, an abacus bead, the bottle.
+    Object,
+    /// A fixed part of the surroundings: the bottle's table.
+    Fixture,
+}
+
 /// A recorded body: its name (`palm`, `index_0` .. `index_4`, `thumb_0` .., `valve_lever`,
-/// `bead_yellow`, `bottle`, `table`, ...) and shape.
+/// `bead_yellow`, `bottle`, `table`, ...), its role and its shape.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RecordedBody {
     pub name: String,
+    pub role: BodyRole,
     pub shape: BodyShape,
 }
 
@@ -63,4 +80,25 @@ pub struct RolloutRecording {
     pub seed: u64,
     pub bodies: Vec<RecordedBody>,
     pub frames: Vec<RecordedFrame>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The roles' text is what the trace page's script compares with (`trace_page.html`).
+    #[test]
+    fn roles_round_trip_through_their_names_and_an_unknown_one_is_refused() {
+        for (role, name) in [
+            (BodyRole::Hand, "hand"),
+            (BodyRole::Object, "object"),
+            (BodyRole::Fixture, "fixture"),
+        ] {
+            let json = serde_json::to_string(&role).unwrap();
+            assert_eq!(json, format!("\"{name}\""));
+            assert_eq!(serde_json::from_str::<BodyRole>(&json).unwrap(), role);
+        }
+        let err = serde_json::from_str::<BodyRole>("\"finger\"").unwrap_err();
+        assert!(err.to_string().contains("`finger`"), "{err}");
+    }
 }

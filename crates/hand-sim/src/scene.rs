@@ -1058,6 +1058,7 @@ impl Environment for Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::recording::BodyRole;
 
     fn offsets_cm(task: Task, split: Split) -> Vec<f64> {
         placements(task)
@@ -1172,6 +1173,51 @@ mod tests {
                     "{task:?} {kind:?}"
                 );
             }
+        }
+    }
+
+    /// Every scene's bodies carry, from where they are built, the roles that the trace page
+    /// and the run log guessed from their names before the role existed: the page's rule
+    /// (`palm` and `<chain>_<link index>` are the hand, `table` a fixture, any other name
+    /// the object) and the log's object colour (a name starting with `object` or holding
+    /// `lever`, `bead` or `bottle`: exactly the objects) agree with it on every body.
+    #[test]
+    fn every_body_has_the_role_its_name_was_drawn_by() {
+        for task in Task::ALL {
+            let scene = Scene::new(task, HandParams::default()).unwrap();
+            let placement = &scene.placements()[0];
+            let sim = scene.build_world(placement, placement.mount);
+            let bodies: Vec<&RecordedBody> = sim
+                .hand
+                .bodies()
+                .iter()
+                .chain(&sim.objects.bodies)
+                .map(|(_, b)| b)
+                .collect();
+            for body in &bodies {
+                let name = body.name.as_str();
+                let hand_link = name
+                    .rsplit_once('_')
+                    .is_some_and(|(_, j)| !j.is_empty() && j.bytes().all(|b| b.is_ascii_digit()));
+                let page_role = match name {
+                    "palm" => BodyRole::Hand,
+                    "table" => BodyRole::Fixture,
+                    _ if hand_link => BodyRole::Hand,
+                    _ => BodyRole::Object,
+                };
+                assert_eq!(body.role, page_role, "{task} {name}");
+                let log_object = name.starts_with("object")
+                    || ["lever", "bead", "bottle"].iter().any(|o| name.contains(o));
+                assert_eq!(body.role == BodyRole::Object, log_object, "{task} {name}");
+            }
+            let count = |role| bodies.iter().filter(|b| b.role == role).count();
+            let objects = match task {
+                Task::Valve | Task::Bottle => 1,
+                Task::Abacus => 3,
+            };
+            assert_eq!(count(BodyRole::Object), objects, "{task}");
+            assert_eq!(count(BodyRole::Fixture), usize::from(task == Task::Bottle));
+            assert_eq!(count(BodyRole::Hand), sim.hand.bodies().len(), "{task}");
         }
     }
 }

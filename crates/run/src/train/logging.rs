@@ -13,7 +13,7 @@
 //! and `summary.json` agree with them exactly); the exact samples are in the checkpoint's
 //! priors.
 
-use hand_sim::{BodyShape, RolloutRecording};
+use hand_sim::{BodyRole, BodyShape, RolloutRecording};
 use lfd_core::{BlockKind, Environment};
 use serde_json::{json, Value};
 
@@ -48,6 +48,15 @@ pub type IterationOutcome = gps::IterationOutcome<EpisodeReport>;
 pub(super) fn iteration_start_ns(scene: &Scene, k: usize) -> u64 {
     let episode = scene.horizon() as f64 / scene.control_rate_hz();
     ((episode + 1.0) * NS) as u64 * k as u64
+}
+
+/// A body's colour in the scene: the object orange, the rest (the hand, and the bottle's
+/// table, a fixture) translucent blue.
+fn colour(role: BodyRole) -> Value {
+    match role {
+        BodyRole::Object => json!({"r": 0.9, "g": 0.6, "b": 0.1, "a": 1.0}),
+        BodyRole::Hand | BodyRole::Fixture => json!({"r": 0.3, "g": 0.5, "b": 0.9, "a": 0.9}),
+    }
 }
 
 /// A Foxglove SceneUpdate of one recorded frame: a box per body (a capsule or cylinder is drawn
@@ -103,11 +112,7 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
                 "orientation": {"x": r(x), "y": r(y), "z": r(z), "w": r(w)},
             },
             "size": {"x": r(size[0]), "y": r(size[1]), "z": r(size[2])},
-            "color": if body.name.starts_with("object") || body.name.contains("lever") || body.name.contains("bead") || body.name.contains("bottle") {
-                json!({"r": 0.9, "g": 0.6, "b": 0.1, "a": 1.0})
-            } else {
-                json!({"r": 0.3, "g": 0.5, "b": 0.9, "a": 0.9})
-            },
+            "color": colour(body.role),
         });
         cubes.push(primitive);
     }
