@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 
+use hand_sim::scripted::Sequence;
 use hand_sim::Task;
 
 use crate::error::EvalError;
@@ -69,14 +70,14 @@ const VARIANTS: [(Task, Method, &str); 10] = [
     ),
 ];
 
-/// The hand-designed baselines: (task, method, hand-sim sequence). The valve's is the
-/// ring-finger sequence (hand-sim documents the placements it was designed for); the
-/// abacus has one per finger, as in the paper.
-const HAND_DESIGNED: [(Task, Method, &str); 4] = [
-    (Task::Valve, Method::HandDesigned, "ring"),
-    (Task::Abacus, Method::HandDesignedN(1), "index"),
-    (Task::Abacus, Method::HandDesignedN(2), "middle"),
-    (Task::Bottle, Method::HandDesigned, "grasp"),
+/// The hand-designed baselines: (method, hand-sim sequence), each of its sequence's task.
+/// The valve's is the ring-finger sequence (hand-sim documents the placements it was
+/// designed for); the abacus has one per finger, as in the paper.
+const HAND_DESIGNED: [(Method, Sequence); 4] = [
+    (Method::HandDesigned, Sequence::ValveRing),
+    (Method::HandDesignedN(1), Sequence::AbacusIndex),
+    (Method::HandDesignedN(2), Sequence::AbacusMiddle),
+    (Method::HandDesigned, Sequence::BottleGrasp),
 ];
 
 /// How a method's policy comes about.
@@ -84,8 +85,8 @@ const HAND_DESIGNED: [(Task, Method, &str); 4] = [
 pub enum MethodKind {
     /// Trained by `gps-cli train` from the task's preset, overridden by `variant` (TOML) if any.
     Trained { variant: Option<&'static str> },
-    /// A hand-sim scripted open-loop sequence.
-    HandDesigned { sequence: &'static str },
+    /// A hand-sim scripted open-loop sequence (of the task).
+    HandDesigned { sequence: Sequence },
 }
 
 /// One method of one task's experiment and how its policy comes about.
@@ -115,8 +116,8 @@ pub fn methods(task: Task) -> Vec<MethodSpec> {
                 },
             }),
     );
-    list.extend(HAND_DESIGNED.iter().filter(|(t, _, _)| *t == task).map(
-        |&(_, method, sequence)| MethodSpec {
+    list.extend(HAND_DESIGNED.iter().filter(|(_, s)| s.task() == task).map(
+        |&(method, sequence)| MethodSpec {
             method,
             kind: MethodKind::HandDesigned { sequence },
         },
@@ -124,40 +125,42 @@ pub fn methods(task: Task) -> Vec<MethodSpec> {
     list
 }
 
-/// The (method, sequence) of a hand-designed evaluation: `sequence` (any of hand-sim's
-/// sequences of the task) wins over `method`; a sequence without a baseline of its own is
-/// reported as [`Method::Sequence`] (`hand_designed_<sequence>`).
+/// The (method, sequence) of a hand-designed evaluation: `sequence` (the name of any of
+/// hand-sim's sequences of the task, read here, where the task is known) wins over `method`;
+/// a sequence without a baseline of its own is reported as [`Method::Sequence`]
+/// (`hand_designed_<sequence>`).
 pub fn resolve_hand_designed(
     task: Task,
     method: Method,
     sequence: Option<&str>,
-) -> Result<(Method, &'static str), EvalError> {
-    let ours: Vec<&(Task, Method, &str)> = HAND_DESIGNED
+) -> Result<(Method, Sequence), EvalError> {
+    let ours: Vec<&(Method, Sequence)> = HAND_DESIGNED
         .iter()
-        .filter(|(t, _, _)| *t == task)
+        .filter(|(_, s)| s.task() == task)
         .collect();
-    if let Some(seq) = sequence {
-        let known = hand_sim::scripted::sequence_names(task);
-        let Some(&seq) = known.iter().find(|s| **s == seq) else {
+    if let Some(name) = sequence {
+        let known = Sequence::of_task(task);
+        let Some(&seq) = known.iter().find(|s| s.name() == name) else {
+            let names: Vec<&str> = known.iter().map(|s| s.name()).collect();
             return Err(EvalError::Usage(format!(
-                "--sequence: task `{task}` has no open-loop sequence `{seq}`; expected one of: {}",
-                known.join(", ")
+                "--sequence: task `{task}` has no open-loop sequence `{name}`; expected one of: {}",
+                names.join(", ")
             )));
         };
         let method = ours
             .iter()
-            .find(|(_, _, s)| *s == seq)
-            .map_or(Method::Sequence(seq), |(_, m, _)| *m);
+            .find(|(_, s)| *s == seq)
+            .map_or(Method::Sequence(seq.name()), |(m, _)| *m);
         return Ok((method, seq));
     }
     ours.iter()
-        .find(|(_, m, _)| *m == method)
-        .map(|(_, m, s)| (*m, *s))
+        .find(|(m, _)| *m == method)
+        .map(|&&(m, s)| (m, s))
         .ok_or_else(|| {
             EvalError::Usage(format!(
                 "--method: task `{task}` has no hand-designed baseline `{method}`; expected one of: {}",
                 ours.iter()
-                    .map(|(_, m, _)| m.name())
+                    .map(|(m, _)| m.name())
                     .collect::<Vec<_>>()
                     .join(", ")
             ))
@@ -175,7 +178,7 @@ pub struct HandDesignedArgs {
 }
 
 /// The `run` field of a hand-designed baseline's report.
-pub fn hand_designed_run(sequence: &str) -> String {
+pub fn hand_designed_run(sequence: Sequence) -> String {
     format!("hand-sim scripted open-loop sequence `{sequence}`")
 }
 
@@ -201,15 +204,22 @@ pub fn run_hand_designed(args: &HandDesignedArgs) -> Result<EvalReport, EvalErro
     Ok(report)
 }
 
-/// The report of `sequence` on `task`, named `method`.
+/// The report of `sequence` on `task`, named `method`; a sequence of another task is a
+/// usage error (`task` is the caller's, as for the trained methods, and must be the
+/// sequence's).
 pub fn evaluate_hand_designed(
     task: Task,
     method: Method,
-    sequence: &str,
+    sequence: Sequence,
     settings: &EvalSettings,
 ) -> Result<EvalReport, EvalError> {
-    let policy =
-        hand_sim::scripted::open_loop_policy(task, sequence).map_err(EvalError::simulator)?;
+    if sequence.task() != task {
+        return Err(EvalError::Usage(format!(
+            "{method}: the open-loop sequence `{sequence}` is the {}'s, not the {task}'s",
+            sequence.task()
+        )));
+    }
+    let policy = sequence.policy().map_err(EvalError::simulator)?;
     let scene = crate::eval::scene_for(task, settings)?;
     evaluate(
         &scene,
@@ -311,11 +321,11 @@ mod tests {
     fn hand_designed_names_resolve() {
         assert_eq!(
             resolve_hand_designed(Task::Abacus, Method::HandDesignedN(2), None).unwrap(),
-            (Method::HandDesignedN(2), "middle")
+            (Method::HandDesignedN(2), Sequence::AbacusMiddle)
         );
         assert_eq!(
             resolve_hand_designed(Task::Valve, Method::HandDesigned, Some("middle")).unwrap(),
-            (Method::Sequence("middle"), "middle")
+            (Method::Sequence("middle"), Sequence::ValveMiddle)
         );
         assert_eq!(
             resolve_hand_designed(Task::Abacus, Method::HandDesigned, Some("index"))
@@ -331,5 +341,27 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("`twist`") && err.contains("grasp"), "{err}");
+    }
+
+    /// `evaluate_hand_designed` plays only a sequence of the task it is asked to evaluate.
+    #[test]
+    fn a_sequence_of_another_task_is_refused() {
+        let settings = EvalSettings {
+            samples: 1,
+            placements: crate::eval::PlacementSet::ALL,
+            offsets: None,
+            seed: 1,
+            trace: false,
+            vent: Default::default(),
+        };
+        let err = evaluate_hand_designed(
+            Task::Abacus,
+            Method::HandDesigned,
+            Sequence::ValveRing,
+            &settings,
+        )
+        .unwrap_err();
+        assert!(matches!(err, EvalError::Usage(_)), "{err}");
+        assert!(err.to_string().contains("`ring`"), "{err}");
     }
 }

@@ -27,7 +27,10 @@ pub enum Method {
     /// middle finger): `hand_designed_N`.
     HandDesignedN(usize),
     /// Another of hand-sim's open-loop sequences, played by `eval --sequence`:
-    /// `hand_designed_<sequence>`.
+    /// `hand_designed_<sequence>`, holding the sequence's name (a
+    /// [`hand_sim::scripted::Sequence::name`]). A method is named without its task, while a
+    /// sequence is a task's (the valve's and the abacus's `middle` differ), so the method
+    /// keeps the name, and the evaluation the [`hand_sim::scripted::Sequence`].
     Sequence(&'static str),
 }
 
@@ -66,11 +69,11 @@ impl Method {
                     number(rest).map(Method::SingleDemo)
                 } else if let Some(rest) = name.strip_prefix("hand_designed_") {
                     number(rest).map(Method::HandDesignedN).or_else(|| {
-                        hand_sim::Task::ALL
+                        hand_sim::scripted::Sequence::ALL
                             .iter()
-                            .flat_map(|&t| hand_sim::scripted::sequence_names(t))
-                            .find(|&&s| s == rest)
-                            .map(|&s| Method::Sequence(s))
+                            .map(|s| s.name())
+                            .find(|&s| s == rest)
+                            .map(Method::Sequence)
                     })
                 } else {
                     None

@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use hand_sim::scripted::{open_loop_policy, sequence_names};
+use hand_sim::scripted::Sequence;
 use hand_sim::{Scene, Task};
 use serde_json::json;
 
@@ -24,8 +24,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let start = Instant::now();
     for task in Task::ALL {
         let scene = Scene::new(task, params.clone())?;
-        for &sequence in sequence_names(task) {
-            let policy = open_loop_policy(task, sequence)?;
+        for sequence in Sequence::of_task(task) {
+            let policy = sequence.policy()?;
             for (c, placement) in scene.placements().iter().enumerate() {
                 let mut sums = std::collections::BTreeMap::<String, f64>::new();
                 for seed in 0..SEEDS {
@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     "{}",
                     json!({
                         "task": task.name(),
-                        "sequence": sequence,
+                        "sequence": sequence.name(),
                         "condition": placement.name,
                         "mean": sums,
                     })

@@ -1,7 +1,7 @@
 //! Rollouts are a function of (condition, policy, seed), serial or parallel; bad input is an
 //! error with a clear message.
 
-use hand_sim::scripted::{open_loop, OpenLoop};
+use hand_sim::scripted::{OpenLoop, Sequence};
 use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, SimError, Task, CHAMBERS};
 use lfd_core::{Environment, Policy};
@@ -46,7 +46,7 @@ fn unknown_names_are_errors_listing_valid_ones() {
         "{err}"
     );
     assert!(scene.rollout(99, &RandomActions, 0).is_err());
-    let err = open_loop(Task::Abacus, "thumb").unwrap_err();
+    let err = Sequence::parse(Task::Abacus, "thumb").unwrap_err();
     assert!(err.to_string().contains("index, middle"), "{err}");
     assert_eq!(Task::from_name("bottle").unwrap().name(), "bottle");
 }
@@ -111,7 +111,7 @@ fn markers_at_follows_the_object_configuration() {
     assert!(scene.markers_at(c, &[0.0, 1.0]).is_err());
     assert!(scene.markers_at(c, &[f64::NAN]).is_err());
     // Measures read off a sample agree with the true ones up to mocap noise.
-    let policy = OpenLoop::new(open_loop(Task::Valve, "ring").unwrap()).unwrap();
+    let policy = OpenLoop::new(Sequence::ValveRing.actions()).unwrap();
     let cw = scene.condition_index("train_cw").unwrap();
     let (sample, truth) = scene.rollout_measured(cw, &policy, 4).unwrap();
     assert!(

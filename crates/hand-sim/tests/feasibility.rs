@@ -1,7 +1,7 @@
 //! The scenes make the paper's claims testable: scripted open-loop sequences that do the job
 //! at one placement and visibly fail at another, measured by the task's success measure.
 
-use hand_sim::scripted::open_loop_policy;
+use hand_sim::scripted::Sequence;
 use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, Task};
 use lfd_core::Environment;
@@ -9,7 +9,7 @@ use lfd_core::Environment;
 fn measure(task: Task, placement: &str, sequence: &str) -> hand_sim::Measures {
     let scene = Scene::new(task, HandParams::default()).unwrap();
     let c = scene.condition_index(placement).unwrap();
-    let policy = open_loop_policy(task, sequence).unwrap();
+    let policy = Sequence::parse(task, sequence).unwrap().policy().unwrap();
     scene.rollout_measured(c, &policy, 11).unwrap().1
 }
 
@@ -196,7 +196,7 @@ fn abacus_yellow_bead_can_be_pushed_far_enough_at_every_placement() {
 #[test]
 fn bottle_grasp_holds_through_the_lift_at_the_centre_and_misses_the_offset_bottle() {
     let scene = Scene::new(Task::Bottle, HandParams::default()).unwrap();
-    let policy = open_loop_policy(Task::Bottle, "grasp").unwrap();
+    let policy = Sequence::BottleGrasp.policy().unwrap();
     let successes = |placement: &str| -> (usize, Vec<f64>) {
         let c = scene.condition_index(placement).unwrap();
         let mut heights = Vec::new();

@@ -1,6 +1,6 @@
 //! Physical behaviour of the simulated hand and objects.
 
-use hand_sim::scripted::{open_loop_policy, OpenLoop, OPEN};
+use hand_sim::scripted::{OpenLoop, Sequence, OPEN};
 use hand_sim::Measure;
 use hand_sim::{HandParams, Scene, Task, CHAMBERS};
 use lfd_core::{BlockKind, Environment, Policy};
@@ -121,7 +121,7 @@ fn valve_turns_when_pushed_and_stays_when_not() {
     let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
     // At train_cw the ring finger presses the lever 3 cm on the clockwise side of its axis.
     let c = scene.condition_index("train_cw").unwrap();
-    let push = open_loop_policy(Task::Valve, "ring").unwrap();
+    let push = Sequence::ValveRing.policy().unwrap();
     let (_, pushed) = scene.rollout_measured(c, &push, 1).unwrap();
     let turned = -pushed[Measure::RotationDeg.name()];
     assert!(turned > 20.0, "{pushed:?}");
@@ -156,7 +156,7 @@ fn beads_move_only_when_pushed() {
     for (k, v) in &still {
         assert!(v.abs() < 0.1, "{k} moved {v} cm untouched");
     }
-    let push = open_loop_policy(Task::Abacus, "index").unwrap();
+    let push = Sequence::AbacusIndex.policy().unwrap();
     let (_, pushed) = scene.rollout_measured(c, &push, 3).unwrap();
     assert!(pushed[Measure::YellowCm.name()] > 3.0, "{pushed:?}");
     assert!(

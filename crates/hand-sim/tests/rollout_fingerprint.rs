@@ -7,7 +7,7 @@
 //! The fingerprints hold for one CPU family (x86-64 with the project's build); rapier's
 //! `enhanced-determinism` makes them independent of the run and of the thread count.
 
-use hand_sim::scripted::{open_loop_policy, sequence_names};
+use hand_sim::scripted::Sequence;
 use hand_sim::{HandParams, Scene, Task};
 use lfd_core::{Environment, Policy};
 
@@ -46,7 +46,7 @@ fn fingerprint(scene: &Scene, condition: usize, policy: &dyn Policy, seed: u64) 
 /// then the noisy feedback policy at condition 0 (seed 7).
 fn task_fingerprints(task: Task) -> Vec<u64> {
     let scene = Scene::new(task, HandParams::default()).unwrap();
-    let designed = open_loop_policy(task, sequence_names(task)[0]).unwrap();
+    let designed = Sequence::of_task(task)[0].policy().unwrap();
     let mut out: Vec<u64> = (0..scene.conditions().len())
         .map(|c| fingerprint(&scene, c, &designed, 1))
         .collect();
