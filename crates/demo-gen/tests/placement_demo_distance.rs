@@ -11,7 +11,7 @@
 
 use std::path::PathBuf;
 
-use hand_sim::{HandParams, OpenLoop, Scene, Task, CHAMBERS};
+use hand_sim::{HandParams, Measure, OpenLoop, Scene, Task, CHAMBERS};
 use lfd_core::{BlockKind, Demo, Environment, Policy, Sample};
 
 /// The placements and their demonstrations, in the same order (demo j recorded at placement j).
@@ -62,9 +62,9 @@ fn distance_table(policy_at: impl Fn(usize) -> OpenLoop, label: &str) -> [[f64; 
             table[i][0],
             table[i][1],
             table[i][2],
-            measures["yellow_cm"],
-            measures["orange_cm"],
-            measures["red_cm"]
+            measures[&Measure::YellowCm],
+            measures[&Measure::OrangeCm],
+            measures[&Measure::RedCm]
         );
     }
     table

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use demo_gen::{generate, shipped_specs};
 use hand_sim::objects::measures_from_markers;
-use hand_sim::{HandParams, Scene};
+use hand_sim::{HandParams, Measure, Scene};
 use lfd_core::Environment;
 
 #[test]
@@ -33,28 +33,28 @@ fn objects_move_as_specified() {
             "valve" => {
                 let want = spec.to_q[0].to_degrees();
                 assert!(
-                    (last["rotation_deg"] - want).abs() < 3.0,
+                    (last[&Measure::RotationDeg] - want).abs() < 3.0,
                     "{}: {last:?}",
                     spec.name
                 );
                 assert!(
-                    first["rotation_deg"].abs() < 3.0,
+                    first[&Measure::RotationDeg].abs() < 3.0,
                     "{}: {first:?}",
                     spec.name
                 );
             }
             "abacus" => {
                 assert!(
-                    (last["yellow_cm"] - 8.4).abs() < 0.3,
+                    (last[&Measure::YellowCm] - 8.4).abs() < 0.3,
                     "{}: {last:?}",
                     spec.name
                 );
-                assert!(last["orange_cm"].abs() < 0.3 && last["red_cm"].abs() < 0.3);
-                assert!(first["yellow_cm"].abs() < 0.3);
+                assert!(last[&Measure::OrangeCm].abs() < 0.3 && last[&Measure::RedCm].abs() < 0.3);
+                assert!(first[&Measure::YellowCm].abs() < 0.3);
             }
             _ => {
-                assert!((last["height_m"] - 0.1).abs() < 0.003, "{last:?}");
-                assert!(first["height_m"].abs() < 0.003, "{first:?}");
+                assert!((last[&Measure::HeightM] - 0.1).abs() < 0.003, "{last:?}");
+                assert!(first[&Measure::HeightM].abs() < 0.003, "{first:?}");
                 // Still before the lift starts at 8 s (step 40).
                 assert!((demo.positions[39][1][2] - demo.positions[0][1][2]).abs() < 0.003);
             }

@@ -41,7 +41,7 @@ fn find(reports: &[EvalReport], task: Task, method: Method) -> Option<&EvalRepor
 }
 
 fn mean_of(p: &PlacementReport, measure: Measure) -> f64 {
-    p.mean.get(measure.name()).copied().unwrap_or(f64::NAN)
+    p.mean.get(&measure).copied().unwrap_or(f64::NAN)
 }
 
 fn missing(task: Task, claim: String, method: Method) -> ClaimCheck {
@@ -196,7 +196,7 @@ fn abacus_claims(reports: &[EvalReport]) -> Vec<ClaimCheck> {
 pub fn bottle_successes(p: &PlacementReport) -> usize {
     p.samples
         .iter()
-        .filter(|s| s.measures.get(Measure::Success.name()).copied() == Some(1.0))
+        .filter(|s| s.measures.get(&Measure::Success).copied() == Some(1.0))
         .count()
 }
 
@@ -271,10 +271,7 @@ mod tests {
             .enumerate()
             .map(|(i, r)| SampleReport {
                 seed: i as u64,
-                measures: r
-                    .iter()
-                    .map(|(k, v)| (k.name().to_string(), *v))
-                    .collect::<BTreeMap<_, _>>(),
+                measures: r.iter().copied().collect::<BTreeMap<_, _>>(),
                 trace: None,
             })
             .collect();

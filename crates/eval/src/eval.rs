@@ -1,6 +1,7 @@
 //! `gps-cli eval`: run a trained policy from a task's placements, each sample with its own
 //! seed (sensor noise and placement jitter), and report the task's success measures.
 
+use hand_sim::Measure;
 use lfd_core::{Environment, Split};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -483,17 +484,18 @@ fn write_traces(
 
 /// The report as a Markdown table: one row per placement, mean ± std of each measure.
 pub fn markdown(report: &EvalReport) -> String {
-    let keys: Vec<String> = report
+    let keys: Vec<Measure> = report
         .placements
         .first()
-        .map(|p| p.mean.keys().cloned().collect())
+        .map(|p| p.mean.keys().copied().collect())
         .unwrap_or_default();
+    let names: Vec<&str> = keys.iter().map(|k| k.name()).collect();
     let mut s = format!(
         "# {} on {} ({})\n\n| placement | split | {} |\n|---|---|{}\n",
         report.method,
         report.task,
         report.run,
-        keys.join(" | "),
+        names.join(" | "),
         "---|".repeat(keys.len())
     );
     for p in &report.placements {

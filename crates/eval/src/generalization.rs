@@ -184,7 +184,7 @@ pub fn series(method: &str, reports: &[&EvalReport], measure: CurveMeasure) -> C
                         .iter()
                         .filter(|p| offset_of_name(&p.name) == Some(offset_cm))
                         .flat_map(|p| p.samples.iter())
-                        .filter_map(|s| s.measures.get(measure.measure.name()))
+                        .filter_map(|s| s.measures.get(&measure.measure))
                         .map(|v| v * measure.scale)
                         .collect()
                 })
@@ -416,7 +416,7 @@ mod tests {
                         .iter()
                         .map(|&x| crate::report::SampleReport {
                             seed: 0,
-                            measures: [("rotation_deg".to_string(), x)].into(),
+                            measures: [(Measure::RotationDeg, x)].into(),
                             trace: None,
                         })
                         .collect(),

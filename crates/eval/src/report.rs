@@ -4,9 +4,9 @@
 //! makes them; the trace pages, the generalization curve and the claims read them, so they
 //! live here rather than in `eval`, which draws those pages and curves: no module cycle.
 
+use hand_sim::Measures;
 use lfd_core::{Environment, Split};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 
 use crate::method::Method;
 
@@ -14,7 +14,7 @@ use crate::method::Method;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SampleReport {
     pub seed: u64,
-    pub measures: BTreeMap<String, f64>,
+    pub measures: Measures,
     /// The rollout's trace, when the evaluation keeps them; never part of the report JSON.
     #[serde(skip)]
     pub trace: Option<RolloutTrace>,
@@ -30,7 +30,7 @@ pub struct RolloutTrace {
     pub placement: String,
     pub sample: usize,
     pub seed: u64,
-    pub simulator_measures: BTreeMap<String, f64>,
+    pub simulator_measures: Measures,
     pub chamber_names: Vec<String>,
     pub marker_names: Vec<String>,
     pub steps: Vec<TraceStep>,
@@ -86,10 +86,7 @@ impl RolloutTrace {
             placement: scene.conditions()[condition].name.clone(),
             sample: sample_index,
             seed: sample.seed,
-            simulator_measures: simulator_measures
-                .iter()
-                .map(|(k, v)| (k.to_string(), *v))
-                .collect(),
+            simulator_measures: simulator_measures.clone(),
             chamber_names: hand_sim::CHAMBER_NAMES
                 .iter()
                 .map(|n| n.to_string())
@@ -111,8 +108,8 @@ pub struct PlacementReport {
     pub name: String,
     pub split: Split,
     pub samples: Vec<SampleReport>,
-    pub mean: BTreeMap<String, f64>,
-    pub std: BTreeMap<String, f64>,
+    pub mean: Measures,
+    pub std: Measures,
 }
 
 /// The report of one method on one task (the JSON form scripts rely on).
@@ -126,30 +123,26 @@ pub struct EvalReport {
 
 /// The reported measures from the simulator's: valve `rotation_deg` and the abacus beads'
 /// displacements as absolute values; the bottle's `success` and `height_m` as they are.
-pub(crate) fn reported_measures(
-    task: hand_sim::Task,
-    raw: &hand_sim::Measures,
-) -> BTreeMap<String, f64> {
+pub(crate) fn reported_measures(task: hand_sim::Task, raw: &hand_sim::Measures) -> Measures {
     hand_sim::Measure::of(task)
         .iter()
-        .map(|m| m.name())
-        .filter_map(|k| {
-            raw.get(k).map(|v| {
+        .filter_map(|&k| {
+            raw.get(&k).map(|v| {
                 let v = if matches!(task, hand_sim::Task::Bottle) {
                     *v
                 } else {
                     v.abs()
                 };
-                (k.to_string(), v)
+                (k, v)
             })
         })
         .collect()
 }
 
 /// Per measure, the mean and the population standard deviation (divisor n) over the samples.
-pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
-    let mut mean = BTreeMap::new();
-    let mut std = BTreeMap::new();
+pub fn mean_std(samples: &[SampleReport]) -> (Measures, Measures) {
+    let mut mean = Measures::new();
+    let mut std = Measures::new();
     let Some(first) = samples.first() else {
         return (mean, std);
     };
@@ -161,8 +154,8 @@ pub fn mean_std(samples: &[SampleReport]) -> (BTreeMap<String, f64>, BTreeMap<St
             .map(|s| (s.measures[key] - m).powi(2))
             .sum::<f64>()
             / n;
-        mean.insert(key.clone(), m);
-        std.insert(key.clone(), v.sqrt());
+        mean.insert(*key, m);
+        std.insert(*key, v.sqrt());
     }
     (mean, std)
 }

@@ -19,7 +19,6 @@
 //! (for the end-to-end test in a headless browser).
 
 use serde::Serialize;
-use std::collections::BTreeMap;
 
 use crate::error::EvalError;
 use crate::report::RolloutTrace;
@@ -41,7 +40,7 @@ pub struct Page<'a> {
 #[derive(Serialize)]
 struct PageData<'a> {
     title: &'a str,
-    simulator_measures: &'a BTreeMap<String, f64>,
+    simulator_measures: &'a hand_sim::Measures,
     chamber_names: &'a [String],
     marker_names: &'a [String],
     bodies: Vec<BodyData<'a>>,
@@ -126,7 +125,7 @@ mod tests {
             placement: "a</script><!--".into(),
             sample: 0,
             seed: 1,
-            simulator_measures: BTreeMap::new(),
+            simulator_measures: hand_sim::Measures::new(),
             chamber_names: vec![],
             marker_names: vec![],
             steps: vec![],

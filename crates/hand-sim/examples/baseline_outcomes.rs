@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for sequence in Sequence::of_task(task) {
             let policy = sequence.policy()?;
             for (c, placement) in scene.placements().iter().enumerate() {
-                let mut sums = std::collections::BTreeMap::<String, f64>::new();
+                let mut sums = hand_sim::Measures::new();
                 for seed in 0..SEEDS {
                     let (_, measures) = scene.rollout_measured(c, &policy, seed)?;
                     for (name, value) in measures {

@@ -59,7 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut sum = 0.0;
             for seed in 0..SEEDS {
                 let (_, measures) = scene.rollout_measured(c, &policy, seed)?;
-                sum += measures[Measure::RotationDeg.name()];
+                sum += measures[&Measure::RotationDeg];
             }
             let mean = sum / SEEDS as f64;
             everywhere &= mean.abs() >= TURNED_DEG;

@@ -13,10 +13,10 @@ use crate::measure::Measure;
 use crate::recording::{BodyRole, BodyShape, RecordedBody};
 use crate::task::Task;
 
-/// A task's success measures by [`Measure::name`] (valve `rotation_deg`; abacus `yellow_cm`,
-/// `orange_cm`, `red_cm`; bottle `success`, `height_m`). The keys are strings because the map
-/// is what reports and logs serialize, byte for byte as before the names were typed.
-pub type Measures = BTreeMap<String, f64>;
+/// A task's success measures (valve `rotation_deg`; abacus `yellow_cm`, `orange_cm`, `red_cm`;
+/// bottle `success`, `height_m`). Reports and logs serialize the map with the measures'
+/// names as keys, in the order of the names ([`Measure`]'s `Ord`).
+pub type Measures = BTreeMap<Measure, f64>;
 
 /// Valve lever half extents (m): 6 cm long, 1.2 cm thick, 4 cm tall so that a curling
 /// finger keeps contact while its tip rises. The lever is shorter than the fingers' span
@@ -135,12 +135,12 @@ pub fn measures_from_markers(task: Task, origin: [f64; 3], markers: &[[f64; 3]])
         Task::Valve => {
             let (a, b) = (markers[0], markers[1]);
             let angle = (a[1] - b[1]).atan2(a[0] - b[0]);
-            m.insert(Measure::RotationDeg.name().into(), angle.to_degrees());
+            m.insert(Measure::RotationDeg, angle.to_degrees());
         }
         Task::Abacus => {
             // Marker order is yellow, orange, red, as Measure::of lists the beads.
             for (measure, p) in Measure::of(task).iter().zip(markers) {
-                m.insert(measure.name().into(), 100.0 * (p[1] - origin[1]));
+                m.insert(*measure, 100.0 * (p[1] - origin[1]));
             }
         }
         Task::Bottle => {
@@ -148,11 +148,8 @@ pub fn measures_from_markers(task: Task, origin: [f64; 3], markers: &[[f64; 3]])
             let height = base[2] - origin[2];
             let upright = cap[2] - base[2] > 0.8 * 2.0 * BOTTLE_HALF_HEIGHT_M;
             let success = height >= BOTTLE_SUCCESS_HEIGHT_M && upright;
-            m.insert(Measure::HeightM.name().into(), height);
-            m.insert(
-                Measure::Success.name().into(),
-                if success { 1.0 } else { 0.0 },
-            );
+            m.insert(Measure::HeightM, height);
+            m.insert(Measure::Success, if success { 1.0 } else { 0.0 });
         }
     }
     m

@@ -71,7 +71,7 @@ fn bang_bang_commands_never_take_the_bottle_below_the_table_top() {
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .unwrap();
             (lowest < -PENETRATION_TOLERANCE_M
-                || measures[Measure::HeightM.name()] < -PENETRATION_TOLERANCE_M)
+                || measures[&Measure::HeightM] < -PENETRATION_TOLERANCE_M)
                 .then(|| {
                     format!(
                         "{} seed {seed}: lowest point {lowest:.4} m at frame {step}, bottle centre \

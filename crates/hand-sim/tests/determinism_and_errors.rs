@@ -115,11 +115,11 @@ fn markers_at_follows_the_object_configuration() {
     let cw = scene.condition_index("train_cw").unwrap();
     let (sample, truth) = scene.rollout_measured(cw, &policy, 4).unwrap();
     assert!(
-        truth[Measure::RotationDeg.name()] < -20.0,
+        truth[&Measure::RotationDeg] < -20.0,
         "the sequence turns the lever: {truth:?}"
     );
     let seen = scene.measure(&sample).unwrap();
-    assert!((seen[Measure::RotationDeg.name()] - truth[Measure::RotationDeg.name()]).abs() < 1.5);
+    assert!((seen[&Measure::RotationDeg] - truth[&Measure::RotationDeg]).abs() < 1.5);
     let abacus = Scene::new(Task::Abacus, HandParams::default()).unwrap();
     assert_eq!(abacus.object_dofs(), vec!["yellow_m", "orange_m", "red_m"]);
     let beads = abacus.markers_at(0, &[0.05, 0.0, 0.0]).unwrap();

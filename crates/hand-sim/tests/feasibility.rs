@@ -29,28 +29,19 @@ fn valve_rotation(scene: &Scene, placement: &str, fingers: &[usize], seed: u64) 
         .collect();
     let policy = hand_sim::OpenLoop::new(actions).unwrap();
     let c = scene.condition_index(placement).unwrap();
-    scene.rollout_measured(c, &policy, seed).unwrap().1[Measure::RotationDeg.name()]
+    scene.rollout_measured(c, &policy, seed).unwrap().1[&Measure::RotationDeg]
 }
 
 #[test]
 fn valve_open_loop_works_at_its_placement_and_fails_where_its_fingers_miss_the_lever() {
     let designed = measure(Task::Valve, "train_cw", "ring");
-    assert!(
-        designed[Measure::RotationDeg.name()] < -20.0,
-        "{designed:?}"
-    );
+    assert!(designed[&Measure::RotationDeg] < -20.0, "{designed:?}");
     let beyond = measure(Task::Valve, "test_d", "ring");
-    assert!(
-        beyond[Measure::RotationDeg.name()].abs() < 10.0,
-        "{beyond:?}"
-    );
+    assert!(beyond[&Measure::RotationDeg].abs() < 10.0, "{beyond:?}");
     let designed = measure(Task::Valve, "train_ccw", "middle");
-    assert!(designed[Measure::RotationDeg.name()] > 20.0, "{designed:?}");
+    assert!(designed[&Measure::RotationDeg] > 20.0, "{designed:?}");
     let beyond = measure(Task::Valve, "test_a", "middle");
-    assert!(
-        beyond[Measure::RotationDeg.name()].abs() < 10.0,
-        "{beyond:?}"
-    );
+    assert!(beyond[&Measure::RotationDeg].abs() < 10.0, "{beyond:?}");
     // Each test placement has a finger that turns the lever at least 20 degrees.
     let scene = Scene::new(Task::Valve, HandParams::default()).unwrap();
     for (placement, finger) in [("test_a", 2), ("test_b", 1), ("test_c", 2), ("test_d", 1)] {
@@ -128,27 +119,24 @@ fn no_finger_motion_turns_the_valve_from_every_placement() {
 #[test]
 fn abacus_sequences_aim_at_different_fingers() {
     let pushes_only_yellow = |m: &hand_sim::Measures| {
-        m[Measure::YellowCm.name()] >= 7.0
-            && m[Measure::OrangeCm.name()].abs() < 1.5
-            && m[Measure::RedCm.name()].abs() < 1.5
+        m[&Measure::YellowCm] >= 7.0
+            && m[&Measure::OrangeCm].abs() < 1.5
+            && m[&Measure::RedCm].abs() < 1.5
     };
     let index_here = measure(Task::Abacus, "yellow_at_index", "index");
     assert!(pushes_only_yellow(&index_here), "{index_here:?}");
     // At yellow_at_middle the index faces the orange bead: the wrong bead moves.
     let index_there = measure(Task::Abacus, "yellow_at_middle", "index");
     assert!(
-        index_there[Measure::YellowCm.name()].abs() < 1.0,
+        index_there[&Measure::YellowCm].abs() < 1.0,
         "{index_there:?}"
     );
-    assert!(
-        index_there[Measure::OrangeCm.name()] > 3.0,
-        "{index_there:?}"
-    );
+    assert!(index_there[&Measure::OrangeCm] > 3.0, "{index_there:?}");
     let middle_here = measure(Task::Abacus, "yellow_at_middle", "middle");
     assert!(pushes_only_yellow(&middle_here), "{middle_here:?}");
     let middle_there = measure(Task::Abacus, "yellow_at_ring", "middle");
     assert!(
-        middle_there[Measure::YellowCm.name()].abs() < 1.0,
+        middle_there[&Measure::YellowCm].abs() < 1.0,
         "{middle_there:?}"
     );
     assert!(!pushes_only_yellow(&measure(
@@ -182,11 +170,11 @@ fn abacus_yellow_bead_can_be_pushed_far_enough_at_every_placement() {
         for seed in 0..3 {
             let m = scene.rollout_measured(c, &policy, seed).unwrap().1;
             assert!(
-                m[Measure::YellowCm.name()] >= 7.0,
+                m[&Measure::YellowCm] >= 7.0,
                 "{placement} seed {seed}: {m:?}"
             );
             assert!(
-                m[Measure::OrangeCm.name()].abs() < 1.5 && m[Measure::RedCm.name()].abs() < 1.5,
+                m[&Measure::OrangeCm].abs() < 1.5 && m[&Measure::RedCm].abs() < 1.5,
                 "{placement} seed {seed}: {m:?}"
             );
         }
@@ -203,15 +191,15 @@ fn bottle_grasp_holds_through_the_lift_at_the_centre_and_misses_the_offset_bottl
         let mut n = 0;
         for seed in 0..5 {
             let m = scene.rollout_measured(c, &policy, seed).unwrap().1;
-            if m[Measure::Success.name()] == 1.0 {
+            if m[&Measure::Success] == 1.0 {
                 n += 1;
                 // Held at the arm's final height: the base rose by about the 0.1 m lift.
                 assert!(
-                    (m[Measure::HeightM.name()] - 0.1).abs() < 0.03,
+                    (m[&Measure::HeightM] - 0.1).abs() < 0.03,
                     "{placement}: {m:?}"
                 );
             }
-            heights.push(m[Measure::HeightM.name()]);
+            heights.push(m[&Measure::HeightM]);
         }
         (n, heights)
     };
@@ -233,7 +221,7 @@ fn abacus_push_grows_with_the_inflation() {
         let mut actions = vec![vec![0.0; hand_sim::CHAMBERS]; 25];
         actions[0][0] = action;
         let policy = hand_sim::OpenLoop::new(actions).unwrap();
-        scene.rollout_measured(c, &policy, 5).unwrap().1[Measure::YellowCm.name()]
+        scene.rollout_measured(c, &policy, 5).unwrap().1[&Measure::YellowCm]
     };
     let (short, long) = (push(0.4), push(1.0));
     assert!(short > 1.0, "short push {short} cm");

@@ -123,11 +123,11 @@ fn valve_turns_when_pushed_and_stays_when_not() {
     let c = scene.condition_index("train_cw").unwrap();
     let push = Sequence::ValveRing.policy().unwrap();
     let (_, pushed) = scene.rollout_measured(c, &push, 1).unwrap();
-    let turned = -pushed[Measure::RotationDeg.name()];
+    let turned = -pushed[&Measure::RotationDeg];
     assert!(turned > 20.0, "{pushed:?}");
     let idle = constant([0.0; CHAMBERS], 25);
     let (_, still) = scene.rollout_measured(c, &idle, 1).unwrap();
-    assert!(still[Measure::RotationDeg.name()].abs() < 0.5, "{still:?}");
+    assert!(still[&Measure::RotationDeg].abs() < 0.5, "{still:?}");
     // Pushed and then released: the lever keeps its angle (friction holds it).
     let mut seq = push.actions().to_vec();
     for a in seq.iter_mut().skip(12) {
@@ -137,14 +137,10 @@ fn valve_turns_when_pushed_and_stays_when_not() {
         .rollout_measured(c, &OpenLoop::new(seq).unwrap(), 1)
         .unwrap();
     assert!(
-        (released[Measure::RotationDeg.name()] - pushed[Measure::RotationDeg.name()]).abs()
-            < 0.5 * turned,
+        (released[&Measure::RotationDeg] - pushed[&Measure::RotationDeg]).abs() < 0.5 * turned,
         "{released:?} vs {pushed:?}"
     );
-    assert!(
-        -released[Measure::RotationDeg.name()] > 15.0,
-        "{released:?}"
-    );
+    assert!(-released[&Measure::RotationDeg] > 15.0, "{released:?}");
 }
 
 #[test]
@@ -158,9 +154,9 @@ fn beads_move_only_when_pushed() {
     }
     let push = Sequence::AbacusIndex.policy().unwrap();
     let (_, pushed) = scene.rollout_measured(c, &push, 3).unwrap();
-    assert!(pushed[Measure::YellowCm.name()] > 3.0, "{pushed:?}");
+    assert!(pushed[&Measure::YellowCm] > 3.0, "{pushed:?}");
     assert!(
-        pushed[Measure::OrangeCm.name()].abs() < 0.1 && pushed[Measure::RedCm.name()].abs() < 0.1,
+        pushed[&Measure::OrangeCm].abs() < 0.1 && pushed[&Measure::RedCm].abs() < 0.1,
         "{pushed:?}"
     );
 }
@@ -171,8 +167,8 @@ fn bottle_falls_when_not_held() {
     let c = scene.condition_index("train_centre").unwrap();
     let idle = constant([0.0; CHAMBERS], 60);
     let (sample, recording, measures) = scene.rollout_recorded(c, &idle, 2).unwrap();
-    assert_eq!(measures[Measure::Success.name()], 0.0, "{measures:?}");
-    assert!(measures[Measure::HeightM.name()] < 0.01, "{measures:?}");
+    assert_eq!(measures[&Measure::Success], 0.0, "{measures:?}");
+    assert!(measures[&Measure::HeightM] < 0.01, "{measures:?}");
     // The hand itself was lifted: the mount block of the state rises by the lift.
     let mount = scene.layout().block(BlockKind::Mount).unwrap();
     let z0 = sample.state(0)[mount.start + 2];

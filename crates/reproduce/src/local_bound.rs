@@ -149,10 +149,11 @@ pub fn evaluate(
 
 /// The task measure a bound is read in (what the claims use): the valve's |rotation| in
 /// degrees, the bottle's success (1 held, 0 not); the abacus has no bound.
-fn measure(task: hand_sim::Task, measures: &BTreeMap<String, f64>) -> Option<f64> {
+fn measure(task: hand_sim::Task, measures: &hand_sim::Measures) -> Option<f64> {
+    use hand_sim::Measure;
     match task {
-        hand_sim::Task::Valve => measures.get("rotation_deg").map(|r| r.abs()),
-        hand_sim::Task::Bottle => measures.get("success").copied(),
+        hand_sim::Task::Valve => measures.get(&Measure::RotationDeg).map(|r| r.abs()),
+        hand_sim::Task::Bottle => measures.get(&Measure::Success).copied(),
         hand_sim::Task::Abacus => None,
     }
 }

@@ -65,14 +65,14 @@ fn by_method(reports: &[SeededReport]) -> Vec<((Task, Method), Vec<&SeededReport
 }
 
 /// A placement's values of `measure`, one group per seed.
-fn groups(reports: &[&SeededReport], placement: &str, measure: &str) -> Vec<Vec<f64>> {
+fn groups(reports: &[&SeededReport], placement: &str, measure: Measure) -> Vec<Vec<f64>> {
     reports
         .iter()
         .filter_map(|r| r.report.placements.iter().find(|p| p.name == placement))
         .map(|p| {
             p.samples
                 .iter()
-                .filter_map(|s| s.measures.get(measure).copied())
+                .filter_map(|s| s.measures.get(&measure).copied())
                 .collect()
         })
         .collect()
@@ -86,12 +86,12 @@ pub fn cell_intervals(reports: &[SeededReport]) -> Vec<CellInterval> {
         let seeds: Vec<u64> = runs.iter().map(|r| r.seed).collect();
         for p in &first.report.placements {
             for measure in p.mean.keys() {
-                if let Some(interval) = seed_sample_bootstrap(&groups(&runs, &p.name, measure)) {
+                if let Some(interval) = seed_sample_bootstrap(&groups(&runs, &p.name, *measure)) {
                     out.push(CellInterval {
                         task,
                         method,
                         placement: p.name.clone(),
-                        measure: measure.clone(),
+                        measure: *measure,
                         seeds: seeds.clone(),
                         interval,
                     });
@@ -128,7 +128,7 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Rep
             color: series_color(k),
             values: placements
                 .iter()
-                .map(|g| groups(runs, g, Measure::RotationDeg.name()).concat())
+                .map(|g| groups(runs, g, Measure::RotationDeg).concat())
                 .collect(),
         })
         .collect();
@@ -143,7 +143,7 @@ pub fn write_valve_plot(path: &Path, reports: &[SeededReport]) -> Result<(), Rep
 }
 
 fn cell(p: &PlacementReport, measure: Measure) -> String {
-    match (p.mean.get(measure.name()), p.std.get(measure.name())) {
+    match (p.mean.get(&measure), p.std.get(&measure)) {
         (Some(m), Some(s)) => format!("{m:.1} ± {s:.1}"),
         _ => "–".into(),
     }
@@ -158,10 +158,7 @@ fn interval_cell(
     intervals
         .iter()
         .find(|c| {
-            c.task == task
-                && c.method == method
-                && c.placement == placement
-                && c.measure == measure.name()
+            c.task == task && c.method == method && c.placement == placement && c.measure == measure
         })
         .map_or("–".into(), |c| {
             let Interval { mean, low, high } = c.interval;
@@ -622,10 +619,8 @@ fn bottle_seed_table(s: &mut String, bottle: &[&EvalReport]) {
                 .placements
                 .iter()
                 .map(|p| {
-                    let height = match (
-                        p.mean.get(Measure::HeightM.name()),
-                        p.std.get(Measure::HeightM.name()),
-                    ) {
+                    let height = match (p.mean.get(&Measure::HeightM), p.std.get(&Measure::HeightM))
+                    {
                         (Some(m), Some(sd)) => format!("{m:.3} ± {sd:.3}"),
                         _ => "–".into(),
                     };

@@ -10,7 +10,7 @@ use crate::verdicts::ClaimOverSeeds;
 use gps_eval::method::Method;
 use gps_eval::report::EvalReport;
 use gps_eval::stats::Interval;
-use hand_sim::Task;
+use hand_sim::{Measure, Task};
 use lfd_core::Split;
 use std::collections::BTreeMap;
 
@@ -147,7 +147,7 @@ pub struct CellInterval {
     pub task: Task,
     pub method: Method,
     pub placement: String,
-    pub measure: String,
+    pub measure: Measure,
     /// The seeds whose samples it pools.
     pub seeds: Vec<u64>,
     #[serde(flatten)]
@@ -165,7 +165,7 @@ pub struct PointResult {
     /// The training seeds whose jobs finished.
     pub seeds: Vec<u64>,
     /// Per measure, pooled over the evaluated placements.
-    pub measures: BTreeMap<String, Interval>,
+    pub measures: BTreeMap<Measure, Interval>,
 }
 
 /// One placement's bound over the finished seeds.

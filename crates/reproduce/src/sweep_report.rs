@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 use crate::plan::Plan;
 use crate::summary::{PointResult, ReproduceSummary, SeededReport};
 use gps_eval::stats::seed_sample_bootstrap;
+use hand_sim::Measure;
 
 /// The results of every grid point of `plan` from the finished jobs' reports.
 pub fn point_results(plan: &Plan, reports: &[SeededReport]) -> Vec<PointResult> {
@@ -18,12 +19,12 @@ pub fn point_results(plan: &Plan, reports: &[SeededReport]) -> Vec<PointResult> 
                 .iter()
                 .filter(|r| r.point.as_deref() == Some(point.name.as_str()))
                 .collect();
-            let mut by_measure: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
+            let mut by_measure: BTreeMap<Measure, Vec<Vec<f64>>> = BTreeMap::new();
             for r in &mine {
-                let mut of_seed: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+                let mut of_seed: BTreeMap<Measure, Vec<f64>> = BTreeMap::new();
                 for sample in r.report.placements.iter().flat_map(|p| &p.samples) {
                     for (k, v) in &sample.measures {
-                        of_seed.entry(k.clone()).or_default().push(*v);
+                        of_seed.entry(*k).or_default().push(*v);
                     }
                 }
                 for (k, values) in of_seed {
@@ -63,7 +64,7 @@ pub fn markdown(summary: &ReproduceSummary) -> String {
     for task in tasks {
         let rows: Vec<&PointResult> = summary.points.iter().filter(|p| p.task == task).collect();
         let keys: Vec<&String> = rows[0].settings.keys().collect();
-        let measures: Vec<&String> =
+        let measures: Vec<&Measure> =
             rows.iter()
                 .flat_map(|r| r.measures.keys())
                 .fold(Vec::new(), |mut v, k| {

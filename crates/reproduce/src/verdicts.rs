@@ -94,7 +94,7 @@ mod tests {
             .map(|(name, d)| {
                 let samples = vec![SampleReport {
                     seed: 7,
-                    measures: [(hand_sim::Measure::RotationDeg.name().to_string(), d)].into(),
+                    measures: [(hand_sim::Measure::RotationDeg, d)].into(),
                     trace: None,
                 }];
                 let (mean, std) = mean_std(&samples);

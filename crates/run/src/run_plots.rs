@@ -13,8 +13,9 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Deserialize;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+use hand_sim::Measure;
 
 use crate::atomic::write_atomic;
 use crate::error::RunError;
@@ -29,8 +30,8 @@ pub struct ConditionMetrics {
     pub kl: f64,
     pub kl_budget: f64,
     pub eta: f64,
-    pub measures: BTreeMap<String, f64>,
-    pub policy_measures: BTreeMap<String, f64>,
+    pub measures: hand_sim::Measures,
+    pub policy_measures: hand_sim::Measures,
 }
 
 /// A `/metrics` message: one iteration.
@@ -105,9 +106,9 @@ pub fn read_history(run: &Path) -> Result<RunHistory, RunError> {
     })
 }
 
-/// The names of the task measures that appear in the metrics, in sorted order.
-fn measure_names(history: &RunHistory) -> Vec<String> {
-    let mut names: Vec<String> = history
+/// The task measures that appear in the metrics, in the order of their names.
+fn measure_names(history: &RunHistory) -> Vec<Measure> {
+    let mut names: Vec<Measure> = history
         .metrics
         .iter()
         .flat_map(|m| m.conditions.iter())
@@ -303,7 +304,7 @@ fn learning_panels(history: &RunHistory) -> Vec<Panel> {
         policy_loss_panel(history),
     ];
     for measure in measure_names(history) {
-        panels.push(measure_panel(history, &measure));
+        panels.push(measure_panel(history, measure));
     }
     panels
 }
@@ -361,14 +362,16 @@ fn policy_loss_panel(history: &RunHistory) -> Panel {
 
 /// One task measure per condition: the controller samples' mean (solid) and the policy's
 /// (dashed), on a linear scale.
-fn measure_panel(history: &RunHistory, measure: &str) -> Panel {
-    let mut lines = solid(per_condition(history, |c| c.measures.get(measure).copied()));
+fn measure_panel(history: &RunHistory, measure: Measure) -> Panel {
+    let mut lines = solid(per_condition(history, |c| {
+        c.measures.get(&measure).copied()
+    }));
     for line in &mut lines {
         line.name = format!("{} samples", line.name);
     }
     push_dashed(
         &mut lines,
-        per_condition(history, |c| c.policy_measures.get(measure).copied()),
+        per_condition(history, |c| c.policy_measures.get(&measure).copied()),
         "policy",
     );
     (
@@ -379,13 +382,13 @@ fn measure_panel(history: &RunHistory, measure: &str) -> Panel {
     )
 }
 
-/// The axis label of a task measure, with its unit from its name's suffix.
-fn measure_unit(measure: &str) -> String {
-    match measure.rsplit('_').next() {
-        Some("deg") => format!("{measure} (°)"),
-        Some("cm") => format!("{measure} (cm)"),
-        Some("m") => format!("{measure} (m)"),
-        _ => measure.to_string(),
+/// The axis label of a task measure: its name with its unit.
+fn measure_unit(measure: Measure) -> String {
+    match measure {
+        Measure::RotationDeg => format!("{measure} (°)"),
+        Measure::YellowCm | Measure::OrangeCm | Measure::RedCm => format!("{measure} (cm)"),
+        Measure::HeightM => format!("{measure} (m)"),
+        Measure::Success => measure.to_string(),
     }
 }
 

@@ -18,7 +18,7 @@ use lfd_core::{BlockKind, Environment};
 use serde_json::{json, Value};
 
 use gps::{Timings, UpdateRejection};
-use hand_sim::{EpisodeReport, Scene};
+use hand_sim::{EpisodeReport, Measures, Scene};
 
 use super::state::TrainState;
 use crate::runlog::{log_line, timestamp, LogRecord, Schema};
@@ -132,13 +132,12 @@ fn scene_update(recording: &RolloutRecording, frame: usize, time_ns: u64) -> Val
 }
 
 /// The mean of each success measure over some rollouts (an empty map for none).
-fn mean_measures(rollouts: &[EpisodeReport]) -> serde_json::Map<String, Value> {
-    let mut means = serde_json::Map::new();
+fn mean_measures(rollouts: &[EpisodeReport]) -> Measures {
+    let mut means = Measures::new();
     if let Some(first) = rollouts.first() {
-        for name in first.measures.keys() {
-            let total: f64 = rollouts.iter().map(|r| r.measures[name]).sum();
-            let mean = total / rollouts.len() as f64;
-            means.insert(name.clone(), json!(mean));
+        for &measure in first.measures.keys() {
+            let total: f64 = rollouts.iter().map(|r| r.measures[&measure]).sum();
+            means.insert(measure, total / rollouts.len() as f64);
         }
     }
     means
