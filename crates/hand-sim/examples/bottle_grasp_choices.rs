@@ -83,7 +83,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut count = 0;
             for seed in 0..SEEDS {
                 let (_, measures) = scene.rollout_measured(c, &policy, seed)?;
-                if measures[Measure::Success.name()] > 0.5 {
+                if measures[&Measure::Success] > 0.5 {
                     count += 1;
                 }
             }
