@@ -14,9 +14,9 @@
 //! [--dt S --iterations N]`.
 
 use hand_sim::scene::horizon;
-use hand_sim::scripted::{OpenLoop, OPEN};
+use hand_sim::scripted::{inflate_then_hold, OpenLoop};
 use hand_sim::Measure;
-use hand_sim::{Scene, Task, CHAMBERS, CHAMBER_NAMES};
+use hand_sim::{Scene, Task, CHAMBER_NAMES};
 use lfd_core::Split;
 use serde_json::json;
 
@@ -32,20 +32,14 @@ const SEEDS: u64 = 10;
 mod physics_args;
 use physics_args::params_and_flags;
 
-/// The grasp of `chambers`: open for `INFLATE_STEPS`, then closed (0) or, if `keep`, open.
+/// The grasp of `chambers`: open for `INFLATE_STEPS`, then closed or, if `keep`, open to the end.
 fn grasp(chambers: &[usize], keep: bool) -> Result<OpenLoop, hand_sim::SimError> {
-    let actions = (0..horizon(Task::Bottle))
-        .map(|t| {
-            let mut a = vec![0.0; CHAMBERS];
-            if t < INFLATE_STEPS || keep {
-                for &c in chambers {
-                    a[c] = OPEN;
-                }
-            }
-            a
-        })
-        .collect();
-    OpenLoop::new(actions)
+    let steps = if keep {
+        horizon(Task::Bottle)
+    } else {
+        INFLATE_STEPS
+    };
+    OpenLoop::new(inflate_then_hold(Task::Bottle, chambers, steps))
 }
 
 /// The chamber sets that can hold the bottle between thumb and fingers: at least two fingers

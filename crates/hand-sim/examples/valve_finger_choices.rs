@@ -12,10 +12,9 @@
 //! With `--thumb`, the sets are of the three thumb chambers instead (abduction, base,
 //! distal), inflated the same way: whether the thumb reaches the lever anywhere.
 
-use hand_sim::scene::horizon;
-use hand_sim::scripted::{OpenLoop, OPEN};
+use hand_sim::scripted::{inflate_then_hold, OpenLoop};
 use hand_sim::Measure;
-use hand_sim::{Scene, Task, CHAMBERS};
+use hand_sim::{Scene, Task};
 use lfd_core::Environment;
 use serde_json::json;
 
@@ -41,18 +40,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .filter(|i| mask & (1 << i) != 0)
             .map(|i| group[i])
             .collect();
-        let actions = (0..horizon(Task::Valve))
-            .map(|t| {
-                let mut a = vec![0.0; CHAMBERS];
-                if t < INFLATE_STEPS {
-                    for &f in &fingers {
-                        a[f] = OPEN;
-                    }
-                }
-                a
-            })
-            .collect();
-        let policy = OpenLoop::new(actions)?;
+        let policy = OpenLoop::new(inflate_then_hold(Task::Valve, &fingers, INFLATE_STEPS))?;
         let mut rotation = serde_json::Map::new();
         let mut everywhere = true;
         for (c, info) in scene.conditions().iter().enumerate() {

@@ -169,8 +169,10 @@ impl std::fmt::Display for Sequence {
     }
 }
 
-/// Inflates `chambers` for `inflate_steps` steps, then holds for the rest of the horizon.
-fn inflate_then_hold(task: Task, chambers: &[usize], inflate_steps: usize) -> Vec<Vec<f64>> {
+/// Inflates `chambers` fully ([`OPEN`]) for `inflate_steps` steps, then holds with closed
+/// valves (0) for the rest of `task`'s horizon: the shape of every scripted sequence, and of
+/// the examples' scans over chamber sets.
+pub fn inflate_then_hold(task: Task, chambers: &[usize], inflate_steps: usize) -> Vec<Vec<f64>> {
     (0..horizon(task))
         .map(|t| {
             let mut a = vec![0.0; CHAMBERS];
