@@ -19,10 +19,8 @@ pub struct TrainConfig {
     /// K, the number of outer iterations.
     pub iterations: usize,
     /// The training placements that get a local controller, by name (see [`crate::conditions`];
-    /// [`TrainConfig::load`] fills in every training placement when the key is absent).
-    /// `serde(default)` only for checkpoints written before the key existed, whose runs
-    /// trained every training placement ([`TrainConfig::fill_default_conditions`]).
-    #[serde(default)]
+    /// [`TrainConfig::load`] fills in every training placement when the key is absent, and so
+    /// does [`crate::saved_config`] for a run saved before the key existed).
     pub conditions: Vec<String>,
     /// `local_bound = true`: the run is an upper bound at one held-out placement, not a method
     /// (see `reproduce --local-bound`): `conditions` must then name exactly one validation or
@@ -416,15 +414,6 @@ impl TrainConfig {
             message,
         })?;
         Ok(config)
-    }
-
-    /// Sets `conditions` to every training placement of the task if it is empty, as it is in
-    /// a checkpoint written before the key existed (an empty list in a config file is an
-    /// error of [`TrainConfig::validate`], never filled in).
-    pub fn fill_default_conditions(&mut self) {
-        if self.conditions.is_empty() {
-            self.conditions = crate::conditions::training_placements(self.task);
-        }
     }
 
     /// The configuration as TOML text (what `--print-config` shows and the run folder keeps).

@@ -53,7 +53,7 @@ impl SelectionName {
 /// [`DemoConfig::try_from`]. The field order is the order `config.toml` shows them in.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct DemoTable {
+pub(crate) struct DemoTable {
     files: Vec<String>,
     selection: SelectionName,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -154,26 +154,19 @@ impl From<DemoConfig> for DemoTable {
     }
 }
 
-/// Makes the `[demos]` table of a run folder written before the selection was a tagged enum
-/// (and `dynamics.prior` went: it was never read, every run fitted the GMM prior) readable:
-/// those runs saved `oracle_assignment` and `single_demo` whatever the selection, so the key
-/// the selection does not read is dropped. Applied to saved runs only, never to a user's
-/// config, where such a key is an error.
-pub fn upgrade_saved(config: &mut toml::Table) {
-    if let Some(toml::Value::Table(demos)) = config.get_mut("demos") {
-        let selection = demos
-            .get("selection")
-            .and_then(|s| s.as_str())
-            .map(String::from);
-        if selection.as_deref() != Some("oracle") {
-            demos.remove("oracle_assignment");
+impl DemoTable {
+    /// The `[demos]` of a saved run ([`crate::saved_config`]), which before the selection was
+    /// a tagged enum saved `oracle_assignment` and `single_demo` whatever the selection: the
+    /// key the selection does not read is dropped, then the table is checked as a user's is.
+    /// Never applied to a user's config, where such a key is an error.
+    pub(crate) fn saved_into_config(mut self) -> Result<DemoConfig, String> {
+        if self.selection != SelectionName::Oracle {
+            self.oracle_assignment = None;
         }
-        if selection.as_deref() != Some("single") {
-            demos.remove("single_demo");
+        if self.selection != SelectionName::Single {
+            self.single_demo = None;
         }
-    }
-    if let Some(toml::Value::Table(dynamics)) = config.get_mut("dynamics") {
-        dynamics.remove("prior");
+        DemoConfig::try_from(self)
     }
 }
 
@@ -246,19 +239,5 @@ mod tests {
         assert_eq!(parse(&text).unwrap(), config);
         let json = serde_json::to_string(&config).unwrap();
         assert_eq!(serde_json::from_str::<DemoConfig>(&json).unwrap(), config);
-    }
-
-    #[test]
-    fn a_saved_run_of_the_earlier_format_is_upgraded() {
-        let mut table: toml::Table = toml::from_str(
-            "[demos]\nfiles = [\"a.json\"]\nselection = \"mixture_kl\"\n\
-             oracle_assignment = [0]\nsingle_demo = 0\ntracking_scale = 1.0\n\
-             [dynamics]\nprior = \"gmm\"\nstrength = 1.0\n",
-        )
-        .unwrap();
-        upgrade_saved(&mut table);
-        let demos: DemoConfig = table["demos"].clone().try_into().unwrap();
-        assert_eq!(demos.selection, Selection::MixtureKl);
-        assert!(!table["dynamics"].as_table().unwrap().contains_key("prior"));
     }
 }

@@ -2,7 +2,8 @@
 //!
 //! - [`config`]: the typed training configuration, a task preset (compiled in from
 //!   `presets/`) with any field overridden by the user's TOML, validated with errors that
-//!   name the key; with [`algorithm`], [`demo_selection`] and [`conditions`] for its tables.
+//!   name the key; with [`algorithm`], [`demo_selection`] and [`conditions`] for its tables,
+//!   and [`saved_config`], the one upgrade of the configs run folders saved.
 //! - [`train`]: the training session: a [`train::TrainRequest`] (what `gps-cli train` and a
 //!   reproduce job ask for) starts or resumes a run folder, runs the outer iterations of
 //!   `gps::run_iteration`, and after each writes the log, the checkpoint ([`train::state`])
@@ -27,6 +28,7 @@ pub mod plots;
 pub mod run_lock;
 pub mod run_plots;
 pub mod runlog;
+pub mod saved_config;
 pub mod train;
 
 pub use error::RunError;

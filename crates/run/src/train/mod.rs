@@ -531,16 +531,11 @@ fn finish_run(
     Ok(summary)
 }
 
-/// Reads a run folder's saved config (for eval).
+/// Reads a run folder's saved config (for eval and `--resume`), upgraded from the format it
+/// was saved in ([`crate::saved_config`]).
 pub fn saved_config(run: &Path) -> Result<TrainConfig, RunError> {
     let path = run.join("config.toml");
     let text = std::fs::read_to_string(&path)
         .map_err(|e| RunError::file(&path, format!("not a training run: {e}")))?;
-    let mut table: toml::Table = text.parse().map_err(|e| RunError::file(&path, e))?;
-    // A run saved before the key existed trained every training placement.
-    crate::conditions::insert_default(&mut table);
-    crate::demo_selection::upgrade_saved(&mut table);
-    toml::Value::Table(table)
-        .try_into()
-        .map_err(|e| RunError::file(&path, e))
+    crate::saved_config::SavedConfig::from_toml(&text).map_err(|e| RunError::file(&path, e))
 }

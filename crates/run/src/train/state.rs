@@ -70,6 +70,8 @@ const INTEGRITY_KEY: &str = "integrity";
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {
     pub format_version: u32,
+    /// Read as any version saved it, then upgraded ([`crate::saved_config`]).
+    #[serde(deserialize_with = "crate::saved_config::deserialize_upgraded")]
     pub config: TrainConfig,
     /// The simulator's parameters the run samples with: a resumed run must step the same
     /// physics to continue bit for bit ([`TrainState::physics_differences`]).
@@ -509,13 +511,12 @@ fn restore_tensors(
     Ok(())
 }
 
-/// The state from the restored document, brought to this format (conditions filled in,
-/// the current version), whose `completed_iterations` must be k + 1 and whose policy must
+/// The state from the restored document, brought to this format (its config upgraded by
+/// [`crate::saved_config`], the current version), whose `completed_iterations` must be k + 1 and whose policy must
 /// be valid.
 fn state_from_document(doc: Value, k: usize, path: &Path) -> Result<TrainState, RunError> {
     let mut state: TrainState = serde_path_to_error::deserialize(doc)
         .map_err(|e| corrupted(path, format!("field `{}`: {}", e.path(), e.inner())))?;
-    state.config.fill_default_conditions();
     state.format_version = CHECKPOINT_FORMAT_VERSION;
     if state.completed_iterations != k + 1 {
         return Err(corrupted(
