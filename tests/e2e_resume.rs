@@ -319,6 +319,97 @@ fn resume_with_a_different_config_is_refused() {
     assert!(snapshot(&out) == before, "the run folder is left as it was");
 }
 
+/// `[log]` changes what run.mcap keeps, never a number of the training: a run stopped after
+/// two iterations and resumed with another `rollouts_every` trains as the uninterrupted run
+/// (its policy, the state in its checkpoint's tensors, every log message but the rollout
+/// topics), saves the new `[log]`, and keeps the rollouts of the remaining iterations by it.
+/// With another seed as well, the resume is refused as any other difference is.
+#[test]
+fn a_run_resumed_with_another_log_setting_trains_as_the_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_file(dir.path(), "short.toml", SHORT_CONFIG);
+    let sparse = write_file(
+        dir.path(),
+        "sparse.toml",
+        &format!("{SHORT_CONFIG}\n[log]\nrollouts_every = 3\n"),
+    );
+    let out = dir.path().join("run");
+    train_valve(
+        &out,
+        &[
+            "--config",
+            &config,
+            "--iterations",
+            ITERATIONS,
+            "--stop-after",
+            "2",
+        ],
+    )
+    .expect_success("first half");
+    let before = snapshot(&out);
+    let resume = ["--config", &sparse, "--iterations", ITERATIONS, "--resume"];
+    train_valve(&out, &[&resume[..], &["--seed", "2"]].concat()).expect_error(
+        "resume with another seed and [log]",
+        &["config.toml", "differs"],
+    );
+    assert!(snapshot(&out) == before, "the run folder is left as it was");
+    train_valve(&out, &resume).expect_success("resume with another [log]");
+
+    let reference = reference_run();
+    assert!(
+        std::fs::read(out.join("policy.json")).unwrap()
+            == std::fs::read(reference.join("policy.json")).unwrap(),
+        "policy.json differs from the uninterrupted run's"
+    );
+    let tensors = "checkpoints/iteration-0003.safetensors";
+    assert!(
+        std::fs::read(out.join(tensors)).unwrap()
+            == std::fs::read(reference.join(tensors)).unwrap(),
+        "the final checkpoint's state differs from the uninterrupted run's"
+    );
+    let saved = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(saved.contains("[log]\nrollouts_every = 3\n"), "{saved}");
+
+    let rollout_topic =
+        |m: &LogMessage| m.topic.starts_with("/samples/") || m.topic.starts_with("/scene/");
+    let log = read_log(&out.join("run.mcap"));
+    let want = read_log(&reference.join("run.mcap"));
+    let rest: Vec<LogMessage> = log
+        .iter()
+        .filter(|m| !rollout_topic(m))
+        .map(without_wall_clock)
+        .collect();
+    let want_rest: Vec<LogMessage> = want
+        .iter()
+        .filter(|m| !rollout_topic(m))
+        .map(without_wall_clock)
+        .collect();
+    assert!(
+        rest == want_rest,
+        "the log apart from the rollout topics differs"
+    );
+    // The reference keeps every iteration's rollouts; the resumed run those of iterations 0
+    // and 1 (logged before the resume, every one), not 2 (2 mod 3 != 0), and 3 (the last).
+    let rollouts = log.iter().filter(|m| rollout_topic(m)).count();
+    let want_rollouts = want.iter().filter(|m| rollout_topic(m)).count();
+    assert_eq!(
+        rollouts * 4,
+        want_rollouts * 3,
+        "rollout messages of three iterations of four"
+    );
+    let iteration_2 = log
+        .iter()
+        .filter(|m| m.topic == "/metrics")
+        .map(|m| m.log_time)
+        .collect::<Vec<_>>();
+    let (start, end) = (iteration_2[2], iteration_2[3]);
+    assert!(
+        !log.iter()
+            .any(|m| rollout_topic(m) && (start..end).contains(&m.log_time)),
+        "iteration 2 keeps no rollouts"
+    );
+}
+
 /// A run folder of the previous version, stopped after two of four iterations: its log also
 /// kept as per-iteration segments `log/iteration-NNNN.json.zst`, its `run.mcap` written after
 /// the checkpoint (here one iteration behind, as a kill between the two left it) and its

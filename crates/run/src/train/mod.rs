@@ -163,17 +163,21 @@ fn initial_state(
     })
 }
 
-/// Whether two configs agree in everything but the number of iterations, which a resumed run
-/// may raise to extend it.
-fn same_apart_from_iterations(a: &TrainConfig, b: &TrainConfig) -> bool {
+/// Whether a run saved with config `a` may be resumed with config `b`: they agree in
+/// everything but the number of iterations, which a resumed run may raise to extend it, and
+/// `[log]`, which changes what `run.mcap` keeps, never a number of the training (the new
+/// `[log]` applies to the iterations still to run; those already logged stay as they were).
+fn same_training(a: &TrainConfig, b: &TrainConfig) -> bool {
     let mut a = a.clone();
     a.iterations = b.iterations;
+    a.log = b.log;
     a == *b
 }
 
 /// Checks that a run can be resumed with `config`: the config saved in the folder must be the
 /// same apart from `iterations`, which may be raised to extend the run but not set below the
-/// `completed` iterations. Reads only.
+/// `completed` iterations, and `[log]`, which then applies to the remaining iterations
+/// ([`same_training`]). Reads only.
 fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result<(), RunError> {
     let config_path = out.join("config.toml");
     let saved = std::fs::read_to_string(&config_path).map_err(|e| {
@@ -185,7 +189,7 @@ fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result
     if saved == config.to_toml() {
         return Ok(());
     }
-    if !same_apart_from_iterations(&saved_config(out)?, config) {
+    if !same_training(&saved_config(out)?, config) {
         return Err(RunError::file(
             &config_path,
             "cannot resume: the effective config differs from the one this run was started with",
@@ -429,13 +433,16 @@ fn open_run(
     if !args.keep_checkpoints && state.completed_iterations > 0 {
         state::remove_older_checkpoints(&args.out, state.completed_iterations - 1)?;
     }
+    // What a resume may change (`same_training`): the checkpoints from here on record it.
     state.config.iterations = config.iterations;
+    state.config.log = config.log;
     Ok((lock, state, log))
 }
 
 /// The state a run starts from: with `--resume` the newest checkpoint (checked against the
 /// saved config and this build's physics), else, or when there is none, the initial state.
-/// Either way its config must equal the effective one apart from `iterations`.
+/// Either way its config must equal the effective one apart from `iterations` and `[log]`
+/// ([`same_training`]).
 fn starting_state(args: &TrainRequest, inputs: &TrainInputs) -> Result<TrainState, RunError> {
     let (config, scene) = (&inputs.config, &inputs.scene);
     let state = if args.resume {
@@ -450,7 +457,7 @@ fn starting_state(args: &TrainRequest, inputs: &TrainInputs) -> Result<TrainStat
         check_resumable(&args.out, config, state.completed_iterations)?;
         check_same_physics(&args.out, &state, scene.params())?;
     }
-    if !same_apart_from_iterations(&state.config, config) {
+    if !same_training(&state.config, config) {
         return Err(RunError::file(
             &args.out,
             "cannot resume: the checkpoint was written with a different config",
@@ -538,4 +545,44 @@ pub fn saved_config(run: &Path) -> Result<TrainConfig, RunError> {
     let text = std::fs::read_to_string(&path)
         .map_err(|e| RunError::file(&path, format!("not a training run: {e}")))?;
     crate::saved_config::SavedConfig::from_toml(&text).map_err(|e| RunError::file(&path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::num::NonZeroUsize;
+
+    /// A resume may raise `iterations` and change `[log]`, in the saved `config.toml` and in
+    /// a checkpoint's config alike (both are compared by `same_training`); any other
+    /// difference, with or without one in `[log]`, is refused with the error of before.
+    #[test]
+    fn a_resume_may_change_log_but_nothing_else_that_trains() {
+        let dir = tempfile::tempdir().unwrap();
+        let saved = TrainConfig::load(hand_sim::Task::Valve, None).unwrap();
+        std::fs::write(dir.path().join("config.toml"), saved.to_toml()).unwrap();
+        let mut log_only = saved.clone();
+        log_only.log.rollouts_every = NonZeroUsize::new(3).unwrap();
+        log_only.iterations += 5;
+        assert!(same_training(&saved, &log_only));
+        check_resumable(dir.path(), &log_only, 2).unwrap();
+
+        let mut seed = log_only.clone();
+        seed.seed += 1;
+        let mut samples = saved.clone();
+        samples.samples.per_condition += 1;
+        for other in [seed, samples] {
+            assert!(!same_training(&saved, &other));
+            let message = check_resumable(dir.path(), &other, 2)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                message.contains("config.toml")
+                    && message.contains(
+                        "cannot resume: the effective config differs from the one this run \
+                         was started with"
+                    ),
+                "{message}"
+            );
+        }
+    }
 }
