@@ -3,8 +3,9 @@
 //! box per method and placement, a legend entry per method, the placement names), that
 //! the Markdown has every table, that every JSON has the documented shape and agrees with the
 //! CSV, that the claims name the seeds at which they hold, that `--jobs 2` writes what
-//! `--jobs 1` writes, and that a killed reproduce resumes to the same report and retries a
-//! failed job while keeping the finished ones.
+//! `--jobs 1` writes, that a killed reproduce resumes to the same report and retries a
+//! failed job while keeping the finished ones, and that a report names the commit the binary
+//! was built from, whatever the working folder.
 
 mod common;
 
@@ -474,11 +475,20 @@ fn a_reproduce_of_one_task_plans_reports_and_claims_that_task_only() {
     );
     reproduce(&out, &["--seeds", "1", "--tasks", "abacus,abacus"])
         .expect_error("a task twice", &["--tasks", "twice"]);
-    reproduce(
-        &out,
-        &["--seeds", "1", "--tasks", "abacus", "--samples", "1"],
-    )
-    .expect_success("reproduce --tasks abacus");
+    // From a working folder outside the checkout: the report names the build's commit all
+    // the same.
+    let output = Command::new(env!("CARGO_BIN_EXE_gps-cli"))
+        .args(["reproduce", "--quick", "--quiet", "--out"])
+        .arg(&out)
+        .args(["--seeds", "1", "--tasks", "abacus", "--samples", "1"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "reproduce --tasks abacus: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let plan = read_json(&out.join("plan.json"));
     assert_eq!(plan["tasks"], serde_json::json!(["abacus"]));
     let jobs: Vec<&str> = plan["jobs"]
@@ -505,6 +515,36 @@ fn a_reproduce_of_one_task_plans_reports_and_claims_that_task_only() {
         report.contains("--tasks abacus"),
         "the command names the task subset"
     );
+    assert_names_the_build_commit(&results, &report);
+}
+
+/// The report's commit is the one compiled into the binary (`gps_reproduce::BUILD_COMMIT`),
+/// which, built from a git checkout as here, is that checkout's HEAD (with `-dirty` when
+/// its sources differed).
+fn assert_names_the_build_commit(results: &Value, report: &str) {
+    let built = gps_reproduce::BUILD_COMMIT;
+    assert_eq!(
+        results["commit"], built,
+        "results.json names the build's commit"
+    );
+    assert!(
+        report.contains(&format!("- commit: `{built}`")),
+        "report.md names the build's commit {built}"
+    );
+    let head = Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(project_root())
+        .output()
+        .ok()
+        .filter(|o| o.status.success() && project_root().join(".git").exists())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    if let Some(head) = head {
+        let hash = built.strip_suffix("-dirty").unwrap_or(built);
+        assert!(
+            hash.len() >= 7 && head.starts_with(hash),
+            "BUILD_COMMIT {built} is not the checkout's HEAD {head}"
+        );
+    }
 }
 
 /// Waits until `n` jobs of the reproduce in `out` have finished.

@@ -61,31 +61,6 @@ impl Finished {
     }
 }
 
-/// The commit of the working directory's git checkout (with `-dirty` when tracked files
-/// changed), or `unknown` outside one.
-pub(crate) fn current_commit() -> String {
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match git(&["rev-parse", "--short", "HEAD"]) {
-        Some(hash) if !hash.is_empty() => {
-            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
-                .is_some_and(|s| !s.is_empty());
-            if dirty {
-                format!("{hash}-dirty")
-            } else {
-                hash
-            }
-        }
-        _ => "unknown".into(),
-    }
-}
-
 /// The first `model name` of /proc/cpuinfo, or `unknown` where there is none.
 fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")

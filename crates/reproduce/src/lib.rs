@@ -48,6 +48,14 @@ pub mod sweep_report;
 pub mod verdicts;
 
 pub use error::ReproduceError;
+
+/// The commit this build was made from, which a reproduce report names (`commit` of
+/// `results.json` and the reports' Markdown): `git rev-parse --short HEAD` of the workspace's
+/// checkout when it was compiled, with `-dirty` when a tracked source file differed from it,
+/// or `unknown` when built without git or outside a checkout (a source tarball); set by
+/// `build.rs`. It is the binary's, not the working folder's: a reproduce run from another
+/// checkout, or from none, names the commit of the code that ran.
+pub const BUILD_COMMIT: &str = env!("GPS_BUILD_COMMIT");
 pub use finish::Finished;
 pub use on_slurm::{collect, resubmit_failed, SlurmRun};
 pub use pipeline::{

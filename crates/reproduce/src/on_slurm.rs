@@ -7,7 +7,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use crate::error::ReproduceError;
-use crate::finish::{current_commit, finished_outcomes, report, Finished, RunInfo};
+use crate::finish::{finished_outcomes, report, Finished, RunInfo};
 use crate::plan::{self, Layout, Plan};
 use crate::summary::{FailedJob, RanOn, ReproduceSummary};
 use crate::{queue, slurm};
@@ -119,7 +119,7 @@ pub fn resubmit_failed(
     quiet: bool,
 ) -> Result<Finished, ReproduceError> {
     let started = Instant::now();
-    let commit = current_commit();
+    let commit = crate::BUILD_COMMIT.to_string();
     let layout = Layout { out: out.into() };
     let plan = plan::load(&layout.plan())?;
     let script = slurm::SlurmLayout::new(&layout).script();
@@ -135,7 +135,7 @@ pub fn resubmit_failed(
 /// Runs `gps-cli reproduce --collect --out OUT`: writes the report of the plan in OUT from
 /// the jobs finished so far (after a `--slurm --no-wait`), listing the others as failed.
 pub fn collect(out: &Path) -> Result<ReproduceSummary, ReproduceError> {
-    let commit = current_commit();
+    let commit = crate::BUILD_COMMIT.to_string();
     let layout = Layout { out: out.into() };
     let plan = plan::load(&layout.plan())?;
     let submissions = slurm::submissions(&layout)?;

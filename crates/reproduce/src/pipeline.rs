@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::error::ReproduceError;
-use crate::finish::{current_commit, finished_outcomes, report, Finished, RunInfo};
+use crate::finish::{finished_outcomes, report, Finished, RunInfo};
 use crate::on_slurm::{self, SlurmRun};
 use crate::plan::{self, Layout, Plan, SWEEP_COPY};
 use crate::pool::{self, Ended};
@@ -265,8 +265,7 @@ pub enum Executor {
 /// unfinished jobs where `args.executor` says.
 pub fn run(args: &ReproduceArgs) -> Result<Finished, ReproduceError> {
     let started = Instant::now();
-    // The tree as the run found it: edits made while it runs do not change what it ran.
-    let commit = current_commit();
+    let commit = crate::BUILD_COMMIT.to_string();
     let plan = requested_plan(args)?;
     let layout = Layout {
         out: args.out.clone(),
