@@ -2,11 +2,11 @@
 
 use lfd_core::lqg::DualResult;
 use lfd_core::{LfdError, Sample};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Why a controller update was rejected, so that its condition kept the controller it
 /// sampled with (the anchor of the trust region, which lies within it at any budget).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum UpdateRejection {
     /// The η search ended with a KL outside the trust region ([`within_trust_region`]).

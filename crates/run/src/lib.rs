@@ -7,7 +7,9 @@
 //!   reproduce job ask for) starts or resumes a run folder, runs the outer iterations of
 //!   `gps::run_iteration`, and after each writes the log, the checkpoint ([`train::state`])
 //!   and `policy.json`.
-//! - [`runlog`]: the run log `run.mcap` (JSON messages with the JSON Schemas of `schemas/`).
+//! - [`runlog`]: the run log `run.mcap` (JSON messages with the JSON Schemas of `schemas/`);
+//!   [`iteration_log`]: the types of its per-iteration messages, which training writes and
+//!   the figures read.
 //! - [`run_plots`] and [`plots`]: the run's figures and the report figures' shared drawing.
 //! - [`demos`], [`run_lock`], [`atomic`]: loading demonstrations, the run folder's lock and
 //!   atomic writes.
@@ -22,6 +24,7 @@ pub mod config;
 pub mod demo_selection;
 pub mod demos;
 pub mod error;
+pub mod iteration_log;
 pub mod log_settings;
 pub mod plots;
 pub mod run_lock;

@@ -19,40 +19,9 @@ use hand_sim::Measure;
 
 use crate::atomic::write_atomic;
 use crate::error::RunError;
+use crate::iteration_log::{ConditionMetrics, Correspondence, IterationMetrics};
 use crate::plots::series_color;
 use crate::runlog::{mcap_path, McapLog};
-
-/// One condition's row of a `/metrics` message.
-#[derive(Debug, Clone, Deserialize)]
-pub struct ConditionMetrics {
-    pub name: String,
-    pub mean_cost: f64,
-    pub kl: f64,
-    pub kl_budget: f64,
-    pub eta: f64,
-    pub measures: hand_sim::Measures,
-    pub policy_measures: hand_sim::Measures,
-}
-
-/// A `/metrics` message: one iteration.
-#[derive(Debug, Clone, Deserialize)]
-pub struct IterationMetrics {
-    pub iteration: usize,
-    pub conditions: Vec<ConditionMetrics>,
-    /// None (null) when the iteration did not update the policy; logs written before it
-    /// could be null hold 0 there.
-    pub policy_loss: Option<f64>,
-}
-
-/// A `/correspondence/<condition>` message: weights[t][j] over time steps and demonstrations.
-#[derive(Debug, Clone, Deserialize)]
-pub struct Correspondence {
-    pub iteration: usize,
-    pub condition: String,
-    pub demos: Vec<String>,
-    pub weights: Vec<Vec<f64>>,
-    pub mean_weights: Vec<f64>,
-}
 
 /// What the figures are drawn from: every iteration's metrics and correspondence weights.
 #[derive(Debug, Clone)]
@@ -519,9 +488,15 @@ mod tests {
     /// A `/metrics` message of iteration `k` with one condition and `policy_loss` as given.
     fn metrics(k: usize, policy_loss: &str) -> IterationMetrics {
         let text = format!(
-            r#"{{"iteration": {k}, "policy_loss": {policy_loss}, "wall_seconds": {{}},
+            r#"{{"iteration": {k}, "policy_loss": {policy_loss},
+               "wall_seconds": {{"sampling": 1.0, "dynamics_fit": 1.0,
+                                 "trajectory_optimisation": 1.0, "policy_training": 1.0,
+                                 "policy_linearisation": 1.0}},
                "conditions": [{{"name": "c", "mean_cost": 1.0, "kl": 0.1, "kl_budget": 0.2,
-                                "eta": 1.0, "measures": {{}}, "policy_measures": {{}}}}]}}"#
+                                "update_rejected": false, "rejection": null,
+                                "eta": 1.0, "step_multiplier": 1.0, "policy_kl": 0.0,
+                                "measures": {{}}, "policy_measures": {{}},
+                                "controller_mean_measures": {{}}}}]}}"#
         );
         serde_json::from_str(&text).unwrap()
     }

@@ -15,12 +15,14 @@
 
 use hand_sim::{BodyRole, BodyShape, RolloutRecording};
 use lfd_core::{BlockKind, Environment};
+use serde::Serialize;
 use serde_json::{json, Value};
 
 use gps::{Timings, UpdateRejection};
 use hand_sim::{EpisodeReport, Measures, Scene};
 
 use super::state::TrainState;
+use crate::iteration_log::{ConditionMetrics, Correspondence, IterationMetrics, WallSeconds};
 use crate::runlog::{log_line, timestamp, LogRecord, Schema};
 
 const NS: f64 = 1e9;
@@ -187,46 +189,36 @@ fn metrics_record(
     k: usize,
     start: u64,
 ) -> LogRecord {
-    let conditions: Vec<Value> = state
+    let conditions = state
         .conditions
         .iter()
         .zip(&outcome.conditions)
-        .map(|(cond, done)| {
-            json!({
-                "name": cond.name,
-                "mean_cost": done.mean_cost,
-                "kl": done.update_kl,
-                "kl_budget": done.kl_budget,
-                "update_rejected": done.rejection.is_some(),
-                "rejection": done.rejection,
-                "eta": done.kl_multiplier,
-                "step_multiplier": cond.step_multiplier,
-                "policy_kl": done.policy_kl,
-                "measures": mean_measures(&done.sample_reports),
-                "policy_measures": mean_measures(&done.policy_reports),
-                "controller_mean_measures": done.controller_mean.measures,
-            })
+        .map(|(cond, done)| ConditionMetrics {
+            controller_mean_measures: done.controller_mean.measures.clone(),
+            eta: done.kl_multiplier,
+            kl: done.update_kl,
+            kl_budget: done.kl_budget,
+            mean_cost: done.mean_cost,
+            measures: mean_measures(&done.sample_reports),
+            name: cond.name.clone(),
+            policy_kl: done.policy_kl,
+            policy_measures: mean_measures(&done.policy_reports),
+            rejection: done.rejection,
+            step_multiplier: cond.step_multiplier,
+            update_rejected: done.rejection.is_some(),
         })
         .collect();
-    let t = &outcome.seconds;
+    let metrics = IterationMetrics {
+        conditions,
+        iteration: k,
+        policy_loss: outcome.policy_loss,
+        wall_seconds: WallSeconds::from(&outcome.seconds),
+    };
     LogRecord {
         topic: "/metrics".into(),
         schema: Schema::Metrics,
         log_time_ns: start,
-        message: json!({
-            "iteration": k,
-            "conditions": conditions,
-            // null when the iteration did not update the policy (serde_json writes a
-            // non-finite loss as null too).
-            "policy_loss": outcome.policy_loss,
-            "wall_seconds": {
-                "sampling": t.sampling,
-                "dynamics_fit": t.dynamics_fit,
-                "trajectory_optimisation": t.trajectory_optimisation,
-                "policy_training": t.policy_training,
-                "policy_linearisation": t.policy_linearisation,
-            },
-        }),
+        message: message(&metrics),
     }
 }
 
@@ -240,25 +232,19 @@ fn correspondence_record(
     start: u64,
     demo_names: &[String],
 ) -> LogRecord {
-    let d = demo_names.len();
-    let rows: Vec<Vec<f64>> = (0..horizon)
-        .map(|t| weights[t * d..(t + 1) * d].to_vec())
-        .collect();
-    let mean: Vec<f64> = (0..d)
-        .map(|i| rows.iter().map(|r| r[i]).sum::<f64>() / horizon as f64)
-        .collect();
     LogRecord {
         topic: format!("/correspondence/{name}"),
         schema: Schema::Correspondence,
         log_time_ns: start,
-        message: json!({
-            "iteration": k,
-            "condition": name,
-            "demos": demo_names,
-            "weights": rows,
-            "mean_weights": mean,
-        }),
+        message: message(&Correspondence::new(name, k, demo_names, weights, horizon)),
     }
+}
+
+/// A message of the iteration log as the JSON value a record holds.
+fn message(m: &impl Serialize) -> Value {
+    // Their maps are keyed by strings or measures (serialized as their names), so they
+    // always serialize.
+    serde_json::to_value(m).expect("an iteration log message serializes to JSON")
 }
 
 /// The rollout records of condition `name` at iteration `k`: every sample's every step
