@@ -31,6 +31,22 @@ impl LinearGaussianController {
         bias: Vec<f64>,
         covariance: Vec<f64>,
     ) -> Result<Self> {
+        Self::new_inlined(horizon, state_dim, action_dim, gain, bias, covariance)
+    }
+
+    /// [`LinearGaussianController::new`] inlined into its caller, so that inside a SIMD
+    /// dispatch (the η search builds one controller per trial) its checks, Cholesky factors
+    /// and inverses are compiled for the dispatched instruction set. The same operations in
+    /// the same order: the same numbers.
+    #[inline(always)]
+    pub(crate) fn new_inlined(
+        horizon: usize,
+        state_dim: usize,
+        action_dim: usize,
+        gain: Vec<f64>,
+        bias: Vec<f64>,
+        covariance: Vec<f64>,
+    ) -> Result<Self> {
         let (t, dx, du) = (horizon, state_dim, action_dim);
         if t == 0 || du == 0 || dx == 0 {
             return Err(LfdError::shape(

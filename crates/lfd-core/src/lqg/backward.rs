@@ -61,7 +61,10 @@ pub(crate) struct BackwardWorkspace {
     dims: (usize, usize, usize),
     q_hessian: Vec<f64>,
     q_gradient: Vec<f64>,
+    /// V_t and V_{t+1} [2, dX, dX], step t in slot [`value_slot`]`(t)`: a step reads only
+    /// the value function of the step after it (the trace, when kept, holds every step's).
     value_hessian: Vec<f64>,
+    /// v_t and v_{t+1} [2, dX], as `value_hessian`.
     value_gradient: Vec<f64>,
     /// V_{t+1} F_t, dX x d.
     vf: Vec<f64>,
@@ -84,8 +87,8 @@ impl BackwardWorkspace {
             dims: (horizon, dx, du),
             q_hessian: vec![0.0; d * d],
             q_gradient: vec![0.0; d],
-            value_hessian: vec![0.0; horizon * dx * dx],
-            value_gradient: vec![0.0; horizon * dx],
+            value_hessian: vec![0.0; 2 * dx * dx],
+            value_gradient: vec![0.0; 2 * dx],
             vf: vec![0.0; dx * d],
             vf_offset: vec![0.0; dx],
             quu: vec![0.0; du * du],
@@ -154,16 +157,10 @@ pub fn backward_pass_traced(
     let (t, dx, du) = augmentation.dims();
     let mut work = BackwardWorkspace::new(t, dx, du, true);
     let result = backward_with(dynamics, augmentation, kl_multiplier, condition, &mut work)?;
-    let mut trace = work.trace.take().unwrap_or_else(|| BackwardTrace {
-        cost_hessian: Vec::new(),
-        cost_gradient: Vec::new(),
-        q_hessian: Vec::new(),
-        q_gradient: Vec::new(),
-        value_hessian: Vec::new(),
-        value_gradient: Vec::new(),
-    });
-    trace.value_hessian.copy_from_slice(&work.value_hessian);
-    trace.value_gradient.copy_from_slice(&work.value_gradient);
+    let trace = work
+        .trace
+        .take()
+        .expect("the workspace was made to keep a trace");
     Ok((result, trace))
 }
 
@@ -199,7 +196,7 @@ pub(crate) fn backward_with(
             }
         }
     }
-    let controller = LinearGaussianController::new(
+    let controller = LinearGaussianController::new_inlined(
         horizon,
         dx,
         du,
@@ -261,8 +258,9 @@ fn q_function_at(
         let mult = augmentation.value_multiplier(eta, t);
         let fm = dynamics.matrix_at(t);
         let f_mat = view(fm, dx, d);
-        let vxx = &w.value_hessian[(t + 1) * dx * dx..(t + 2) * dx * dx];
-        let vx = &w.value_gradient[(t + 1) * dx..(t + 2) * dx];
+        let next = value_slot(t + 1);
+        let vxx = &w.value_hessian[next * dx * dx..(next + 1) * dx * dx];
+        let vx = &w.value_gradient[next * dx..(next + 1) * dx];
         gemm(
             view_mut(&mut w.vf, dx, d),
             false,
@@ -333,8 +331,9 @@ fn value_function_at(t: usize, w: &mut BackwardWorkspace) {
     let (qtt, qt) = (&w.q_hessian, &w.q_gradient);
     let gain = &w.gain[t * du * dx..(t + 1) * du * dx];
     let bias = &w.bias[t * du..(t + 1) * du];
-    let vxx = &mut w.value_hessian[t * dx * dx..(t + 1) * dx * dx];
-    let vx = &mut w.value_gradient[t * dx..(t + 1) * dx];
+    let slot = value_slot(t);
+    let vxx = &mut w.value_hessian[slot * dx * dx..(slot + 1) * dx * dx];
+    let vx = &mut w.value_gradient[slot * dx..(slot + 1) * dx];
     for i in 0..dx {
         vxx[i * dx..(i + 1) * dx].copy_from_slice(&qtt[i * d..i * d + dx]);
     }
@@ -352,35 +351,56 @@ fn value_function_at(t: usize, w: &mut BackwardWorkspace) {
                 .sum::<f64>();
     }
     symmetrize(vxx, dx);
+    if let Some(trace) = w.trace.as_mut() {
+        trace.value_hessian[t * dx * dx..(t + 1) * dx * dx].copy_from_slice(vxx);
+        trace.value_gradient[t * dx..(t + 1) * dx].copy_from_slice(vx);
+    }
 }
 
-/// Solves (RᵀR) X = B in place for `cols` right-hand sides, B row-major `n x cols`.
+/// The slot of step t's value function in the workspace's two: steps alternate, so that
+/// step t writes the slot step t+1 did not.
+#[inline(always)]
+fn value_slot(t: usize) -> usize {
+    t % 2
+}
+
+/// Solves (RᵀR) X = B in place for `cols` right-hand sides, B row-major `n x cols`: row
+/// operations b_i ← b_i - r · b_k on whole rows, so that each vectorises across the
+/// right-hand sides.
 #[inline(always)] // compiled at the SIMD level of the dispatching caller
 fn solve_upper_cholesky(r: &[f64], n: usize, b: &mut [f64], cols: usize) {
     // Rᵀ Y = B (forward substitution, Rᵀ lower triangular).
     for i in 0..n {
-        for k in 0..i {
-            let rki = r[k * n + i];
-            for c in 0..cols {
-                b[i * cols + c] -= rki * b[k * cols + c];
-            }
+        let (done, rest) = b.split_at_mut(i * cols);
+        let row = &mut rest[..cols];
+        for (k, row_k) in done.chunks_exact(cols).enumerate() {
+            subtract_scaled(row, r[k * n + i], row_k);
         }
-        let inv = 1.0 / r[i * n + i];
-        for c in 0..cols {
-            b[i * cols + c] *= inv;
-        }
+        scale(row, 1.0 / r[i * n + i]);
     }
     // R X = Y (back substitution).
     for i in (0..n).rev() {
-        for k in i + 1..n {
-            let rik = r[i * n + k];
-            for c in 0..cols {
-                b[i * cols + c] -= rik * b[k * cols + c];
-            }
+        let (head, done) = b.split_at_mut((i + 1) * cols);
+        let row = &mut head[i * cols..];
+        for (k, row_k) in (i + 1..n).zip(done.chunks_exact(cols)) {
+            subtract_scaled(row, r[i * n + k], row_k);
         }
-        let inv = 1.0 / r[i * n + i];
-        for c in 0..cols {
-            b[i * cols + c] *= inv;
-        }
+        scale(row, 1.0 / r[i * n + i]);
+    }
+}
+
+/// row ← row - a · other, element by element.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn subtract_scaled(row: &mut [f64], a: f64, other: &[f64]) {
+    for (x, y) in row.iter_mut().zip(other) {
+        *x -= a * y;
+    }
+}
+
+/// row ← row · a.
+#[inline(always)] // compiled at the SIMD level of the dispatching caller
+fn scale(row: &mut [f64], a: f64) {
+    for x in row.iter_mut() {
+        *x *= a;
     }
 }
