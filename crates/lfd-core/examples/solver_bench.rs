@@ -16,6 +16,13 @@
 //! the same operation on the project's 2-core development machine and
 //! `speedup = reference_s / median_s`.
 //!
+//! For the η search the line also holds `products_cpu_s`, the CPU time its dense matrix
+//! products (faer's matmul) take alone, each timed by itself on hot buffers and multiplied
+//! by the number of times the search runs it: the part of the search that only faster
+//! products or fewer of them could shorten. With `--python`, `python_speedup_cpu_products_only`
+//! is the Python reference's CPU time over it: the ratio the search would reach if nothing
+//! but its products cost time.
+//!
 //! With `--python PY --gps-src DIR` (an interpreter with numpy and scipy, and cbfinn/gps's
 //! `python/` folder) each case is also timed in the Python reference right after the Rust
 //! side, in the same run, by `scripts/time_gps_reference.py` (single-threaded BLAS); the
@@ -26,6 +33,8 @@
 use std::path::Path;
 use std::time::Instant;
 
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 use lfd_core::lqg::{dual_gradient_descent, DualSettings, TrajOptAugmentation};
 use lfd_core::{LinearDynamics, LinearGaussianController, QuadraticCost};
 use serde_json::Value;
@@ -42,6 +51,9 @@ struct Timing {
     reps: usize,
     median_s: f64,
     median_cpu_s: Option<f64>,
+    /// For the η search: the CPU seconds its dense matrix products alone take
+    /// ([`eta_search_products_cpu_s`]).
+    products_cpu_s: Option<f64>,
 }
 
 /// CPU time consumed so far by the calling thread, in seconds
@@ -98,6 +110,7 @@ fn time_repeatedly(mut op: impl FnMut() -> Result<(), String>) -> Result<Timing,
         reps: wall.len(),
         median_s: median(&mut wall),
         median_cpu_s: (cpu.len() == wall.len()).then(|| median(&mut cpu)),
+        products_cpu_s: None,
     })
 }
 
@@ -170,13 +183,229 @@ fn bench_lqr_dgd(config: &Value, inputs: &Value) -> Result<Timing, String> {
         ..DualSettings::default()
     };
     let (x0_mean, x0_cov) = (flat(inputs, "x0mu")?, flat(inputs, "x0sigma")?);
-    // As in the reference, the timed call includes the cost augmentation set-up.
-    time_repeatedly(|| {
+    let search = || {
         let aug = TrajOptAugmentation::new(&cost, &prev, max_ent).map_err(e)?;
-        dual_gradient_descent(&dynamics, &x0_mean, &x0_cov, &aug, &prev, &settings, 0)
-            .map(|_| ())
-            .map_err(e)
-    })
+        dual_gradient_descent(&dynamics, &x0_mean, &x0_cov, &aug, &prev, &settings, 0).map_err(e)
+    };
+    let trace = search()?.trace;
+    // As in the reference, the timed call includes the cost augmentation set-up.
+    let mut timing = time_repeatedly(|| search().map(|_| ()))?;
+    let sweeps = trace.iter().map(|i| i.backward_attempts).sum();
+    timing.products_cpu_s = eta_search_products_cpu_s(t, dx, du, sweeps, trace.len())?;
+    Ok(timing)
+}
+
+/// The CPU seconds that the dense products of one η search with `sweeps` backward sweeps
+/// and `trials` forward passes and KLs take alone: each product of the passes (faer's
+/// matmul, with the shapes, transposes and strides `lqg::dense` gives it) timed by itself
+/// and multiplied by the number of times the search runs it ([`Products`]). None where the
+/// platform has no thread CPU clock. What the search spends beyond this is its own loops
+/// and allocation.
+fn eta_search_products_cpu_s(
+    t: usize,
+    dx: usize,
+    du: usize,
+    sweeps: usize,
+    trials: usize,
+) -> Result<Option<f64>, String> {
+    let mut buffers = Products::new(dx, du);
+    let schedule: [(usize, Product); 10] = [
+        ((t - 1) * sweeps, Products::value_times_dynamics),
+        ((t - 1) * sweeps, Products::q_upper),
+        (t * sweeps, Products::value_from_gain),
+        (t * trials, Products::state_action_covariance),
+        (t * trials, Products::action_covariance),
+        ((t - 1) * trials, Products::dynamics_times_marginal),
+        ((t - 1) * trials, Products::next_state_upper),
+        (t * trials, Products::kl_gain_difference),
+        (t, Products::precision_times_gain),
+        (t, Products::gain_form),
+    ];
+    let mut total = Some(0.0);
+    for (count, product) in schedule {
+        let seconds = per_call(&mut || product(&mut buffers))?;
+        total = total.zip(seconds).map(|(sum, s)| sum + count as f64 * s);
+    }
+    Ok(total)
+}
+
+/// The median CPU seconds of one call of `product`, timed over batches of 100.
+fn per_call(product: &mut dyn FnMut()) -> Result<Option<f64>, String> {
+    const REPS: usize = 100;
+    let timing = time_repeatedly(|| {
+        (0..REPS).for_each(|_| product());
+        Ok(())
+    })?;
+    Ok(timing.median_cpu_s.map(|s| s / REPS as f64))
+}
+
+/// One of the η search's products, on [`Products`]' buffers.
+type Product = fn(&mut Products);
+
+/// Operands of the η search's products (filled with arbitrary finite numbers), laid out as
+/// the passes lay theirs out: row-major, the d x d blocks (d = dX + dU) of Q, Σ̂ and the
+/// next marginal taken as sub-matrices.
+struct Products {
+    dx: usize,
+    du: usize,
+    f: Vec<f64>,
+    value: Vec<f64>,
+    gain: Vec<f64>,
+    precision: Vec<f64>,
+    q: Vec<f64>,
+    sigma: Vec<f64>,
+    next: Vec<f64>,
+    wide: Vec<f64>,
+    narrow: Vec<f64>,
+}
+
+impl Products {
+    fn new(dx: usize, du: usize) -> Self {
+        let d = dx + du;
+        let fill = |n: usize, k: f64| (0..n).map(|i| (i as f64 * k).sin()).collect();
+        Products {
+            dx,
+            du,
+            f: fill(dx * d, 0.37),
+            value: fill(dx * dx, 0.11),
+            gain: fill(du * dx, 0.23),
+            precision: fill(du * du, 0.5),
+            q: fill(d * d, 0.7),
+            sigma: fill(d * d, 0.3),
+            next: fill(d * d, 0.9),
+            wide: fill(dx * d, 0.13),
+            narrow: fill(du * dx, 0.29),
+        }
+    }
+
+    fn d(&self) -> usize {
+        self.dx + self.du
+    }
+
+    /// Backward, T-1 steps a sweep: V_{t+1} F_t.
+    fn value_times_dynamics(&mut self) {
+        let (dx, d) = (self.dx, self.d());
+        let dst = MatMut::from_row_major_slice_mut(&mut self.wide, dx, d);
+        matmul(
+            dst,
+            Accum::Replace,
+            rm(&self.value, dx, dx),
+            rm(&self.f, dx, d),
+            1.0,
+            Par::Seq,
+        );
+    }
+
+    /// Backward, T-1 steps a sweep: the upper triangle of Q += Fᵀ (V F).
+    fn q_upper(&mut self) {
+        let (dx, d) = (self.dx, self.d());
+        let dst = MatMut::from_row_major_slice_mut(&mut self.q, d, d);
+        let (lhs, rhs) = (rm(&self.f, dx, d).transpose(), rm(&self.wide, dx, d));
+        upper_product(dst, lhs, rhs);
+    }
+
+    /// Backward, T steps a sweep: V_t += Q_xu K_t.
+    fn value_from_gain(&mut self) {
+        let (dx, du, d) = (self.dx, self.du, self.d());
+        let q_xu = rm(&self.q, d, d).submatrix(0, dx, dx, du);
+        let dst = MatMut::from_row_major_slice_mut(&mut self.next, d, d);
+        let dst = dst.submatrix_mut(0, 0, dx, dx);
+        matmul(dst, Accum::Add, q_xu, rm(&self.gain, du, dx), 1.0, Par::Seq);
+    }
+
+    /// Forward, T steps a pass: Σxu = Σxx Kᵀ.
+    fn state_action_covariance(&mut self) {
+        let (dx, du, d) = (self.dx, self.du, self.d());
+        let mut full = MatMut::from_row_major_slice_mut(&mut self.sigma, d, d);
+        let (top, _) = full.as_mut().split_at_row_mut(dx);
+        let (sxx, sxu) = top.split_at_col_mut(dx);
+        let k_t = rm(&self.gain, du, dx).transpose();
+        matmul(sxu, Accum::Replace, sxx.as_ref(), k_t, 1.0, Par::Seq);
+    }
+
+    /// Forward, T steps a pass: Σuu = K Σxu (before Σ_t is added).
+    fn action_covariance(&mut self) {
+        let (dx, du, d) = (self.dx, self.du, self.d());
+        let mut full = MatMut::from_row_major_slice_mut(&mut self.sigma, d, d);
+        let (top, bottom) = full.as_mut().split_at_row_mut(dx);
+        let (_, sxu) = top.split_at_col_mut(dx);
+        let (_, suu) = bottom.split_at_col_mut(dx);
+        matmul(
+            suu,
+            Accum::Replace,
+            rm(&self.gain, du, dx),
+            sxu.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+    }
+
+    /// Forward, T-1 steps a pass: F_t Σ̂_t.
+    fn dynamics_times_marginal(&mut self) {
+        let (dx, d) = (self.dx, self.d());
+        let dst = MatMut::from_row_major_slice_mut(&mut self.wide, dx, d);
+        matmul(
+            dst,
+            Accum::Replace,
+            rm(&self.f, dx, d),
+            rm(&self.sigma, d, d),
+            1.0,
+            Par::Seq,
+        );
+    }
+
+    /// Forward, T-1 steps a pass: the upper triangle of S_{t+1} += (F Σ̂) Fᵀ.
+    fn next_state_upper(&mut self) {
+        let (dx, d) = (self.dx, self.d());
+        let dst = MatMut::from_row_major_slice_mut(&mut self.next, d, d);
+        let dst = dst.submatrix_mut(0, 0, dx, dx);
+        let (lhs, rhs) = (rm(&self.wide, dx, d), rm(&self.f, dx, d).transpose());
+        upper_product(dst, lhs, rhs);
+    }
+
+    /// KL, T steps a trial: ΔK Σxx.
+    fn kl_gain_difference(&mut self) {
+        let (dx, du, d) = (self.dx, self.du, self.d());
+        let sxx = rm(&self.sigma, d, d).submatrix(0, 0, dx, dx);
+        let dst = MatMut::from_row_major_slice_mut(&mut self.narrow, du, dx);
+        matmul(
+            dst,
+            Accum::Replace,
+            rm(&self.gain, du, dx),
+            sxx,
+            1.0,
+            Par::Seq,
+        );
+    }
+
+    /// The anchor's forms, T steps a search: P K.
+    fn precision_times_gain(&mut self) {
+        let (dx, du) = (self.dx, self.du);
+        let dst = MatMut::from_row_major_slice_mut(&mut self.narrow, du, dx);
+        let (lhs, rhs) = (rm(&self.precision, du, du), rm(&self.gain, du, dx));
+        matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::Seq);
+    }
+
+    /// The anchor's forms, T steps a search: Kᵀ (P K).
+    fn gain_form(&mut self) {
+        let (dx, du, d) = (self.dx, self.du, self.d());
+        let dst = MatMut::from_row_major_slice_mut(&mut self.q, d, d);
+        let dst = dst.submatrix_mut(0, 0, dx, dx);
+        let (lhs, rhs) = (rm(&self.gain, du, dx).transpose(), rm(&self.narrow, du, dx));
+        matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::Seq);
+    }
+}
+
+/// A row-major `rows x cols` view of the start of `v`.
+fn rm(v: &[f64], rows: usize, cols: usize) -> MatRef<'_, f64> {
+    MatRef::from_row_major_slice(&v[..rows * cols], rows, cols)
+}
+
+/// The upper triangle of dst += lhs · rhs, as `lqg::dense::gemm_upper` computes it.
+fn upper_product(dst: MatMut<'_, f64>, lhs: MatRef<'_, f64>, rhs: MatRef<'_, f64>) {
+    use faer::linalg::matmul::triangular::{matmul, BlockStructure};
+    let (upper, rect) = (BlockStructure::TriangularUpper, BlockStructure::Rectangular);
+    matmul(dst, upper, Accum::Add, lhs, rect, rhs, rect, 1.0, Par::Seq);
 }
 
 /// The dynamics fit given the already-fitted GMM prior (`DynamicsLRPrior.fit`) on a
@@ -304,11 +533,17 @@ fn report(file: &str, kind: &str, timing: &Timing, reference_s: f64, python: Opt
         "reference_s": reference_s,
         "speedup": reference_s / timing.median_s,
     });
+    if let Some(products) = timing.products_cpu_s {
+        line["products_cpu_s"] = products.into();
+    }
     if let Some((wall, cpu)) = python {
         line["python_median_s"] = wall.into();
         line["python_median_cpu_s"] = cpu.into();
         line["python_speedup"] = (wall / timing.median_s).into();
         line["python_speedup_cpu"] = timing.median_cpu_s.map(|c| cpu / c).into();
+        if let Some(products) = timing.products_cpu_s {
+            line["python_speedup_cpu_products_only"] = (cpu / products).into();
+        }
     }
     println!("{line}");
 }
