@@ -262,6 +262,8 @@ fn curves(finished: &[&job::JobOutcome]) -> Vec<gps_eval::generalization::TaskCu
     out
 }
 
+/// A finished reproduce's outputs: `measurements.csv`, `results.json` and the report of
+/// its kind (`local_bound.md`, `sweep.md`, or the paper's `report.md` with its figures).
 fn write_outputs(
     layout: &Layout,
     plan: &Plan,
@@ -272,26 +274,24 @@ fn write_outputs(
         &out.join("measurements.csv"),
         report::measurements_csv(&summary.reports).as_bytes(),
     )?;
-    if local_bound::is_local_bound(plan) {
-        write_atomic(
-            &out.join("results.json"),
-            &to_json(summary, "the reproduce summary")?,
-        )?;
-        return Ok(write_atomic(
-            &out.join("local_bound.md"),
-            local_bound::markdown(summary).as_bytes(),
-        )?);
-    }
-    if !plan.points.is_empty() {
-        write_atomic(
-            &out.join("results.json"),
-            &to_json(summary, "the reproduce summary")?,
-        )?;
-        return Ok(write_atomic(
-            &out.join("sweep.md"),
-            sweep_report::markdown(summary).as_bytes(),
-        )?);
-    }
+    let (report_name, markdown) = if local_bound::is_local_bound(plan) {
+        ("local_bound.md", local_bound::markdown(summary))
+    } else if !plan.points.is_empty() {
+        ("sweep.md", sweep_report::markdown(summary))
+    } else {
+        write_figures(out, summary)?;
+        ("report.md", report::markdown(summary))
+    };
+    write_atomic(
+        &out.join("results.json"),
+        &to_json(summary, "the reproduce summary")?,
+    )?;
+    Ok(write_atomic(&out.join(report_name), markdown.as_bytes())?)
+}
+
+/// The paper reproduce's figures: the valve's rotation per method and placement (when the
+/// valve ran) and each task's generalization curves.
+fn write_figures(out: &Path, summary: &ReproduceSummary) -> Result<(), ReproduceError> {
     if summary
         .reports
         .iter()
@@ -312,12 +312,5 @@ fn write_outputs(
             &curves.series,
         )?;
     }
-    write_atomic(
-        &out.join("results.json"),
-        &to_json(summary, "the reproduce summary")?,
-    )?;
-    Ok(write_atomic(
-        &out.join("report.md"),
-        report::markdown(summary).as_bytes(),
-    )?)
+    Ok(())
 }
