@@ -49,13 +49,16 @@ pub fn inverse_from_upper_cholesky(r: &[f64], n: usize, work: &mut [f64], inv: &
             work[i * n + j] = -s / r[i * n + i];
         }
     }
+    // inv_ij = Σ_{k >= max(i,j)} R⁻¹_ik R⁻¹_jk: the same products in the same order for
+    // (i, j) and (j, i), so the lower triangle is the upper one mirrored.
     for i in 0..n {
-        for j in 0..n {
+        for j in i..n {
             let mut s = 0.0;
-            for k in i.max(j)..n {
+            for k in j..n {
                 s += work[i * n + k] * work[j * n + k];
             }
             inv[i * n + j] = s;
+            inv[j * n + i] = s;
         }
     }
 }

@@ -72,6 +72,8 @@ pub(crate) struct BackwardWorkspace {
     vf_offset: Vec<f64>,
     quu: Vec<f64>,
     chol: Vec<f64>,
+    /// 1 / R_ii of `chol`, for the two solves of a step.
+    inv_diag: Vec<f64>,
     chol_inv: Vec<f64>,
     /// The trace of the sweep, kept only when asked for.
     trace: Option<BackwardTrace>,
@@ -93,6 +95,7 @@ impl BackwardWorkspace {
             vf_offset: vec![0.0; dx],
             quu: vec![0.0; du * du],
             chol: vec![0.0; du * du],
+            inv_diag: vec![0.0; du],
             chol_inv: vec![0.0; du * du],
             trace: keep_trace.then(|| BackwardTrace {
                 cost_hessian: vec![0.0; horizon * d * d],
@@ -307,18 +310,21 @@ fn controller_at(t: usize, w: &mut BackwardWorkspace) -> std::result::Result<(),
         &mut w.covariance[t * du * du..(t + 1) * du * du],
     );
     // k = -R⁻¹ R⁻ᵀ q_u and K = -R⁻¹ R⁻ᵀ Q_ux, column by column of the right-hand side.
+    for (inv, i) in w.inv_diag.iter_mut().zip(0..du) {
+        *inv = 1.0 / r[i * du + i];
+    }
     let bias = &mut w.bias[t * du..(t + 1) * du];
     for i in 0..du {
         bias[i] = -qt[dx + i];
     }
-    solve_upper_cholesky(r, du, bias, 1);
+    solve_upper_cholesky(r, &w.inv_diag, bias, 1);
     let gain = &mut w.gain[t * du * dx..(t + 1) * du * dx];
     for i in 0..du {
         for j in 0..dx {
             gain[i * dx + j] = -qtt[(dx + i) * d + j];
         }
     }
-    solve_upper_cholesky(r, du, gain, dx);
+    solve_upper_cholesky(r, &w.inv_diag, gain, dx);
     Ok(())
 }
 
@@ -364,11 +370,12 @@ fn value_slot(t: usize) -> usize {
     t % 2
 }
 
-/// Solves (RᵀR) X = B in place for `cols` right-hand sides, B row-major `n x cols`: row
-/// operations b_i ← b_i - r · b_k on whole rows, so that each vectorises across the
-/// right-hand sides.
+/// Solves (RᵀR) X = B in place for `cols` right-hand sides, B row-major `n x cols`, given
+/// `inv_diag`, the n numbers 1 / R_ii: row operations b_i ← b_i - r · b_k on whole rows, so
+/// that each vectorises across the right-hand sides, each row then scaled by 1 / R_ii.
 #[inline(always)] // compiled at the SIMD level of the dispatching caller
-fn solve_upper_cholesky(r: &[f64], n: usize, b: &mut [f64], cols: usize) {
+fn solve_upper_cholesky(r: &[f64], inv_diag: &[f64], b: &mut [f64], cols: usize) {
+    let n = inv_diag.len();
     // Rᵀ Y = B (forward substitution, Rᵀ lower triangular).
     for i in 0..n {
         let (done, rest) = b.split_at_mut(i * cols);
@@ -376,7 +383,7 @@ fn solve_upper_cholesky(r: &[f64], n: usize, b: &mut [f64], cols: usize) {
         for (k, row_k) in done.chunks_exact(cols).enumerate() {
             subtract_scaled(row, r[k * n + i], row_k);
         }
-        scale(row, 1.0 / r[i * n + i]);
+        scale(row, inv_diag[i]);
     }
     // R X = Y (back substitution).
     for i in (0..n).rev() {
@@ -385,7 +392,7 @@ fn solve_upper_cholesky(r: &[f64], n: usize, b: &mut [f64], cols: usize) {
         for (k, row_k) in (i + 1..n).zip(done.chunks_exact(cols)) {
             subtract_scaled(row, r[i * n + k], row_k);
         }
-        scale(row, 1.0 / r[i * n + i]);
+        scale(row, inv_diag[i]);
     }
 }
 
