@@ -24,6 +24,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     })();
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        RunError::file(path, format!("cannot write: {e}"))
+        RunError::file_because(path, "cannot write", e)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::cause_of;
+
+    /// A write into a folder that does not exist fails naming the file, with the I/O error
+    /// both in the message and as the source, so that a caller can tell its kind.
+    #[test]
+    fn a_failed_write_keeps_the_io_error_as_its_source() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("missing").join("out.json");
+        let error = write_atomic(&path, b"{}").unwrap_err();
+        let io = cause_of::<std::io::Error>(&error).expect("an I/O error in the source chain");
+        assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
+        assert_eq!(
+            error.to_string(),
+            format!("{}: cannot write: {io}", path.display())
+        );
+    }
 }

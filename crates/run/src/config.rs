@@ -388,10 +388,8 @@ impl TrainConfig {
         let mut source = format!("preset {task}");
         if let Some(path) = user_file {
             source = path.display().to_string();
-            let text = std::fs::read_to_string(path).map_err(|e| RunError::Config {
-                file: source.clone(),
-                message: format!("cannot read: {e}"),
-            })?;
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| RunError::file_because(path, "cannot read", e))?;
             let overlay = parse_table(&text, &source)?;
             if let Some(t) = overlay.get("task") {
                 if t.as_str() != Some(task.name()) {

@@ -10,6 +10,53 @@ use gps_policy::PolicyError;
 /// A boxed cause: an I/O, JSON or TOML error, or a message of our own.
 pub type Cause = Box<dyn std::error::Error + Send + Sync>;
 
+/// What went wrong (`what`, a message of ours) because of `source`, the error met there. The
+/// message reads as one line, and `source` stays reachable through
+/// [`std::error::Error::source`] for a caller that tells causes apart (an I/O error from a
+/// corrupted file).
+#[derive(Debug)]
+pub struct Because {
+    pub what: String,
+    pub source: Cause,
+    /// The cause in parentheses after `what` ("not valid JSON (…)") rather than after a colon.
+    pub aside: bool,
+}
+
+impl Because {
+    /// `what: source`.
+    pub fn new(what: impl Into<String>, source: impl Into<Cause>) -> Self {
+        Because {
+            what: what.into(),
+            source: source.into(),
+            aside: false,
+        }
+    }
+
+    /// `what (source)`.
+    pub fn aside(what: impl Into<String>, source: impl Into<Cause>) -> Self {
+        Because {
+            aside: true,
+            ..Because::new(what, source)
+        }
+    }
+}
+
+impl std::fmt::Display for Because {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.aside {
+            write!(f, "{} ({})", self.what, self.source)
+        } else {
+            write!(f, "{}: {}", self.what, self.source)
+        }
+    }
+}
+
+impl std::error::Error for Because {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&*self.source)
+    }
+}
+
 #[derive(Debug, Error)]
 pub enum RunError {
     /// A config key (of a preset, the user's TOML, the command line or a saved run) is wrong.
@@ -61,6 +108,16 @@ impl RunError {
         }
     }
 
+    /// An error about the file or folder at `path` that says `what` went wrong because of
+    /// `cause` (kept as the source): "PATH: what: cause".
+    pub fn file_because(
+        path: impl Into<PathBuf>,
+        what: impl Into<String>,
+        cause: impl Into<Cause>,
+    ) -> Self {
+        RunError::file(path, Because::new(what, cause))
+    }
+
     /// For `map_err`: a JSON serialisation error while writing `what`.
     pub fn json(what: &'static str) -> impl FnOnce(serde_json::Error) -> Self {
         move |source| RunError::Json { what, source }
@@ -85,4 +142,12 @@ impl From<gps::GpsError<hand_sim::SimError, PolicyError>> for RunError {
             gps::GpsError::Learner(source) => RunError::Policy(source),
         }
     }
+}
+
+/// The first error of type `T` in the `source()` chain of `error` (the error itself excluded).
+#[cfg(test)]
+pub(crate) fn cause_of<T: std::error::Error + 'static>(
+    error: &dyn std::error::Error,
+) -> Option<&T> {
+    std::iter::successors(error.source(), |e| e.source()).find_map(|e| e.downcast_ref::<T>())
 }

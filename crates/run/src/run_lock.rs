@@ -29,7 +29,7 @@ impl RunLock {
     /// holds it.
     pub fn acquire(folder: &Path) -> Result<RunLock, RunError> {
         let dir = File::open(folder)
-            .map_err(|e| RunError::file(folder, format!("cannot open the run folder: {e}")))?;
+            .map_err(|e| RunError::file_because(folder, "cannot open the run folder", e))?;
         match dir.try_lock() {
             Ok(()) => Ok(RunLock { _folder: dir }),
             Err(TryLockError::WouldBlock) => {
@@ -45,9 +45,10 @@ impl RunLock {
                     format!("{holder} is writing this run folder; wait for it to finish or stop it, or train into another folder"),
                 ))
             }
-            Err(TryLockError::Error(e)) => Err(RunError::file(
+            Err(TryLockError::Error(e)) => Err(RunError::file_because(
                 folder,
-                format!("cannot lock the run folder: {e}"),
+                "cannot lock the run folder",
+                e,
             )),
         }
     }

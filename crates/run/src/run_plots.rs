@@ -37,7 +37,7 @@ fn parse<T: for<'de> Deserialize<'de>>(
     data: &[u8],
 ) -> Result<T, RunError> {
     serde_json::from_slice(data)
-        .map_err(|e| RunError::file(path, format!("topic {topic}: unexpected message: {e}")))
+        .map_err(|e| RunError::file_because(path, format!("topic {topic}: unexpected message"), e))
 }
 
 /// Reads the metrics and correspondence weights of every iteration in `run`'s log.
@@ -467,8 +467,7 @@ pub fn correspondence_svg(
 pub fn write_plots(run: &Path) -> Result<Vec<PathBuf>, RunError> {
     let history = read_history(run)?;
     let dir = run.join("plots");
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| RunError::file(&dir, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(&dir).map_err(|e| RunError::file_because(&dir, "cannot create", e))?;
     let mut written = Vec::new();
     let path = dir.join("learning_curves.svg");
     write_atomic(&path, learning_curves_svg(&history)?.as_bytes())?;

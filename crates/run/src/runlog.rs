@@ -22,7 +22,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::atomic::write_atomic;
-use crate::error::RunError;
+use crate::error::{Because, Cause, RunError};
 
 /// The message types of the log, each with its JSON Schema.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -126,7 +126,7 @@ pub fn read_segment(
     let path = segment_path(run_dir, iteration);
     let json = match std::fs::read(&path) {
         Ok(bytes) => zstd::decode_all(&bytes[..])
-            .map_err(|e| RunError::file(&path, format!("corrupted log segment: {e}")))?,
+            .map_err(|e| RunError::file_because(&path, "corrupted log segment", e))?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             let plain = uncompressed_segment_path(run_dir, iteration);
             match std::fs::read(&plain) {
@@ -142,7 +142,7 @@ pub fn read_segment(
 
 fn parse_segment(path: &Path, json: &[u8]) -> Result<Vec<LogRecord>, RunError> {
     serde_json::from_slice(json)
-        .map_err(|e| RunError::file(path, format!("corrupted log segment: {e}")))
+        .map_err(|e| RunError::file_because(path, "corrupted log segment", e))
 }
 
 /// Reads the segments of iterations 0..iterations in order.
@@ -211,11 +211,11 @@ const MAX_CHUNK_BYTES: u64 = 1 << 30;
 /// records. The mcap crate's message reader trusts the record lengths inside a decompressed
 /// chunk, so a flipped byte that zstd does not catch can make it reserve exabytes and abort
 /// the process; checked first, a corrupted chunk is an error instead.
-fn check_chunks(bytes: &[u8]) -> Result<(), String> {
+fn check_chunks(bytes: &[u8]) -> Result<(), Cause> {
     let reader =
-        mcap::read::LinearReader::new(bytes).map_err(|e| format!("not an MCAP file ({e})"))?;
+        mcap::read::LinearReader::new(bytes).map_err(|e| Because::aside("not an MCAP file", e))?;
     for (k, record) in reader.enumerate() {
-        let record = record.map_err(|e| format!("MCAP: {e}"))?;
+        let record = record.map_err(|e| Because::new("MCAP", e))?;
         let mcap::records::Record::Chunk { header, data } = record else {
             continue;
         };
@@ -229,13 +229,15 @@ fn check_chunks(bytes: &[u8]) -> Result<(), String> {
                 )
             })?;
         let raw = match header.compression.as_str() {
-            "zstd" => zstd::bulk::decompress(&data, size)
-                .map_err(|e| format!("record {k}: the chunk does not decompress ({e})"))?,
+            "zstd" => zstd::bulk::decompress(&data, size).map_err(|e| {
+                Because::aside(format!("record {k}: the chunk does not decompress"), e)
+            })?,
             "" => data.into_owned(),
             other => {
                 return Err(format!(
                     "record {k}: a chunk compressed with `{other}`, expected zstd or none"
-                ))
+                )
+                .into())
             }
         };
         if raw.len() != size || crc32fast::hash(&raw) != header.uncompressed_crc {
@@ -244,7 +246,8 @@ fn check_chunks(bytes: &[u8]) -> Result<(), String> {
                 header.uncompressed_crc,
                 crc32fast::hash(&raw),
                 raw.len()
-            ));
+            )
+            .into());
         }
     }
     Ok(())
@@ -256,24 +259,27 @@ impl McapLog {
     /// else, or a message on a schema this version does not know, is an error naming the file.
     pub fn read(path: &Path) -> Result<McapLog, RunError> {
         let bytes = std::fs::read(path).map_err(|e| RunError::file(path, e))?;
-        let corrupted = |what: String| RunError::file(path, format!("corrupted run log: {what}"));
+        let corrupted = |what: Cause| RunError::file_because(path, "corrupted run log", what);
         check_chunks(&bytes).map_err(corrupted)?;
         let stream = mcap::MessageStream::new_with_options(
             &bytes,
             mcap::read::Options::ValidateChunkCrcs.into(),
         )
-        .map_err(|e| corrupted(format!("not an MCAP file ({e})")))?;
+        .map_err(|e| corrupted(Because::aside("not an MCAP file", e).into()))?;
         let mut log = McapLog::default();
         for message in stream {
-            let message = message.map_err(|e| corrupted(format!("MCAP: {e}")))?;
+            let message = message.map_err(|e| corrupted(Because::new("MCAP", e).into()))?;
             let name = message.channel.schema.as_ref().map(|s| s.name.as_str());
             let schema = name.and_then(Schema::from_name).ok_or_else(|| {
-                corrupted(format!(
-                    "topic {}: expected a schema of gps-cli's ({}), got {}",
-                    message.channel.topic,
-                    Schema::ALL.map(Schema::name).join(", "),
-                    name.unwrap_or("none")
-                ))
+                corrupted(
+                    format!(
+                        "topic {}: expected a schema of gps-cli's ({}), got {}",
+                        message.channel.topic,
+                        Schema::ALL.map(Schema::name).join(", "),
+                        name.unwrap_or("none")
+                    )
+                    .into(),
+                )
             })?;
             log.records.push(EncodedRecord {
                 topic: message.channel.topic.clone(),
@@ -307,10 +313,7 @@ impl McapLog {
             log.write(&path, Level::DuringRun)?;
             let segments = run_dir.join("log");
             std::fs::remove_dir_all(&segments).map_err(|e| {
-                RunError::file(
-                    &segments,
-                    format!("cannot remove the folded-in log segments: {e}"),
-                )
+                RunError::file_because(&segments, "cannot remove the folded-in log segments", e)
             })?;
             return Ok(log);
         }
@@ -369,7 +372,7 @@ impl McapLog {
     /// used, one channel per topic in order of first use, JSON message encoding,
     /// zstd-compressed chunks at `level` ([`Level`]).
     pub fn write(&self, path: &Path, level: Level) -> Result<(), RunError> {
-        let err = |e: mcap::McapError| RunError::file(path, format!("MCAP: {e}"));
+        let err = |e: mcap::McapError| RunError::file_because(path, "MCAP", e);
         let mut buffer = std::io::Cursor::new(Vec::new());
         {
             let mut writer = mcap::WriteOptions::new()

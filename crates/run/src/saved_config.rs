@@ -18,6 +18,7 @@ use crate::config::{
     SampleConfig, TrainConfig, TrajectoryConfig,
 };
 use crate::demo_selection::DemoTable;
+use crate::error::Cause;
 
 /// A saved config in any format a version of gps-cli wrote: [`TrainConfig`]'s keys, with
 /// `conditions` optional and `[demos]` and `[dynamics]` as they were saved. Its fields are
@@ -100,10 +101,11 @@ impl SavedConfig {
         })
     }
 
-    /// Reads a saved config's TOML text and upgrades it; an error names the key.
-    pub fn from_toml(text: &str) -> Result<TrainConfig, String> {
-        let saved: SavedConfig = toml::from_str(text).map_err(|e| e.to_string())?;
-        saved.upgrade()
+    /// Reads a saved config's TOML text and upgrades it; an error names the key (TOML's own
+    /// error, kept as it is, or the upgrade's message).
+    pub fn from_toml(text: &str) -> Result<TrainConfig, Cause> {
+        let saved: SavedConfig = toml::from_str(text)?;
+        Ok(saved.upgrade()?)
     }
 }
 

@@ -18,7 +18,7 @@ use serde::Serialize;
 use crate::atomic::write_atomic;
 use crate::config::{Observation, Selection, TrainConfig};
 use crate::demos::load_demos;
-use crate::error::RunError;
+use crate::error::{Because, RunError};
 use crate::run_lock::RunLock;
 use crate::runlog;
 use state::{TrainState, CHECKPOINT_FORMAT_VERSION};
@@ -183,7 +183,7 @@ fn check_resumable(out: &Path, config: &TrainConfig, completed: usize) -> Result
     let saved = std::fs::read_to_string(&config_path).map_err(|e| {
         RunError::file(
             &config_path,
-            format!("cannot resume: no saved config ({e})"),
+            Because::aside("cannot resume: no saved config", e),
         )
     })?;
     if saved == config.to_toml() {
@@ -236,7 +236,7 @@ fn lock_output(args: &TrainRequest) -> Result<Option<RunLock>, RunError> {
     if args.resume && !out.is_dir() {
         return Ok(None);
     }
-    std::fs::create_dir_all(out).map_err(|e| RunError::file(out, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(out).map_err(|e| RunError::file_because(out, "cannot create", e))?;
     RunLock::acquire(out).map(Some)
 }
 
@@ -274,7 +274,7 @@ fn prepare_output(args: &TrainRequest, config_text: &str) -> Result<(), RunError
             }
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| RunError::file(out, format!("cannot create: {e}")))?;
+    std::fs::create_dir_all(out).map_err(|e| RunError::file_because(out, "cannot create", e))?;
     write_atomic(&config_path, config_text.as_bytes())
 }
 
@@ -543,7 +543,7 @@ fn finish_run(
 pub fn saved_config(run: &Path) -> Result<TrainConfig, RunError> {
     let path = run.join("config.toml");
     let text = std::fs::read_to_string(&path)
-        .map_err(|e| RunError::file(&path, format!("not a training run: {e}")))?;
+        .map_err(|e| RunError::file_because(&path, "not a training run", e))?;
     crate::saved_config::SavedConfig::from_toml(&text).map_err(|e| RunError::file(&path, e))
 }
 

@@ -47,7 +47,7 @@ use sha2::{Digest, Sha256};
 
 use crate::atomic::write_atomic;
 use crate::config::TrainConfig;
-use crate::error::RunError;
+use crate::error::{Because, Cause, RunError};
 
 /// The checkpoint format version: 5 leaves out the mixtures' Cholesky factors and
 /// normalisers, which `lfd_core::gmm::Gmm` recomputes from the covariances when it is read;
@@ -305,9 +305,9 @@ impl TrainState {
             .iter()
             .map(|(name, t)| TensorView::new(t.dtype, vec![t.len], &t.bytes).map(|v| (name, v)))
             .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| RunError::file(&tensors_path, format!("{e:?}")))?;
-        let bytes = safetensors::serialize(views, &None)
-            .map_err(|e| RunError::file(&tensors_path, format!("{e:?}")))?;
+            .map_err(|e| RunError::file(&tensors_path, e))?;
+        let bytes =
+            safetensors::serialize(views, &None).map_err(|e| RunError::file(&tensors_path, e))?;
         write_atomic(&tensors_path, &bytes)?;
         let compact = serde_json::to_vec(&doc).map_err(|e| RunError::file(&path, e))?;
         let integrity = Integrity {
@@ -342,9 +342,9 @@ impl TrainState {
         let path = checkpoint_path(run_dir, k);
         let bytes = std::fs::read(&path).map_err(|e| RunError::file(&path, e))?;
         let mut doc: Value = serde_json::from_slice(&bytes)
-            .map_err(|e| corrupted(&path, format!("not valid JSON ({e})")))?;
+            .map_err(|e| corrupted(&path, Because::aside("not valid JSON", e)))?;
         let Value::Object(map) = &mut doc else {
-            return Err(corrupted(&path, "expected a JSON object".into()));
+            return Err(corrupted(&path, "expected a JSON object"));
         };
         // The version first, so that an older run's checkpoint is named as such.
         check_format_version(map, &path)?;
@@ -358,16 +358,13 @@ impl TrainState {
 }
 
 /// The error of a checkpoint JSON that is not what this version wrote.
-fn corrupted(path: &Path, what: String) -> RunError {
-    RunError::file(path, format!("corrupted checkpoint: {what}"))
+fn corrupted(path: &Path, what: impl Into<Cause>) -> RunError {
+    RunError::file_because(path, "corrupted checkpoint", what)
 }
 
 /// The error of a checkpoint's tensors file that does not match its JSON.
-fn bad_tensors(tensors_path: &Path, what: String) -> RunError {
-    RunError::file(
-        tensors_path,
-        format!("corrupted checkpoint tensors: {what}"),
-    )
+fn bad_tensors(tensors_path: &Path, what: impl Into<Cause>) -> RunError {
+    RunError::file_because(tensors_path, "corrupted checkpoint tensors", what)
 }
 
 /// `format_version` must be one this version resumes
@@ -419,8 +416,8 @@ fn take_checked_integrity(doc: &mut Value, k: usize, path: &Path) -> Result<Inte
         .and_then(|map| map.remove(INTEGRITY_KEY))
         .ok_or_else(|| corrupted(path, format!("no field `{INTEGRITY_KEY}` (the checksums)")))?;
     let integrity: Integrity = serde_json::from_value(integrity)
-        .map_err(|e| corrupted(path, format!("field `{INTEGRITY_KEY}`: {e}")))?;
-    let compact = serde_json::to_vec(&*doc).map_err(|e| corrupted(path, e.to_string()))?;
+        .map_err(|e| corrupted(path, Because::new(format!("field `{INTEGRITY_KEY}`"), e)))?;
+    let compact = serde_json::to_vec(&*doc).map_err(|e| corrupted(path, e))?;
     let actual = sha256_hex(&compact);
     if actual != integrity.json_sha256 {
         return Err(corrupted(
@@ -453,9 +450,10 @@ fn read_checked_tensors(
     integrity: &Integrity,
 ) -> Result<Vec<u8>, RunError> {
     let tensor_bytes = std::fs::read(tensors_path).map_err(|e| {
-        RunError::file(
+        RunError::file_because(
             tensors_path,
-            format!("cannot read the tensors of {json_name}: {e}"),
+            format!("cannot read the tensors of {json_name}"),
+            e,
         )
     })?;
     let len = tensor_bytes.len() as u64;
@@ -496,7 +494,7 @@ fn restore_tensors(
     json_name: &str,
 ) -> Result<(), RunError> {
     let tensors = SafeTensors::deserialize(tensor_bytes)
-        .map_err(|e| bad_tensors(tensors_path, format!("not a safetensors file ({e:?})")))?;
+        .map_err(|e| bad_tensors(tensors_path, Because::aside("not a safetensors file", e)))?;
     let mut used = 0;
     restore(doc, &tensors, &mut used).map_err(|what| bad_tensors(tensors_path, what))?;
     if used != tensors.len() {
@@ -515,8 +513,12 @@ fn restore_tensors(
 /// [`crate::saved_config`], the current version), whose `completed_iterations` must be k + 1 and whose policy must
 /// be valid.
 fn state_from_document(doc: Value, k: usize, path: &Path) -> Result<TrainState, RunError> {
-    let mut state: TrainState = serde_path_to_error::deserialize(doc)
-        .map_err(|e| corrupted(path, format!("field `{}`: {}", e.path(), e.inner())))?;
+    let mut state: TrainState = serde_path_to_error::deserialize(doc).map_err(|e| {
+        corrupted(
+            path,
+            Because::new(format!("field `{}`", e.path()), e.into_inner()),
+        )
+    })?;
     state.format_version = CHECKPOINT_FORMAT_VERSION;
     if state.completed_iterations != k + 1 {
         return Err(corrupted(
@@ -561,7 +563,7 @@ pub fn remove_older_checkpoints(run_dir: &Path, newest: usize) -> Result<(), Run
         for k in older {
             let path = dir.join(file_name(k, extension));
             std::fs::remove_file(&path)
-                .map_err(|e| RunError::file(&path, format!("cannot remove: {e}")))?;
+                .map_err(|e| RunError::file_because(&path, "cannot remove", e))?;
         }
     }
     Ok(())
@@ -648,6 +650,26 @@ mod tests {
             .iter()
             .any(|d| d.starts_with("solver_iterations: ")));
         assert!(differences.contains(&"physics_dt_s: 0.002 -> 0.004".to_string()));
+    }
+
+    /// A checkpoint that is not JSON is named corrupted, with serde_json's error (its line
+    /// and column) in the message and as the source.
+    #[test]
+    fn a_checkpoint_that_is_not_json_keeps_the_json_error_as_its_source() {
+        let run = tempfile::tempdir().unwrap();
+        let path = checkpoint_path(run.path(), 0);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, "{ not json").unwrap();
+        let error = TrainState::load_latest(run.path()).unwrap_err();
+        let json = crate::error::cause_of::<serde_json::Error>(&error)
+            .expect("a JSON error in the source chain");
+        assert_eq!(
+            error.to_string(),
+            format!(
+                "{}: corrupted checkpoint: not valid JSON ({json})",
+                path.display()
+            )
+        );
     }
 
     #[test]
