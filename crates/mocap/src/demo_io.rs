@@ -12,11 +12,11 @@ use crate::error::ImportError;
 pub fn write_demo_atomic(path: &Path, demo: &Demo) -> Result<(), ImportError> {
     demo.validate(None).map_err(|e| ImportError::InvalidDemo {
         file: path.to_path_buf(),
-        reason: e.to_string(),
+        source: e.into(),
     })?;
     let mut text = serde_json::to_string_pretty(demo).map_err(|e| ImportError::InvalidDemo {
         file: path.to_path_buf(),
-        reason: e.to_string(),
+        source: e.into(),
     })?;
     text.push('\n');
     write_atomic(path, text.as_bytes())
@@ -27,7 +27,7 @@ pub fn write_demo_atomic(path: &Path, demo: &Demo) -> Result<(), ImportError> {
 pub fn write_demo_csv(path: &Path, demo: &Demo) -> Result<(), ImportError> {
     let text = crate::csv::plain_csv_of_demo(demo).map_err(|reason| ImportError::InvalidDemo {
         file: path.to_path_buf(),
-        reason,
+        source: reason.into(),
     })?;
     write_atomic(path, text.as_bytes())
 }
@@ -83,7 +83,7 @@ pub fn read_demo(path: &Path) -> Result<Demo, ImportError> {
     })?;
     demo.validate(None).map_err(|e| ImportError::InvalidDemo {
         file: path.to_path_buf(),
-        reason: e.to_string(),
+        source: e.into(),
     })?;
     Ok(demo)
 }

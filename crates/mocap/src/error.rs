@@ -72,8 +72,14 @@ pub enum ImportError {
         column: usize,
         reason: String,
     },
-    #[error("{}: invalid demonstration: {reason}", file.display())]
-    InvalidDemo { file: PathBuf, reason: String },
+    /// The demonstration does not validate or serialise: `source` is the error met (the
+    /// numerics crate's check, serde_json's) or a message saying what is wrong.
+    #[error("{}: invalid demonstration: {source}", file.display())]
+    InvalidDemo {
+        file: PathBuf,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
 }
 
 impl ImportError {

@@ -575,7 +575,7 @@ pub fn import_recording(
     };
     demo.validate(None).map_err(|e| ImportError::InvalidDemo {
         file: file.to_path_buf(),
-        reason: e.to_string(),
+        source: e.into(),
     })?;
 
     let summary = ImportSummary {

@@ -126,3 +126,20 @@ fn demo_json_atomic_write_and_checked_read() {
     assert!(matches!(e, ImportError::Json { .. }), "{e}");
     assert!(e.to_string().contains("line"), "{e}");
 }
+
+/// A demo that fails its check is refused with the numerics crate's error kept as the source
+/// (reachable through `Error::source`), and the message reads as that error after the file.
+#[test]
+fn an_invalid_demo_keeps_the_check_error_as_its_source() {
+    let mut bad = demo();
+    bad.velocities.pop();
+    let path = scratch_dir("invalid-source").join("bad.json");
+    let error = write_demo_atomic(&path, &bad).unwrap_err();
+    let check = std::error::Error::source(&error)
+        .and_then(|e| e.downcast_ref::<lfd_core::LfdError>())
+        .expect("the LfdError as the source");
+    assert_eq!(
+        error.to_string(),
+        format!("{}: invalid demonstration: {check}", path.display())
+    );
+}
