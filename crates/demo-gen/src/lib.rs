@@ -38,11 +38,13 @@ pub enum GenError {
         name: String,
         source: Box<mocap::ImportError>,
     },
-    #[error("demonstration `{task}/{name}`: capture: {reason}")]
+    /// The simulated capture is not a valid recording or demonstration: `source` is the
+    /// demonstration's failed check, or a message saying what is wrong with the recording.
+    #[error("demonstration `{task}/{name}`: capture: {source}")]
     Capture {
         task: String,
         name: String,
-        reason: String,
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     #[error("{}: cannot create the directory: {source}", dir.display())]
     Dir {
@@ -160,7 +162,7 @@ pub fn generate(spec: &DemoSpec) -> Result<Demo, GenError> {
         .map_err(|e| GenError::Capture {
             task: task.clone(),
             name: name.clone(),
-            reason: e.to_string(),
+            source: e.into(),
         })?;
     Ok(demo)
 }
@@ -218,7 +220,7 @@ fn capture(spec: &DemoSpec, scene: &Scene, condition: usize) -> Result<Recording
     .map_err(|reason| GenError::Capture {
         task: spec.task.name().to_string(),
         name: spec.name.to_string(),
-        reason,
+        source: reason.into(),
     })
 }
 
