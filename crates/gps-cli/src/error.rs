@@ -54,7 +54,10 @@ pub mod exit_code {
 /// The exit code of a training run's error: its input (config, files) or its running.
 fn run_exit_code(error: &RunError) -> u8 {
     match error {
-        RunError::Config { .. } | RunError::File { .. } | RunError::Demo(_) => exit_code::BAD_INPUT,
+        RunError::Config { .. }
+        | RunError::ConfigSyntax { .. }
+        | RunError::File { .. }
+        | RunError::Demo(_) => exit_code::BAD_INPUT,
         RunError::Numerics { .. }
         | RunError::Simulator { .. }
         | RunError::Policy(_)

@@ -115,10 +115,12 @@ pub enum ReproduceError {
     NothingToPlot { what: &'static str },
 }
 
-/// A config error's own message (which names the key), else the whole error.
+/// A config error's own message (which names the key, or TOML's line and column), else the
+/// whole error.
 fn config_message(error: &RunError) -> String {
     match error {
         RunError::Config { message, .. } => message.clone(),
+        RunError::ConfigSyntax { source, .. } => source.to_string(),
         other => other.to_string(),
     }
 }

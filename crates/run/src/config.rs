@@ -365,10 +365,11 @@ pub fn merge(base: &mut toml::Table, overlay: toml::Table) {
 
 /// Parses TOML `text` as a table; an error names `file`.
 pub fn parse_table(text: &str, file: &str) -> Result<toml::Table, RunError> {
-    text.parse::<toml::Table>().map_err(|e| RunError::Config {
-        file: file.into(),
-        message: e.to_string(),
-    })
+    text.parse::<toml::Table>()
+        .map_err(|e| RunError::ConfigSyntax {
+            file: file.into(),
+            source: e.into(),
+        })
 }
 
 /// A deserialisation error prefixed with the key it arose at, unless a table's own check
@@ -587,6 +588,16 @@ fn at_least(key: &str, v: usize, min: usize) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Text that is not TOML is refused naming the file, with TOML's error (line and column)
+    /// in the message and as the source.
+    #[test]
+    fn a_config_that_is_not_toml_keeps_the_toml_error_as_its_source() {
+        let error = parse_table("[policy\n", "user.toml").unwrap_err();
+        let toml = crate::error::cause_of::<toml::de::Error>(&error)
+            .expect("a TOML error in the source chain");
+        assert_eq!(error.to_string(), format!("user.toml: {toml}"));
+    }
 
     #[test]
     fn controller_phases_take_over_at_their_start_times() {

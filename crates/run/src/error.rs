@@ -62,6 +62,15 @@ pub enum RunError {
     /// A config key (of a preset, the user's TOML, the command line or a saved run) is wrong.
     #[error("{file}: {message}")]
     Config { file: String, message: String },
+    /// A config's text (a preset, the user's TOML, an overlay) is not TOML: `source` is
+    /// TOML's error, which names the line and column (boxed as a [`Cause`], so that it is
+    /// itself the source and the error stays small).
+    #[error("{file}: {source}")]
+    ConfigSyntax {
+        file: String,
+        #[source]
+        source: Cause,
+    },
     /// The file or folder at `path` cannot be read or written, or holds the wrong thing.
     #[error("{}: {source}", path.display())]
     File {
