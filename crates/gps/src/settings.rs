@@ -3,6 +3,7 @@
 
 use lfd_core::exploration_noise::NoiseSmoothing;
 pub use lfd_core::mdgps::StepRule;
+use serde::{Deserialize, Serialize};
 
 /// How local controllers are matched to demonstrations (docs/design.md 4.1).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -29,8 +30,11 @@ pub struct SampleSettings {
     pub noise_smoothing: Option<NoiseSmoothing>,
 }
 
-/// The KL-constrained trajectory optimisation and its step size (docs/design.md 4.4, 4.5).
-#[derive(Debug, Clone, PartialEq)]
+/// The KL-constrained trajectory optimisation and its step size (docs/design.md 4.4, 4.5):
+/// also the `[trajectory]` table of a training config, as it is read and written (the
+/// fields in the order the TOML lists them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TrajectorySettings {
     /// ε per time step of the KL constraint, before the step multiplier.
     pub base_kl_step: f64,
@@ -40,14 +44,21 @@ pub struct TrajectorySettings {
     pub inner_iterations: usize,
     /// R = action_penalty · I in the LfD cost.
     pub action_penalty: f64,
+    /// Entropy bonus weight of the maximum-entropy LQG (0 = none).
+    pub max_entropy_weight: f64,
     /// w of ½ w Σ_c p_c², a cost on the chamber pressures beyond the paper's LfD cost (0 =
     /// the paper's). The LfD cost sees only the object, so a chamber whose finger touches
     /// nothing costs nothing to inflate, and the controllers' zero-mean exploration noise
     /// inflates such chambers on average; the policy that copies them then inflates them too,
-    /// and at a placement it was not trained at such a finger can block the lever.
+    /// and at a placement it was not trained at such a finger can block the lever. At 0 the
+    /// key is not written, and a config without it reads as 0: the paper's configs read and
+    /// write as they did before the term existed.
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub pressure_penalty: f64,
-    /// Entropy bonus weight of the maximum-entropy LQG (0 = none).
-    pub max_entropy_weight: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// BADMM's dual updates (docs/design.md 4.5).

@@ -30,7 +30,7 @@ pub struct TrainConfig {
     pub demos: DemoConfig,
     pub samples: SampleConfig,
     pub controller: ControllerConfig,
-    pub trajectory: TrajectoryConfig,
+    pub trajectory: gps::TrajectorySettings,
     pub dynamics: DynamicsConfig,
     pub policy: PolicyConfig,
     pub badmm: BadmmConfig,
@@ -197,29 +197,6 @@ impl InitialMean {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrajectoryConfig {
-    /// ε per time step of the KL constraint, before the step multiplier.
-    pub base_kl_step: f64,
-    pub min_step_multiplier: f64,
-    pub max_step_multiplier: f64,
-    /// n, BADMM inner iterations per outer iteration.
-    pub inner_iterations: usize,
-    /// R = action_penalty · I in the LfD cost.
-    pub action_penalty: f64,
-    /// Entropy bonus weight of the maximum-entropy LQG (0 = none).
-    pub max_entropy_weight: f64,
-    /// w of ½ w Σ_c p_c² on the chamber pressures (bar), beyond the paper (0 = absent, the
-    /// paper's cost; then the key is not written, and configs without it read the same).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub pressure_penalty: f64,
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
-}
-
 /// The per-step dynamics fit, always under each condition's Normal-inverse-Wishart prior from
 /// a Gaussian mixture over (x, u, x') tuples (the paper's and the public GPS code's fit).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -310,15 +287,7 @@ impl TrainConfig {
                 policy_rollouts: self.samples.policy_rollouts,
                 noise_smoothing: self.controller.noise_smoothing(),
             },
-            trajectory: gps::TrajectorySettings {
-                base_kl_step: self.trajectory.base_kl_step,
-                min_step_multiplier: self.trajectory.min_step_multiplier,
-                max_step_multiplier: self.trajectory.max_step_multiplier,
-                inner_iterations: self.trajectory.inner_iterations,
-                action_penalty: self.trajectory.action_penalty,
-                pressure_penalty: self.trajectory.pressure_penalty,
-                max_entropy_weight: self.trajectory.max_entropy_weight,
-            },
+            trajectory: self.trajectory.clone(),
             dynamics_regularization: self.dynamics.regularization,
             badmm: gps::BadmmSettings {
                 lagrange_step: self.badmm.lagrange_step,

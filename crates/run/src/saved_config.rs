@@ -15,7 +15,7 @@ use serde::{Deserialize, Deserializer};
 
 use crate::config::{
     AlgorithmConfig, BadmmConfig, ControllerConfig, DynamicsConfig, LogSettings, PolicyConfig,
-    SampleConfig, TrainConfig, TrajectoryConfig,
+    SampleConfig, TrainConfig,
 };
 use crate::demo_selection::DemoTable;
 use crate::error::Cause;
@@ -37,7 +37,7 @@ pub struct SavedConfig {
     demos: DemoTable,
     samples: SampleConfig,
     controller: ControllerConfig,
-    trajectory: TrajectoryConfig,
+    trajectory: gps::TrajectorySettings,
     dynamics: SavedDynamics,
     policy: PolicyConfig,
     badmm: BadmmConfig,
