@@ -43,17 +43,22 @@ pub fn rejection_of(
     }
 }
 
-/// Wall-clock time of the parts of an iteration, in seconds.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+/// Wall-clock time of the parts of an iteration, in seconds: also the `wall_seconds` of the
+/// training log's `/metrics` messages, as they are written and read back (the fields in the
+/// order of their names, as those messages list their keys).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "json-schema", derive(schemars::JsonSchema))]
 pub struct Timings {
-    pub sampling: f64,
     /// The dynamics fit, the correspondence weights and the LfD costs.
     pub dynamics_fit: f64,
-    pub trajectory_optimisation: f64,
-    pub policy_training: f64,
     /// The policy's linearisation at every condition (4.6: re-evaluating the policy at the
-    /// samples and fitting its GMM prior and conditional), in every inner iteration.
+    /// samples and fitting its GMM prior and conditional), in every inner iteration. Absent
+    /// (read as 0) in logs written before 9432ff8, which counted it in no part.
+    #[serde(default)]
     pub policy_linearisation: f64,
+    pub policy_training: f64,
+    pub sampling: f64,
+    pub trajectory_optimisation: f64,
 }
 
 /// What one condition did in an iteration.

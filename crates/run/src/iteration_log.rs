@@ -29,7 +29,7 @@ pub struct IterationMetrics {
     pub policy_loss: Option<f64>,
     /// The iteration's wall-clock split: the one part of the log that differs between two
     /// runs of the same configuration.
-    pub wall_seconds: WallSeconds,
+    pub wall_seconds: Timings,
 }
 
 /// One condition's entry of a `/metrics` message.
@@ -62,31 +62,6 @@ pub struct ConditionMetrics {
     pub step_multiplier: f64,
     /// Whether the condition kept its controller: `rejection` is not null.
     pub update_rejected: bool,
-}
-
-/// The wall-clock seconds of the parts of an iteration ([`gps::Timings`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(test, derive(schemars::JsonSchema))]
-pub struct WallSeconds {
-    pub dynamics_fit: f64,
-    /// Absent (read as 0) in logs written before 9432ff8, which counted it in no part.
-    #[serde(default)]
-    pub policy_linearisation: f64,
-    pub policy_training: f64,
-    pub sampling: f64,
-    pub trajectory_optimisation: f64,
-}
-
-impl From<&Timings> for WallSeconds {
-    fn from(t: &Timings) -> WallSeconds {
-        WallSeconds {
-            dynamics_fit: t.dynamics_fit,
-            policy_linearisation: t.policy_linearisation,
-            policy_training: t.policy_training,
-            sampling: t.sampling,
-            trajectory_optimisation: t.trajectory_optimisation,
-        }
-    }
 }
 
 /// A `/correspondence/<condition>` message (`gps.CorrespondenceWeights`): the normalised
@@ -317,13 +292,13 @@ mod tests {
             ],
             iteration: 3,
             policy_loss: None,
-            wall_seconds: WallSeconds::from(&Timings {
+            wall_seconds: Timings {
                 sampling: 1.0,
                 dynamics_fit: 2.0,
                 trajectory_optimisation: 3.0,
                 policy_training: 4.0,
                 policy_linearisation: 5.0,
-            }),
+            },
         }
     }
 

@@ -22,7 +22,7 @@ use gps::{Timings, UpdateRejection};
 use hand_sim::{EpisodeReport, Measures, Scene};
 
 use super::state::TrainState;
-use crate::iteration_log::{ConditionMetrics, Correspondence, IterationMetrics, WallSeconds};
+use crate::iteration_log::{ConditionMetrics, Correspondence, IterationMetrics};
 use crate::runlog::{log_line, timestamp, LogRecord, Schema};
 
 const NS: f64 = 1e9;
@@ -212,7 +212,7 @@ fn metrics_record(
         conditions,
         iteration: k,
         policy_loss: outcome.policy_loss,
-        wall_seconds: WallSeconds::from(&outcome.seconds),
+        wall_seconds: outcome.seconds,
     };
     LogRecord {
         topic: "/metrics".into(),
