@@ -334,18 +334,8 @@ fn a_run_resumed_with_another_log_setting_trains_as_the_uninterrupted_run() {
         &format!("{SHORT_CONFIG}\n[log]\nrollouts_every = 3\n"),
     );
     let out = dir.path().join("run");
-    train_valve(
-        &out,
-        &[
-            "--config",
-            &config,
-            "--iterations",
-            ITERATIONS,
-            "--stop-after",
-            "2",
-        ],
-    )
-    .expect_success("first half");
+    let first = ["--config", &config, "--iterations", ITERATIONS];
+    train_valve(&out, &[&first[..], &["--stop-after", "2"]].concat()).expect_success("first half");
     let before = snapshot(&out);
     let resume = ["--config", &sparse, "--iterations", ITERATIONS, "--resume"];
     train_valve(&out, &[&resume[..], &["--seed", "2"]].concat()).expect_error(
